@@ -1,0 +1,413 @@
+"""Discrete SISO transfer functions with explicit dead time.
+
+ddff's one internal representation of an LTI block is :class:`DiscreteTF`: a ratio of
+polynomials in ``z^-1`` (``num[k]`` multiplies ``z^-k``, ``den[0] == 1``) with its
+sample time ``dt`` in seconds. Leading zeros of ``num`` are whole samples of delay, so
+coefficient ``k`` of the array always acts on input sample ``t - k``: this is the
+alignment :func:`scipy.signal.lfilter` uses, and the one a DSP implements.
+
+A design model with dead time is a :class:`DelayedSystem`: the delay-free rational
+part ``P~'`` and the dead-time approximant (an integer delay times a Thiran all-pass,
+say) kept apart, so ``P~ = P~' * dead_time`` holds by construction and the two can never
+drift out of step.
+
+Conversion to and from python-control happens only here (:func:`as_discrete_tf`,
+:meth:`DiscreteTF.to_control`); everything inside ddff works on plain arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from ._checks import as_coefficients, as_signal, positive_float
+from .errors import DDFFInputError, SampleTimeError
+
+__all__ = ["DiscreteTF", "DelayedSystem", "as_discrete_tf", "check_same_dt", "split_dead_time"]
+
+_DT_RTOL = 1e-9
+
+
+def _trim_trailing(c: np.ndarray) -> np.ndarray:
+    """Drop trailing exact zeros (highest powers of z^-1), keep at least one value."""
+    nz = np.flatnonzero(c)
+    if nz.size == 0:
+        return c[:1] * 0.0
+    return c[: nz[-1] + 1]
+
+
+@dataclass(frozen=True, eq=False)
+class DiscreteTF:
+    """A causal discrete SISO transfer function ``num(z^-1) / den(z^-1)``.
+
+    Parameters
+    ----------
+    num : array_like
+        Numerator coefficients, ``num[k]`` multiplies ``z^-k``. Leading zeros are
+        whole samples of delay.
+    den : array_like
+        Denominator coefficients, ``den[0]`` must be nonzero (causality); they are
+        normalised so that ``den[0] == 1``.
+    dt : float
+        Sample time in seconds.
+
+    Examples
+    --------
+    >>> from ddff import DiscreteTF
+    >>> g = DiscreteTF([0.0, 0.5], [1.0, -0.5], dt=20e-6)   # 0.5 z^-1 / (1 - 0.5 z^-1)
+    >>> g.filter([1.0, 0.0, 0.0]).tolist()
+    [0.0, 0.5, 0.25]
+    """
+
+    num: np.ndarray
+    den: np.ndarray
+    dt: float
+
+    def __post_init__(self) -> None:
+        num = _trim_trailing(as_coefficients("num", self.num).copy())
+        den = _trim_trailing(as_coefficients("den", self.den).copy())
+        if den[0] == 0.0:
+            raise DDFFInputError(
+                f"den[0] must be nonzero (a causal system), got den={den.tolist()}"
+            )
+        dt = positive_float("dt", self.dt)
+        num, den = num / den[0], den / den[0]
+        num.flags.writeable = False
+        den.flags.writeable = False
+        object.__setattr__(self, "num", num)
+        object.__setattr__(self, "den", den)
+        object.__setattr__(self, "dt", dt)
+
+    # ----------------------------------------------------------------- structure
+    @property
+    def order(self) -> int:
+        """Number of states of a minimal-length realisation (max polynomial degree)."""
+        return max(self.num.size, self.den.size) - 1
+
+    @property
+    def delay_samples(self) -> int:
+        """Whole samples of delay: the number of leading zeros of ``num``."""
+        nz = np.flatnonzero(self.num)
+        return int(nz[0]) if nz.size else 0
+
+    @property
+    def is_fir(self) -> bool:
+        """True when the denominator is 1."""
+        return self.den.size == 1
+
+    def poles(self) -> np.ndarray:
+        """Poles in the z-plane."""
+        return np.roots(self.den) if self.den.size > 1 else np.zeros(0, complex)
+
+    def zeros(self) -> np.ndarray:
+        """Finite nonzero-degree zeros in the z-plane (delay zeros at infinity excluded)."""
+        b = self.num[self.delay_samples :]
+        return np.roots(b) if b.size > 1 else np.zeros(0, complex)
+
+    def is_stable(self, *, margin: float = 0.0) -> bool:
+        """True when every pole lies strictly inside ``|z| < 1 - margin``."""
+        p = self.poles()
+        return bool(np.all(np.abs(p) < 1.0 - margin)) if p.size else True
+
+    def dcgain(self) -> float:
+        """``H(z=1)``; ``inf`` for a pole at z = 1 (and a nonzero numerator there)."""
+        n, d = float(np.sum(self.num)), float(np.sum(self.den))
+        if d == 0.0:
+            return math.copysign(math.inf, n) if n != 0.0 else math.nan
+        return n / d
+
+    # ----------------------------------------------------------------- algebra
+    def _compatible(self, other: DiscreteTF, op: str) -> None:
+        if not isinstance(other, DiscreteTF):
+            raise DDFFInputError(f"cannot {op} DiscreteTF and {type(other).__name__}")
+        check_same_dt(("left operand", self.dt), ("right operand", other.dt))
+
+    def __mul__(self, other: DiscreteTF | float) -> DiscreteTF:
+        if isinstance(other, (int, float, np.floating, np.integer)):
+            return DiscreteTF(self.num * float(other), self.den, self.dt)
+        self._compatible(other, "multiply")
+        return DiscreteTF(np.convolve(self.num, other.num), np.convolve(self.den, other.den), self.dt)
+
+    __rmul__ = __mul__
+
+    def __add__(self, other: DiscreteTF) -> DiscreteTF:
+        self._compatible(other, "add")
+        if self.den.size == other.den.size and np.array_equal(self.den, other.den):
+            return DiscreteTF(_poly_add(self.num, other.num), self.den, self.dt)
+        num = _poly_add(np.convolve(self.num, other.den), np.convolve(other.num, self.den))
+        return DiscreteTF(num, np.convolve(self.den, other.den), self.dt)
+
+    def __neg__(self) -> DiscreteTF:
+        return DiscreteTF(-self.num, self.den, self.dt)
+
+    def __sub__(self, other: DiscreteTF) -> DiscreteTF:
+        return self + (-other)
+
+    # ----------------------------------------------------------------- evaluation
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """Complex frequency response ``H(e^{j 2 pi f dt})`` at ``freq_hz`` (Hz)."""
+        f = np.asarray(freq_hz, dtype=float)
+        w = np.exp(-2j * np.pi * f * self.dt)  # z^-1 on the unit circle
+        return np.polyval(self.num[::-1], w) / np.polyval(self.den[::-1], w)
+
+    def filter(self, x: object, *, name: str = "x") -> np.ndarray:
+        """Filter the signal ``x`` (zero initial state) through the system.
+
+        Stable systems are run as second-order sections (:func:`scipy.signal.sosfilt`),
+        which keeps high-order closed loops accurate; systems with poles on or outside
+        the unit circle (integrators, rigid body) are run on their exact coefficients
+        with :func:`scipy.signal.lfilter`, so a double pole at z = 1 stays exactly there.
+        """
+        u = as_signal(name, x)
+        return self._filter_unchecked(u)
+
+    def _filter_unchecked(self, u: np.ndarray) -> np.ndarray:
+        if self.is_fir:
+            return np.convolve(u, self.num)[: u.size]
+        if self.order <= 2 or not self.is_stable():
+            return signal.lfilter(self.num, self.den, u)
+        d = self.delay_samples
+        sos = self._sos()
+        y = signal.sosfilt(sos, u[: u.size - d] if d else u)
+        return np.concatenate([np.zeros(d), y]) if d else y
+
+    def _sos(self) -> np.ndarray:
+        cached = self.__dict__.get("_sos_cache")
+        if cached is None:
+            b = self.num[self.delay_samples :]
+            cached = signal.zpk2sos(
+                np.roots(b) if b.size > 1 else [], np.roots(self.den), b[0] / self.den[0]
+            )
+            object.__setattr__(self, "_sos_cache", cached)
+        return cached
+
+    def impulse(self, n_samples: int) -> np.ndarray:
+        """First ``n_samples`` samples of the impulse response."""
+        e = np.zeros(int(n_samples))
+        e[0] = 1.0
+        return self._filter_unchecked(e)
+
+    # ----------------------------------------------------------------- interop
+    def to_control(self) -> Any:
+        """Return the equivalent :class:`control.TransferFunction` (``dt`` kept)."""
+        import control
+
+        n = max(self.num.size, self.den.size)
+        num = np.concatenate([self.num, np.zeros(n - self.num.size)])
+        den = np.concatenate([self.den, np.zeros(n - self.den.size)])
+        return control.tf(num, den, self.dt)
+
+    @classmethod
+    def from_control(cls, sys: Any, *, dt: float | None = None, name: str = "sys") -> DiscreteTF:
+        """Convert a discrete python-control ``TransferFunction``/``StateSpace``.
+
+        See :func:`as_discrete_tf`.
+        """
+        return as_discrete_tf(sys, dt=dt, name=name)
+
+    def __repr__(self) -> str:
+        return f"DiscreteTF(num={self.num.tolist()}, den={self.den.tolist()}, dt={self.dt!r})"
+
+
+def _poly_add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    n = max(a.size, b.size)
+    out = np.zeros(n)
+    out[: a.size] += a
+    out[: b.size] += b
+    return out
+
+
+def check_same_dt(*named: tuple[str, float]) -> float:
+    """Check that all ``(name, dt)`` pairs agree to 1e-9 relative; return the first dt."""
+    ref_name, ref = named[0]
+    for name, dt in named[1:]:
+        if not math.isclose(dt, ref, rel_tol=_DT_RTOL, abs_tol=0.0):
+            raise SampleTimeError(
+                f"{name} has sample time {dt!r} s but {ref_name} has {ref!r} s; "
+                "all systems must share one sample time"
+            )
+    return ref
+
+
+def as_discrete_tf(sys: Any, *, dt: float | None = None, name: str = "sys") -> DiscreteTF:
+    """Convert ``sys`` to a :class:`DiscreteTF`.
+
+    Parameters
+    ----------
+    sys : DiscreteTF, DelayedSystem, control.TransferFunction or control.StateSpace
+        A discrete-time SISO system. A :class:`DelayedSystem` converts to its full
+        (delayed) transfer function.
+    dt : float, optional
+        Expected sample time in seconds; a mismatch is a :class:`SampleTimeError`.
+    name : str
+        Argument name used in error messages.
+
+    Raises
+    ------
+    SampleTimeError
+        If ``sys`` is continuous-time, has an unspecified sample time (``dt=True``) or
+        a sample time different from ``dt``.
+    DDFFInputError
+        If ``sys`` is not SISO, not causal, or of an unsupported type.
+    """
+    if isinstance(sys, DelayedSystem):
+        sys = sys.full
+    if isinstance(sys, DiscreteTF):
+        out = sys
+    else:
+        out = _from_control(sys, name)
+    if dt is not None:
+        check_same_dt(("the sample time dt", float(dt)), (name, out.dt))
+    return out
+
+
+def _from_control(sys: Any, name: str) -> DiscreteTF:
+    try:
+        import control
+    except ImportError as exc:  # pragma: no cover - control is a hard dependency
+        raise DDFFInputError(f"{name}: python-control is needed to convert {type(sys).__name__}") from exc
+    if not isinstance(sys, (control.TransferFunction, control.StateSpace)):
+        raise DDFFInputError(
+            f"{name} must be a ddff DiscreteTF/DelayedSystem or a discrete "
+            f"control.TransferFunction/StateSpace, got {type(sys).__name__}"
+        )
+    sys_dt = sys.dt
+    if sys_dt is None or sys_dt is False or (not isinstance(sys_dt, bool) and sys_dt == 0):
+        raise SampleTimeError(f"{name} is continuous-time (dt={sys_dt!r}); discretize it at Ts first")
+    if sys_dt is True:
+        raise SampleTimeError(f"{name} has an unspecified sample time (dt=True); give it dt=Ts in seconds")
+    if sys.ninputs != 1 or sys.noutputs != 1:
+        raise DDFFInputError(f"{name} must be SISO, got {sys.noutputs} outputs x {sys.ninputs} inputs")
+    if isinstance(sys, control.StateSpace):
+        sys = control.ss2tf(sys)
+    num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
+    den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
+    num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
+    den = np.trim_zeros(den, "f")
+    if den.size == 0:
+        raise DDFFInputError(f"{name} has a zero denominator")
+    if num.size > den.size:
+        raise DDFFInputError(
+            f"{name} is improper (numerator degree {num.size - 1} > denominator degree "
+            f"{den.size - 1}); a causal system is needed"
+        )
+    # positive powers of z, degree n: multiply by z^-n -> coefficients of z^-k
+    b = np.concatenate([np.zeros(den.size - num.size), num])
+    return DiscreteTF(b, den, float(sys_dt))
+
+
+@dataclass(frozen=True, eq=False)
+class DelayedSystem:
+    """A discrete model with its dead time kept as a separate factor.
+
+    ``full = delay_free * dead_time`` is the model with dead time (the paper's
+    ``P~(z)``), ``delay_free`` the model without it (``P~'(z)``).
+
+    Parameters
+    ----------
+    delay_free : DiscreteTF
+        The rational part ``P~'(z)``.
+    dead_time : DiscreteTF
+        The dead-time approximant: ``z^-d`` times an all-pass (Thiran) or a Padé
+        section, with unit DC gain.
+    dead_time_s : float
+        The continuous dead time this approximant stands for, in seconds (for reports).
+    """
+
+    delay_free: DiscreteTF
+    dead_time: DiscreteTF
+    dead_time_s: float = math.nan
+
+    def __post_init__(self) -> None:
+        for field in ("delay_free", "dead_time"):
+            if not isinstance(getattr(self, field), DiscreteTF):
+                raise DDFFInputError(
+                    f"{field} must be a DiscreteTF, got {type(getattr(self, field)).__name__}"
+                )
+        check_same_dt(("delay_free", self.delay_free.dt), ("dead_time", self.dead_time.dt))
+        g = self.dead_time.dcgain()
+        if not math.isclose(g, 1.0, rel_tol=1e-9):
+            raise DDFFInputError(f"dead_time must have unit DC gain, got {g!r}")
+
+    @property
+    def dt(self) -> float:
+        """Sample time in seconds."""
+        return self.delay_free.dt
+
+    @property
+    def full(self) -> DiscreteTF:
+        """The model with its dead time, ``P~(z) = P~'(z) * dead_time(z)``."""
+        cached = self.__dict__.get("_full")
+        if cached is None:
+            cached = self.delay_free * self.dead_time
+            object.__setattr__(self, "_full", cached)
+        return cached
+
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """Frequency response of the full (delayed) model."""
+        return self.delay_free.freqresp(freq_hz) * self.dead_time.freqresp(freq_hz)
+
+    def filter(self, x: object, *, name: str = "x") -> np.ndarray:
+        """Filter through the full (delayed) model."""
+        return self.full.filter(x, name=name)
+
+    def to_control(self) -> Any:
+        """The full model as a :class:`control.TransferFunction`."""
+        return self.full.to_control()
+
+
+def split_dead_time(
+    model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: float = 1e-8
+) -> DelayedSystem:
+    """Recover the dead-time factor ``model / model_delay_free`` as a DelayedSystem.
+
+    The design needs the factor exactly (a double pole at z = 1 must cancel exactly,
+    not numerically), so it is obtained by polynomial division, and a remainder larger
+    than ``rtol`` means the two models do not share their rational part.
+    """
+    check_same_dt(("model", model.dt), ("model_delay_free", model_delay_free.dt))
+    den_d = _exact_divide(model.den, model_delay_free.den, rtol)
+    num_d = _exact_divide(model.num, model_delay_free.num, rtol)
+    if den_d is None or num_d is None:
+        raise DDFFInputError(
+            "model and model_delay_free are inconsistent: model must equal "
+            "model_delay_free times a dead-time factor (same poles and zeros plus the "
+            "delay), but the polynomial division leaves a remainder"
+        )
+    dead = DiscreteTF(num_d, den_d, model.dt)
+    g = dead.dcgain()
+    if not math.isclose(g, 1.0, rel_tol=1e-6):
+        raise DDFFInputError(
+            f"model / model_delay_free must be a pure dead time (unit DC gain), got gain {g:.6g}"
+        )
+    # renormalise the tiny gain error away so DelayedSystem's exact check holds
+    dead = DiscreteTF(dead.num / g, dead.den, model.dt)
+    return DelayedSystem(model_delay_free, dead)
+
+
+def _exact_divide(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray | None:
+    """Quotient q with a = b*q in powers of z^-1, or None when the remainder is large."""
+    # strip common leading zeros (delays) of b from a
+    db = int(np.flatnonzero(b)[0]) if np.any(b) else 0
+    da = int(np.flatnonzero(a)[0]) if np.any(a) else 0
+    if not np.any(b) or da < db:
+        return None
+    a2, b2 = a[db:], b[db:]
+    if a2.size < b2.size:
+        return None
+    # long division in ascending powers (power series), exact when b divides a
+    nq = a2.size - b2.size + 1
+    q = np.zeros(nq)
+    rem = a2.astype(float).copy()
+    for k in range(nq):
+        q[k] = rem[k] / b2[0]
+        rem[k : k + b2.size] -= q[k] * b2
+    scale = max(np.max(np.abs(a2)), 1e-300)
+    if np.max(np.abs(rem)) > rtol * scale:
+        return None
+    return q
+
