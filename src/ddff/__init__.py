@@ -1,5 +1,82 @@
-"""ddff: data-driven additive feedforward tuning for fast, precise positioning."""
-from .errors import *  # noqa: F401,F403
-from .systems import DiscreteTF, DelayedSystem, as_discrete_tf, split_dead_time  # noqa: F401
-from .plant import Mode, ModalPlant, thiran, dead_time_filter  # noqa: F401
+"""ddff: data-driven additive feedforward tuning for fast, precise positioning.
+
+Implements Yamaguchi, Sato, Maeda, *Direct Data-Driven Control-Based Additive
+Feedforward Compensation for Fast and Precise Positioning Control*.
+
+API index
+---------
+Systems
+    DiscreteTF, DelayedSystem, as_discrete_tf, split_dead_time
+Plant model, eq. (1)
+    ModalPlant, Mode, thiran, dead_time_filter
+Feedback controller C(z)
+    PID, Notch, FeedbackDesign, default_feedback, loop_margins, LoopMargins
+Model-based deadbeat FF, Sect. II-D
+    deadbeat_ff, DeadbeatFF, Band, DEFAULT_SHAPING_BANDS, min_settling_samples
+Conditions and metrics, Sect. II-B, Tables I, III, IV
+    Condition, CONDITIONS, get_condition, PAPER_TABLE4, PaperResult,
+    evaluate_positioning, PositioningMetrics, window_rms, settling_time,
+    peak_error_after, SETTLING_BAND_RAD
+Data-driven additive FF, Sect. III
+    design_additive_ff, AdditiveFFDesign, fir_basis, difference_basis, custom_basis, Basis
+Errors (all subclass ValueError)
+    DDFFInputError, SampleTimeError, UnstableLoopError, RankDeficientError, ConfigError
+"""
+
+from .additive import AdditiveFFDesign, design_additive_ff
+from .basis import Basis, custom_basis, difference_basis, fir_basis
+from .deadbeat import DEFAULT_SHAPING_BANDS, Band, DeadbeatFF, deadbeat_ff, min_settling_samples
+from .errors import ConfigError, DDFFInputError, RankDeficientError, SampleTimeError, UnstableLoopError
+from .feedback import PID, FeedbackDesign, LoopMargins, Notch, default_feedback, loop_margins
+from .metrics import SETTLING_BAND_RAD, PositioningMetrics, peak_error_after, settling_time, window_rms
+from .metrics import evaluate as evaluate_positioning
+from .plant import ModalPlant, Mode, dead_time_filter, thiran
+from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
+from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "AdditiveFFDesign",
+    "Band",
+    "Basis",
+    "CONDITIONS",
+    "Condition",
+    "ConfigError",
+    "DDFFInputError",
+    "DEFAULT_SHAPING_BANDS",
+    "DeadbeatFF",
+    "DelayedSystem",
+    "DiscreteTF",
+    "FeedbackDesign",
+    "LoopMargins",
+    "ModalPlant",
+    "Mode",
+    "Notch",
+    "PAPER_TABLE4",
+    "PID",
+    "PaperResult",
+    "PositioningMetrics",
+    "RankDeficientError",
+    "SETTLING_BAND_RAD",
+    "SampleTimeError",
+    "UnstableLoopError",
+    "as_discrete_tf",
+    "custom_basis",
+    "dead_time_filter",
+    "deadbeat_ff",
+    "default_feedback",
+    "design_additive_ff",
+    "difference_basis",
+    "evaluate_positioning",
+    "fir_basis",
+    "get_condition",
+    "loop_margins",
+    "min_settling_samples",
+    "peak_error_after",
+    "settling_time",
+    "split_dead_time",
+    "thiran",
+    "window_rms",
+    "__version__",
+]

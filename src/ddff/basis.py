@@ -14,8 +14,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -112,7 +113,7 @@ class Basis:
         if t is not None:
             return DiscreteTF(t @ rho, [1.0], dt)
         total: DiscreteTF | None = None
-        for r_i, f in zip(rho, self.filters):  # type: ignore[arg-type]
+        for r_i, f in zip(rho, self.filters, strict=True):  # type: ignore[arg-type]
             term = f * float(r_i)
             total = term if total is None else total + term
         assert total is not None
@@ -150,7 +151,9 @@ def as_basis(basis: Any, order: int, dt: float) -> Basis:
     if isinstance(basis, str):
         if basis == "difference":
             return difference_basis(order)
-        raise DDFFInputError(f"basis must be 'fir', 'difference', a Basis or a list of filters, got {basis!r}")
+        raise DDFFInputError(
+            f"basis must be 'fir', 'difference', a Basis or a list of filters, got {basis!r}"
+        )
     if isinstance(basis, Basis):
         b = basis
     elif isinstance(basis, (list, tuple)):
@@ -161,4 +164,3 @@ def as_basis(basis: Any, order: int, dt: float) -> Basis:
         )
     b.check_dt(dt)
     return b
-

@@ -155,7 +155,7 @@ class ModalPlant:
         dt: float,
         *,
         prewarp: Literal["modes"] | float | None = "modes",
-        dead_time: DeadTimeMethod = "thiran",
+        dead_time: DeadTimeMethod = "integer+thiran",
         thiran_order: int = 1,
         pade_order: int = 2,
     ) -> DelayedSystem:
@@ -171,7 +171,11 @@ class ModalPlant:
             where the continuous model has it (plain Tustin moves the 6.05 kHz mode by
             about -4.5 % at 50 kHz). A float prewarps all terms at that frequency in
             Hz; ``None`` is plain Tustin, as in the paper.
-        dead_time : {"thiran", "integer+thiran", "pade", "integer"}
+        dead_time : {"integer+thiran", "thiran", "pade", "integer"}
+            ``"integer+thiran"`` (default): ``z^-floor(L/dt)`` times a first-order
+            Thiran all-pass for the fraction; strictly proper like the sampled loop it
+            models, and the smallest phase error of the four at the resonances (-0.9 deg
+            at 6053 Hz vs +3.1 deg for one Thiran, first order, for all 1.47 samples).
             ``"thiran"``: one Thiran all-pass of ``thiran_order`` for the whole
             ``L / dt`` samples. ``"integer+thiran"``: ``z^-floor(L/dt)`` times a
             first-order Thiran for the fraction. ``"pade"``: Padé of ``pade_order``

@@ -18,6 +18,7 @@ Conversion to and from python-control happens only here (:func:`as_discrete_tf`,
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,9 +26,17 @@ import numpy as np
 from scipy import signal
 
 from ._checks import as_coefficients, as_signal, positive_float
+from ._exact import exact_poly, roots_z, to_float
 from .errors import DDFFInputError, SampleTimeError
 
-__all__ = ["DiscreteTF", "DelayedSystem", "as_discrete_tf", "check_same_dt", "split_dead_time"]
+__all__ = [
+    "DiscreteTF",
+    "DelayedSystem",
+    "as_discrete_tf",
+    "check_same_dt",
+    "split_dead_time",
+    "exact_rational",
+]
 
 _DT_RTOL = 1e-9
 
@@ -71,9 +80,7 @@ class DiscreteTF:
         num = _trim_trailing(as_coefficients("num", self.num).copy())
         den = _trim_trailing(as_coefficients("den", self.den).copy())
         if den[0] == 0.0:
-            raise DDFFInputError(
-                f"den[0] must be nonzero (a causal system), got den={den.tolist()}"
-            )
+            raise DDFFInputError(f"den[0] must be nonzero (a causal system), got den={den.tolist()}")
         dt = positive_float("dt", self.dt)
         num, den = num / den[0], den / den[0]
         num.flags.writeable = False
@@ -100,7 +107,10 @@ class DiscreteTF:
         return self.den.size == 1
 
     def poles(self) -> np.ndarray:
-        """Poles in the z-plane."""
+        """Poles in the z-plane (high-precision ones when built by :func:`exact_rational`)."""
+        cached = self.__dict__.get("_poles_cache")
+        if cached is not None:
+            return cached
         return np.roots(self.den) if self.den.size > 1 else np.zeros(0, complex)
 
     def zeros(self) -> np.ndarray:
@@ -179,9 +189,7 @@ class DiscreteTF:
         cached = self.__dict__.get("_sos_cache")
         if cached is None:
             b = self.num[self.delay_samples :]
-            cached = signal.zpk2sos(
-                np.roots(b) if b.size > 1 else [], np.roots(self.den), b[0] / self.den[0]
-            )
+            cached = signal.zpk2sos(np.roots(b) if b.size > 1 else [], np.roots(self.den), b[0] / self.den[0])
             object.__setattr__(self, "_sos_cache", cached)
         return cached
 
@@ -211,6 +219,34 @@ class DiscreteTF:
 
     def __repr__(self) -> str:
         return f"DiscreteTF(num={self.num.tolist()}, den={self.den.tolist()}, dt={self.dt!r})"
+
+
+def exact_rational(
+    num_products: Sequence[Sequence[np.ndarray]],
+    den_products: Sequence[Sequence[np.ndarray]],
+    dt: float,
+) -> DiscreteTF:
+    """Build ``sum prod num / sum prod den`` with exactly expanded coefficients.
+
+    Each argument is a sum of products of coefficient arrays (powers of z^-1). The
+    products are expanded in exact rational arithmetic and the poles and zeros found
+    to 40 digits (see ``ddff._exact``), so the second-order sections used by
+    :meth:`DiscreteTF.filter` are as accurate as the blocks' own coefficients allow.
+    """
+    num_exact = exact_poly(num_products)
+    den_exact = exact_poly(den_products)
+    if den_exact[0] == 0:
+        raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
+    out = DiscreteTF(to_float(num_exact), to_float(den_exact), dt)
+    delay = next((i for i, v in enumerate(num_exact) if v != 0), 0)
+    zeros = roots_z(num_exact[delay:])
+    poles = roots_z(den_exact)
+    gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
+    object.__setattr__(out, "_poles_cache", poles)
+    if gain == 0.0:
+        return out
+    object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
+    return out
 
 
 def _poly_add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -360,9 +396,7 @@ class DelayedSystem:
         return self.full.to_control()
 
 
-def split_dead_time(
-    model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: float = 1e-8
-) -> DelayedSystem:
+def split_dead_time(model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: float = 1e-8) -> DelayedSystem:
     """Recover the dead-time factor ``model / model_delay_free`` as a DelayedSystem.
 
     The design needs the factor exactly (a double pole at z = 1 must cancel exactly,
@@ -410,4 +444,3 @@ def _exact_divide(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray | Non
     if np.max(np.abs(rem)) > rtol * scale:
         return None
     return q
-

@@ -1,0 +1,206 @@
+"""The paper's operating conditions C1-C3 (Table I), windows (Table III), results (Table IV).
+
+Table I (target specifications) and Table III (evaluation windows) are missing from the
+extracted paper; the values here follow ``NOTES.md``. The target settling times bound
+Table IV's measured times and give the quoted response frequencies 1.39-2.08 kHz; the
+strokes are **estimates** (not recoverable from the text) and can be overridden with
+:func:`get_condition`. In a linear loop the stroke only scales every signal, so it
+matters only through the +-13.2 urad test and nonlinearities.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+from ._checks import integer, positive_float
+from .errors import DDFFInputError
+from .metrics import SETTLING_BAND_RAD, PositioningMetrics, evaluate
+from .systems import DelayedSystem, check_same_dt
+
+if TYPE_CHECKING:
+    from .deadbeat import DeadbeatFF
+
+__all__ = [
+    "Condition",
+    "CONDITIONS",
+    "get_condition",
+    "PaperResult",
+    "PAPER_TABLE4",
+    "SETTLING_BAND_RAD",
+]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One positioning condition: stroke, target settling time, evaluation window.
+
+    Parameters
+    ----------
+    name : str
+        Label, e.g. ``"C1"``.
+    stroke_rad : float
+        Stroke ``Y_r`` in rad (> 0).
+    settling_samples : int
+        Target settling time ``N_s`` in samples (>= 1); also ``M_st``.
+    window_length : int
+        ``M_ed - M_st`` in samples (>= 0); 100 (2.00 ms at 50 kHz) in the paper.
+    dt : float
+        Sample time ``T_s`` in seconds.
+
+    Examples
+    --------
+    >>> from ddff.scenarios import CONDITIONS
+    >>> c1 = CONDITIONS["C1"]
+    >>> c1.window, round(c1.target_settling_s * 1e3, 3), round(c1.response_frequency_hz)
+    ((24, 124), 0.48, 2083)
+    """
+
+    name: str
+    stroke_rad: float
+    settling_samples: int
+    window_length: int = 100
+    dt: float = 20e-6
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise DDFFInputError(f"name must be a non-empty string, got {self.name!r}")
+        object.__setattr__(self, "stroke_rad", positive_float("stroke_rad", self.stroke_rad))
+        object.__setattr__(
+            self, "settling_samples", integer("settling_samples", self.settling_samples, minimum=1)
+        )
+        object.__setattr__(self, "window_length", integer("window_length", self.window_length, minimum=0))
+        object.__setattr__(self, "dt", positive_float("dt", self.dt))
+
+    @property
+    def target_settling_s(self) -> float:
+        """Target settling time ``N_s T_s`` in seconds (Table I)."""
+        return self.settling_samples * self.dt
+
+    @property
+    def response_frequency_hz(self) -> float:
+        """Reciprocal of the target settling time, in Hz (Sect. II-B)."""
+        return 1.0 / self.target_settling_s
+
+    @property
+    def window(self) -> tuple[int, int]:
+        """Evaluation window ``(M_st, M_ed)``, inclusive (Table III)."""
+        return self.settling_samples, self.settling_samples + self.window_length
+
+    @property
+    def n_samples(self) -> int:
+        """Samples ``t = 0 .. M_ed`` of a learning or evaluation record, ``M_ed + 1``."""
+        return self.window[1] + 1
+
+    def design_ff(self, model: DelayedSystem, **kwargs: Any) -> DeadbeatFF:
+        """Deadbeat FF for this condition, :func:`ddff.deadbeat.deadbeat_ff`.
+
+        ``kwargs`` go to :func:`~ddff.deadbeat.deadbeat_ff` (weights, bands,
+        ``horizon``; the default horizon is :attr:`n_samples`). The model's sample time
+        must equal :attr:`dt`.
+        """
+        from .deadbeat import deadbeat_ff
+
+        if not isinstance(model, DelayedSystem):
+            raise DDFFInputError(f"model must be a DelayedSystem, got {type(model).__name__}")
+        check_same_dt((f"condition {self.name}", self.dt), ("model", model.dt))
+        kwargs.setdefault("horizon", self.n_samples)
+        return deadbeat_ff(model, self.stroke_rad, self.settling_samples, **kwargs)
+
+    def evaluate(self, y: object, *, band_rad: float = SETTLING_BAND_RAD) -> PositioningMetrics:
+        """Table IV metrics of an output ``y`` (rad) under this condition.
+
+        See :func:`ddff.metrics.evaluate`; ``y`` needs at least :attr:`n_samples` samples.
+        """
+        return evaluate(y, self.stroke_rad, self.window, self.settling_samples, self.dt, band_rad=band_rad)
+
+
+#: C1-C3 of Table I (NOTES.md): target settling 24/32/36 samples at 20 us; strokes are
+#: estimates (0.5, 1.0, 2.0 mrad).
+CONDITIONS: MappingProxyType[str, Condition] = MappingProxyType(
+    {
+        "C1": Condition("C1", 0.5e-3, 24),
+        "C2": Condition("C2", 1.0e-3, 32),
+        "C3": Condition("C3", 2.0e-3, 36),
+    }
+)
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(Condition))
+
+
+def get_condition(name: str, **overrides: Any) -> Condition:
+    """Return condition ``name`` (``"C1"``, ``"C2"`` or ``"C3"``) with fields overridden.
+
+    Parameters
+    ----------
+    name : str
+        Key of :data:`CONDITIONS`.
+    **overrides
+        Any of ``stroke_rad``, ``settling_samples``, ``window_length``, ``dt``, ``name``.
+
+    Raises
+    ------
+    DDFFInputError
+        Unknown ``name`` or override key, or an invalid value.
+
+    Examples
+    --------
+    >>> from ddff.scenarios import get_condition
+    >>> get_condition("C2", stroke_rad=0.2e-3).stroke_rad
+    0.0002
+    """
+    if name not in CONDITIONS:
+        raise DDFFInputError(f"name must be one of {sorted(CONDITIONS)}, got {name!r}")
+    unknown = sorted(set(overrides) - set(_FIELDS))
+    if unknown:
+        raise DDFFInputError(f"unknown override(s) {unknown} for get_condition; allowed: {list(_FIELDS)}")
+    return dataclasses.replace(CONDITIONS[name], **overrides)
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    """One row of Table IV (real galvano scanner), in SI units.
+
+    Attributes
+    ----------
+    condition : str
+        ``"C1"``, ``"C2"`` or ``"C3"``.
+    additive_ff : bool
+        Measured with the additive FF ``F_a`` (True) or without (False).
+    rms_motor_rad, rms_mirror_rad : float
+        RMS of ``Y_r - y`` over the window, in rad.
+    settling_motor_s, settling_mirror_s : float
+        Settling time into +-13.2 urad counted from ``t = 0``, in s.
+    """
+
+    condition: str
+    additive_ff: bool
+    rms_motor_rad: float
+    rms_mirror_rad: float
+    settling_motor_s: float
+    settling_mirror_s: float
+
+
+def _row(
+    cond: str, with_fa: bool, rms_mot: float, rms_mir: float, st_mot: float, st_mir: float
+) -> PaperResult:
+    # Table IV is printed in urad and ms
+    return PaperResult(cond, with_fa, rms_mot * 1e-6, rms_mir * 1e-6, st_mot * 1e-3, st_mir * 1e-3)
+
+
+#: Table IV, keyed by ``(condition, additive_ff)``.
+PAPER_TABLE4: MappingProxyType[tuple[str, bool], PaperResult] = MappingProxyType(
+    {
+        (r.condition, r.additive_ff): r
+        for r in (
+            _row("C1", False, 8.84, 8.65, 0.98, 0.90),
+            _row("C1", True, 3.49, 3.92, 0.42, 0.44),
+            _row("C2", False, 5.27, 6.06, 0.90, 0.94),
+            _row("C2", True, 2.24, 3.08, 0.60, 0.62),
+            _row("C3", False, 10.20, 11.20, 1.14, 1.14),
+            _row("C3", True, 2.60, 3.13, 0.70, 0.70),
+        )
+    }
+)

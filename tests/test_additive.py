@@ -1,0 +1,198 @@
+"""Data-driven additive FF design, Sect. III: exactness, oracle, constraint, errors."""
+
+import control
+import numpy as np
+import pytest
+
+from _truth import lifted, simulate_loop_mp, smooth_move
+from ddff import DDFFInputError, ModalPlant, Mode, RankDeficientError, SampleTimeError, UnstableLoopError
+from ddff.additive import design_additive_ff
+from ddff.feedback import default_feedback
+
+DT = 20e-6
+WINDOW = (24, 124)
+MODEL = ModalPlant().discretize(DT)
+C = default_feedback(DT)
+# a "true" plant 2-5 % off the model in every parameter (integer+thiran: strictly proper)
+TRUE = ModalPlant(
+    ksa_nm_per_v=3e-3 * 1.03,
+    dead_time_s=29.49e-6 * 1.04,
+    modes=(Mode(2925 * 1.02, 6.77e-3 * 1.05, 0.40 * 0.96), Mode(6053 * 0.98, 8.23e-3 * 1.03, -1.54 * 1.03)),
+).discretize(DT)
+U_MFF = smooth_move(24, 200, DT)
+
+
+@pytest.fixture(scope="module")
+def run0():
+    return simulate_loop_mp(TRUE.full, C, MODEL, U_MFF)
+
+
+def _max_pred_error(design, fa_params):
+    """max |y_hat - y| / stroke, y from a 60-digit simulation of the loop with F_a."""
+    r, _, y = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, design.basis.filter(fa_params, DT))
+    m_ed = design.window[1]
+    return np.max(np.abs(design.predict(fa_params) - y[: m_ed + 1])) / abs(r[-1]), (r, y)
+
+
+@pytest.mark.parametrize("basis", ["fir", "difference"])
+def test_prediction_is_exact_for_linear_plant(run0, basis):
+    r, _, y = run0
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, basis=basis)
+    # exact up to rounding: the FIR taps are ~1e8 and alternate, so double precision
+    # leaves ~1e-11 of the stroke; 1e-9 is the acceptance bound
+    err, _ = _max_pred_error(d, d.rho)
+    assert err <= 1e-9
+    assert d.predicted_rms < 0.5 * d.measured_rms
+
+
+def test_prediction_exact_with_rho0_and_redesign_recovers_optimum(run0):
+    r, _, y = run0
+    d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    rho0 = 0.1 * d0.rho
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    d1 = design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
+    np.testing.assert_allclose(d1.predict(rho0), y1[:125], rtol=0, atol=1e-12 * abs(r[-1]))
+    err, _ = _max_pred_error(d1, d1.rho)
+    assert err <= 1e-9
+    # the optimum is a property of the plant, not of the run: same rho* from either run
+    np.testing.assert_allclose(d1.rho, d0.rho, rtol=1e-8)
+
+
+def test_rho0_whose_inverse_is_unstable_is_reported(run0):
+    r, _, y = run0
+    d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    with pytest.raises(UnstableLoopError, match="rho0"):
+        design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, rho0=0.8 * d0.rho)
+
+
+def test_constraint_and_fir_difference_equivalence(run0):
+    r, _, y = run0
+    fir = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    dif = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, basis="difference")
+    assert abs(fir.rho.sum()) <= 1e-9 * np.max(np.abs(fir.rho))
+    assert dif.rho[0] == 0.0 or abs(dif.rho[0]) <= 1e-9 * np.max(np.abs(dif.rho))
+    # same span, same constraint -> same filter; agreement limited by cond ~3.5e5 of FIR
+    np.testing.assert_allclose(dif.fir_coefficients, fir.rho, rtol=1e-6, atol=1e-6 * np.max(np.abs(fir.rho)))
+    assert dif.condition_number < 1e3 < fir.condition_number
+    assert fir.condition_number_normal > 1e13  # NOTES.md: cond(W^T W) ~ 1e15 at N = 7
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_matches_dense_lifted_oracle(run0, order):
+    """Brute force eqs. (7)-(20): lifted Toeplitz matrices, y_S by a dense solve, the
+    Lagrange solution with explicit inverses. The oracle is well conditioned for
+    N <= 3 (cond(W^T W) <= 6e7), so it is trusted to ~1e-8 there."""
+    r, _, y = run0
+    n = WINDOW[1] + 1
+    pf, pn, cl = lifted(MODEL.full, n), lifted(MODEL.delay_free, n), lifted(C, n)
+    y0 = y[:n]
+    y_s = pn @ np.linalg.solve(np.eye(n) + cl @ pf, y0)  # eq. (10)
+    q = np.column_stack([np.r_[np.zeros(i), y_s[: n - i]] for i in range(order + 1)])  # eq. (11)
+    v = np.zeros((n, n))
+    v[WINDOW[0] :, WINDOW[0] :] = np.eye(n - WINDOW[0])  # eq. (13)
+    w = v @ q
+    hi = np.linalg.inv(w.T @ w)
+    sig = np.ones((1, order + 1))
+    e0 = r[:n] - y0
+    rho_ls = hi @ w.T @ v @ e0
+    rho = rho_ls - hi @ sig.T @ np.linalg.solve(sig @ hi @ sig.T, sig @ rho_ls)  # eq. (20), corrected
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, order=order)
+    np.testing.assert_allclose(d.rho, rho.ravel(), rtol=1e-6, atol=1e-6 * np.max(np.abs(rho)))
+    np.testing.assert_allclose(d.y_s, y_s, rtol=0, atol=1e-6 * np.max(np.abs(y_s)))
+
+
+def test_python_control_objects_give_the_same_design(run0):
+    r, _, y = run0
+    ours = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    theirs = design_additive_ff(
+        r,
+        y,
+        model=MODEL.full.to_control(),
+        model_delay_free=MODEL.delay_free.to_control(),
+        controller=control.ss(C.to_control()),
+        window=WINDOW,
+    )
+    np.testing.assert_allclose(theirs.rho, ours.rho, rtol=1e-5)
+    assert isinstance(ours.to_control(), control.TransferFunction)
+
+
+def test_u_aff_and_predict_shapes(run0):
+    r, rp, y = run0
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    np.testing.assert_allclose(d.u_aff(rp), np.convolve(d.rho, rp)[: rp.size], atol=1e-9 * np.max(np.abs(rp)))
+    assert d.predict().shape == (125,) and d.q.shape == (125, 8)
+    np.testing.assert_allclose(d.predict(d.rho0), y[:125])
+    assert "condition number" in str(d)
+
+
+def test_linear_memory_no_square_matrix():
+    """M = 200,000: an (M+1)^2 matrix would need 320 GB; the design must stay O(M N)."""
+    import tracemalloc
+
+    m = 200_000
+    rng = np.random.default_rng(0)
+    y = np.cumsum(rng.standard_normal(m)) * 1e-9
+    r = y + 1e-9 * rng.standard_normal(m)
+    tracemalloc.start()
+    design_additive_ff(r, y, model=MODEL, controller=C, window=(10, m - 1))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 40 * 8 * m * 8  # a few dozen copies of the M x (N+1) matrix at most
+
+
+class TestBadInput:
+    def _ok(self):
+        return U_MFF.copy(), U_MFF.copy() * 0.5 + 1e-6
+
+    def _call(self, r, y, **kw):
+        args = dict(model=MODEL, controller=C, window=WINDOW)
+        args.update(kw)
+        return design_additive_ff(r, y, **args)
+
+    @pytest.mark.parametrize("bad", [np.nan, np.inf])
+    def test_non_finite(self, bad):
+        r, y = self._ok()
+        y[50] = bad
+        with pytest.raises(DDFFInputError, match="y_mot must be finite"):
+            self._call(r, y)
+
+    def test_length_mismatch(self):
+        r, y = self._ok()
+        with pytest.raises(DDFFInputError, match="same length"):
+            self._call(r, y[:-1])
+
+    @pytest.mark.parametrize(
+        "window, match",
+        [
+            ((24, 500), "outside the data"),
+            ((50, 50), "M_st < M_ed"),
+            ((24, 28), "fewer than"),
+            ((-1, 40), "M_st"),
+        ],
+    )
+    def test_window(self, window, match):
+        r, y = self._ok()
+        with pytest.raises(DDFFInputError, match=match):
+            self._call(r, y, window=window)
+
+    def test_sample_time_mismatch(self):
+        r, y = self._ok()
+        with pytest.raises(SampleTimeError, match="controller"):
+            self._call(r, y, controller=control.tf([1.0], [1.0, -0.5], 1e-4))
+
+    def test_unstable_nominal_loop(self):
+        r, y = self._ok()
+        with pytest.raises(UnstableLoopError, match="nominal loop"):
+            self._call(r, y, controller=C * 20.0)
+
+    def test_rank_deficient(self):
+        r, _ = self._ok()
+        with pytest.raises(RankDeficientError, match="rank deficient"):
+            self._call(r, np.zeros_like(r))
+
+    def test_rho0_length_and_missing_delay_free(self):
+        r, y = self._ok()
+        with pytest.raises(DDFFInputError, match="rho0"):
+            self._call(r, y, rho0=[1.0, -1.0])
+        with pytest.raises(DDFFInputError, match="model_delay_free"):
+            self._call(r, y, model=MODEL.full)

@@ -1,0 +1,108 @@
+"""DiscreteTF / DelayedSystem: alignment, interop with python-control, errors."""
+
+import control
+import numpy as np
+import pytest
+from scipy import signal
+
+from ddff import DDFFInputError, DelayedSystem, DiscreteTF, SampleTimeError, as_discrete_tf, split_dead_time
+from ddff.plant import ModalPlant
+
+DT = 20e-6
+
+
+def assert_close(a, b, tol=1e-7):
+    """Pointwise relative agreement. Evaluating the degree-8 denominator near z = 1
+    (the rigid-body double pole) cancels: relative error ~ eps * |den|_1 / |den(e^jwT)|
+    ~ 1e-16 * 100 / (w T)^2 = 6e-9 at 10 Hz, so 1e-7 leaves a margin of 10."""
+    np.testing.assert_allclose(a, b, rtol=tol)
+
+
+def test_filter_alignment_matches_lfilter_and_delay():
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal(50)
+    g = DiscreteTF([0.0, 0.0, 0.3, -0.1], [1.0, -0.5, 0.06], DT)
+    # scipy.signal.lfilter uses the same z^-1 convention: exact agreement expected
+    np.testing.assert_allclose(g.filter(x), signal.lfilter(g.num, g.den, x), rtol=0, atol=1e-15)
+    assert g.delay_samples == 2
+    assert np.all(g.filter(x)[:2] == 0.0)
+
+
+def test_sos_path_matches_lfilter_for_stable_high_order():
+    # product of well-damped sections: both forms are accurate, agreement to 1e-12
+    g = DiscreteTF([1.0], [1.0, -0.5], DT)
+    for p in (0.6, 0.7, 0.8):
+        g = g * DiscreteTF([0.2, 0.1], np.poly([p * np.exp(0.3j), p * np.exp(-0.3j)]).real, DT)
+    x = np.random.default_rng(1).standard_normal(300)
+    np.testing.assert_allclose(g.filter(x), signal.lfilter(g.num, g.den, x), atol=1e-12)
+
+
+def test_roundtrip_control_freqresp():
+    plant = ModalPlant().discretize(DT).full
+    sys_c = plant.to_control()
+    f = np.array([10.0, 500.0, 2925.0, 6053.0, 20000.0])
+    # python-control evaluates the same rational function independently
+    ref = sys_c(np.exp(2j * np.pi * f * DT))
+    assert_close(plant.freqresp(f), ref)
+    back = as_discrete_tf(sys_c, dt=DT)
+    assert_close(back.freqresp(f), plant.freqresp(f))
+    # a StateSpace converts too
+    ss = control.tf2ss(control.tf([0.5, 0.1], [1.0, -0.3], DT))
+    g = as_discrete_tf(ss)
+    np.testing.assert_allclose(
+        g.freqresp(f), control.tf([0.5, 0.1], [1.0, -0.3], DT)(np.exp(2j * np.pi * f * DT))
+    )
+
+
+def test_control_strictly_proper_alignment():
+    # 1/(z - 0.5) = z^-1 / (1 - 0.5 z^-1): one sample of delay
+    g = as_discrete_tf(control.tf([1.0], [1.0, -0.5], DT))
+    assert g.delay_samples == 1
+    np.testing.assert_allclose(g.impulse(4), [0.0, 1.0, 0.5, 0.25])
+
+
+@pytest.mark.parametrize(
+    "sys, match",
+    [
+        (control.tf([1.0], [1.0, 1.0]), "continuous"),
+        (control.tf([1.0], [1.0, 0.5], True), "unspecified"),
+        (control.tf([1.0], [1.0, 0.5], 1e-4), "sample time"),
+        (control.tf([1.0, 0.0, 0.0], [1.0, 0.5], DT), "improper"),
+        ("not a system", "must be"),
+    ],
+)
+def test_conversion_errors(sys, match):
+    with pytest.raises(DDFFInputError, match=match):
+        as_discrete_tf(sys, dt=DT, name="controller")
+
+
+def test_sample_time_error_is_value_error_naming_argument():
+    with pytest.raises(ValueError, match="controller"):
+        as_discrete_tf(control.tf([1.0], [1.0, 0.5], 1e-4), dt=DT, name="controller")
+    with pytest.raises(SampleTimeError):
+        DiscreteTF([1.0], [1.0], DT) * DiscreteTF([1.0], [1.0], 2 * DT)
+
+
+def test_bad_coefficients():
+    with pytest.raises(DDFFInputError, match="den"):
+        DiscreteTF([1.0], [0.0, 1.0], DT)
+    with pytest.raises(DDFFInputError, match="num"):
+        DiscreteTF([np.nan], [1.0], DT)
+    with pytest.raises(DDFFInputError, match="dt"):
+        DiscreteTF([1.0], [1.0], -1.0)
+
+
+def test_delayed_system_consistency_and_split():
+    model = ModalPlant().discretize(DT)
+    f = np.geomspace(10, 20000, 50)
+    assert_close(model.full.freqresp(f), model.delay_free.freqresp(f) * model.dead_time.freqresp(f))
+    again = split_dead_time(model.full, model.delay_free)
+    np.testing.assert_allclose(again.dead_time.freqresp(f), model.dead_time.freqresp(f), rtol=1e-9)
+    other_gain = ModalPlant(inertia_kgm2=2e-6).discretize(DT).delay_free
+    with pytest.raises(DDFFInputError, match="pure dead time"):
+        split_dead_time(model.full, other_gain)
+    other_modes = ModalPlant(modes=ModalPlant().modes[:1]).discretize(DT).delay_free
+    with pytest.raises(DDFFInputError, match="inconsistent"):
+        split_dead_time(model.full, other_modes)
+    with pytest.raises(DDFFInputError, match="unit DC gain"):
+        DelayedSystem(model.delay_free, DiscreteTF([0.0, 2.0], [1.0], DT))
