@@ -1,12 +1,14 @@
 """Data-driven additive FF design, Sect. III: exactness, oracle, constraint, errors."""
 
+import warnings
+
 import control
 import numpy as np
 import pytest
 
 from _truth import lifted, simulate_loop_mp, smooth_move
 from ddff import DDFFInputError, ModalPlant, Mode, RankDeficientError, SampleTimeError, UnstableLoopError
-from ddff.additive import design_additive_ff
+from ddff.additive import PredictionAccuracyWarning, design_additive_ff, prediction_filter
 from ddff.feedback import default_feedback
 
 DT = 20e-6
@@ -58,11 +60,32 @@ def test_prediction_exact_with_rho0_and_redesign_recovers_optimum(run0):
     np.testing.assert_allclose(d1.rho, d0.rho, rtol=1e-8)
 
 
-def test_rho0_whose_inverse_is_unstable_is_reported(run0):
+@pytest.mark.parametrize("scale", [0.8, 1.0])
+def test_non_minimum_phase_rho0_uses_the_bounded_inverse(run0, scale):
+    """With rho0 = 0.8 rho* or rho*, I + C P~ + F_a(rho0) P~' has zeros outside the
+    unit circle (radius ~1.3-1.4): its causal inverse would grow ~1e19 over the record.
+    The anti-causal treatment keeps the prediction exact; the 75 samples recorded after
+    M_ed leave an end effect of ~1.34^-75 = 3e-10 of the tail's deviation."""
     r, _, y = run0
     d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
-    with pytest.raises(UnstableLoopError, match="rho0"):
-        design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, rho0=0.8 * d0.rho)
+    rho0 = scale * d0.rho
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PredictionAccuracyWarning)
+        d1 = design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
+    assert np.any(np.abs(prediction_filter(MODEL, C, d0.basis.filter(rho0, DT)).poles()) > 1.2)
+    err, _ = _max_pred_error(d1, d1.rho)
+    assert err <= 1e-9
+    np.testing.assert_allclose(d1.rho, d0.rho, rtol=1e-8)
+
+
+def test_short_tail_after_window_is_warned(run0):
+    r, _, y = run0
+    d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    rho0 = 0.3 * d0.rho  # zero radius ~1.04: the backward recursion decays slowly
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    with pytest.warns(PredictionAccuracyWarning, match="samples after M_ed"):
+        design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
 
 
 def test_constraint_and_fir_difference_equivalence(run0):

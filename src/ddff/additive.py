@@ -21,17 +21,26 @@ matrix is ever formed.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import signal
 
 from ._checks import as_signal, integer
 from .basis import Basis, as_basis
 from .errors import DDFFInputError, RankDeficientError, UnstableLoopError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
 
-__all__ = ["AdditiveFFDesign", "design_additive_ff", "prediction_filter", "RANK_TOL"]
+__all__ = [
+    "AdditiveFFDesign",
+    "PredictionAccuracyWarning",
+    "apply_prediction_filter",
+    "design_additive_ff",
+    "prediction_filter",
+    "RANK_TOL",
+]
 
 #: Problems whose equilibrated least-squares matrix has a condition number above this
 #: are rejected as rank deficient (double precision leaves < 3 significant digits).
@@ -212,8 +221,72 @@ def prediction_filter(
         exact_rational([[np.ones(1)]], nominal, model.dt), "the nominal loop 1 + C P~ (controller with model)"
     )
     out = exact_rational([[bn, ac, ad, af]], [[ac, an, ad, af], [bc, bn, bd, af], [bf, bn, ac, ad]], model.dt)
-    _check_stable(out, "I + C P~ + F_a(rho0) P~' (the operator the prediction inverts for rho0)")
+    p = out.poles()
+    if p.size and np.min(np.abs(np.abs(p) - 1.0)) < _UNIT_CIRCLE_GAP:
+        raise UnstableLoopError(
+            "I + C P~ + F_a(rho0) P~' (the operator the prediction inverts for rho0) has a zero on "
+            f"the unit circle (|z| = {np.abs(p)[np.argmin(np.abs(np.abs(p) - 1.0))]:.9f}); "
+            "the prediction is not defined for this rho0"
+        )
     return out
+
+
+#: Poles closer than this to |z| = 1 make the inversion of eq. (10) ill-posed.
+_UNIT_CIRCLE_GAP = 1e-6
+#: Largest acceptable end effect of the anti-causal part (see apply_prediction_filter).
+_TAIL_TOL = 1e-6
+
+
+class PredictionAccuracyWarning(UserWarning):
+    """The record after M_ed is too short for the anti-causal part of eq. (10)."""
+
+
+def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:
+    """``y_S`` over t = 0..M_ed: causal for stable poles, anti-causal for unstable ones.
+
+    With ``rho0 != 0`` the operator ``I + C P~ + F_a(rho0) P~'`` can be non-minimum
+    phase; its causal inverse then grows without bound and amplifies rounding and
+    noise. The bounded (two-sided) inverse is the same signal for data that start at
+    rest and end settled, so poles outside the unit circle are run backwards in time
+    from the end of the record, started in steady state for its last value. Its
+    error at M_ed is about ``|p|^-(len(y0) - 1 - M_ed)`` times how far the record's
+    tail is from constant; a :class:`PredictionAccuracyWarning` says when that
+    exceeds 1e-6.
+    """
+    poles = filt.poles()
+    outside = poles[np.abs(poles) > 1.0]
+    if outside.size == 0:
+        return filt._filter_unchecked(y0)[: m_ed + 1]
+    tail = y0.size - 1 - m_ed
+    decay = float(np.min(np.abs(outside)) ** (-tail))
+    if decay > _TAIL_TOL:
+        need = int(np.ceil(np.log(1.0 / _TAIL_TOL) / np.log(np.min(np.abs(outside)))))
+        warnings.warn(
+            f"rho0 makes the prediction operator non-minimum phase (zero radius "
+            f"{np.min(np.abs(outside)):.4f}); the {tail} samples recorded after M_ed leave an end "
+            f"effect of {decay:.1e}: record at least {need} samples after M_ed",
+            PredictionAccuracyWarning,
+            stacklevel=3,
+        )
+    inside = poles[np.abs(poles) < 1.0]
+    d = filt.delay_samples
+    b = filt.num[d:]
+    zeros = filt.zeros()
+    # anti-causal part 1 / prod(1 - p z^-1) over the poles outside the unit circle
+    du = np.real(np.poly(outside))  # coefficients of prod(1 - p z^-1) in z^-1
+    num_rev = np.r_[np.zeros(du.size - 1), 1.0]
+    den_rev = du[::-1]
+    x = y0[::-1]
+    zi = signal.lfilter_zi(num_rev, den_rev) * x[0]
+    v = signal.lfilter(num_rev, den_rev, x, zi=zi)[0][::-1]
+    # causal part: the zeros and the stable poles; zpk2sos realises
+    # k prod(1 - z_i z^-1) / prod(1 - p_i z^-1) whatever the degrees
+    gain = b[0] / filt.den[0]
+    sos = signal.zpk2sos(zeros, inside, gain)
+    y = signal.sosfilt(sos, v)
+    if d:
+        y = np.r_[np.zeros(d), y[: y.size - d]]
+    return y[: m_ed + 1]
 
 
 def _check_stable(sys: DiscreteTF, what: str) -> None:
@@ -355,9 +428,9 @@ def design_additive_ff(
     m_st, m_ed = _window(window, r_arr.size, psi.size)
     p0 = np.zeros(psi.size) if rho0 is None else _as_rho("rho0", rho0, psi.size)
 
-    r_arr, y_arr = r_arr[: m_ed + 1], y_arr[: m_ed + 1]
     fa0 = psi.filter(p0, delayed.dt) if np.any(p0) else None
-    y_s = prediction_filter(delayed, c, fa0).filter(y_arr, name="y_mot")
+    y_s = apply_prediction_filter(prediction_filter(delayed, c, fa0), y_arr, m_ed)
+    r_arr, y_arr = r_arr[: m_ed + 1], y_arr[: m_ed + 1]
     q = psi.apply(y_s)
 
     w = q[m_st:]

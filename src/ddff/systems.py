@@ -114,7 +114,10 @@ class DiscreteTF:
         return np.roots(self.den) if self.den.size > 1 else np.zeros(0, complex)
 
     def zeros(self) -> np.ndarray:
-        """Finite nonzero-degree zeros in the z-plane (delay zeros at infinity excluded)."""
+        """Zeros in the z-plane, delay zeros excluded (high-precision when cached)."""
+        cached = self.__dict__.get("_zeros_cache")
+        if cached is not None:
+            return cached
         b = self.num[self.delay_samples :]
         return np.roots(b) if b.size > 1 else np.zeros(0, complex)
 
@@ -243,6 +246,7 @@ def exact_rational(
     poles = roots_z(den_exact)
     gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
     object.__setattr__(out, "_poles_cache", poles)
+    object.__setattr__(out, "_zeros_cache", zeros)
     if gain == 0.0:
         return out
     object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
