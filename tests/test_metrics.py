@@ -186,3 +186,14 @@ def test_evaluate_negative_stroke():
 def test_evaluate_bad_input(args, match):
     with pytest.raises(DDFFInputError, match=match):
         evaluate(*args)
+
+
+def test_error_spectrum_finds_a_known_tone():
+    from ddff.metrics import error_spectrum
+
+    dt = 20e-6
+    t = np.arange(4000) * dt
+    e = 1e-6 * np.sin(2 * np.pi * 800.0 * t) * np.exp(-t / 2e-3)
+    peak, share = error_spectrum(e, dt=dt)
+    assert abs(peak - 800.0) < 10.0  # FFT bin 6.1 Hz; damping widens the peak slightly
+    assert share > 0.8

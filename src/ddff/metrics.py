@@ -257,3 +257,27 @@ def evaluate(
         band_rad=band,
         window=(start, end),
     )
+
+
+def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: float = 100.0) -> tuple[float, float]:
+    """Peak frequency of ``|E(f)|^2`` above ``fmin_hz`` and the share of energy in 0.5-1.2 kHz.
+
+    The error's final value is removed first (the spectrum of the transient). Used to
+    compare with Sect. IV-C, where the paper finds the error "mainly between 500 Hz
+    and 1.2 kHz".
+
+    Returns
+    -------
+    peak_hz : float
+    band_share : float
+        Fraction of the energy above ``fmin_hz`` that lies in 500-1200 Hz.
+    """
+    e = as_signal("error", error)
+    spec = np.abs(np.fft.rfft(e - e[-1], max(n_fft, e.size))) ** 2
+    f = np.fft.rfftfreq(max(n_fft, e.size), positive_float("dt", dt))
+    keep = f >= fmin_hz
+    total = float(spec[keep].sum())
+    if total == 0.0:
+        return math.nan, math.nan
+    band = (f >= 500.0) & (f <= 1200.0)
+    return float(f[keep][np.argmax(spec[keep])]), float(spec[band].sum() / total)
