@@ -1,0 +1,44 @@
+"""Shared pieces of the command-line tools (private)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["CLIError", "output_dir", "output_file"]
+
+
+class CLIError(Exception):
+    """An error the CLI reports as one line (no traceback) with exit code 2."""
+
+
+def output_dir(path: str, *, flag: str = "--out") -> Path:
+    """Create ``path`` if needed and check it is writable."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CLIError(f"{flag} {path}: cannot create directory ({exc.strerror})") from exc
+    probe = out / ".ddff-write-test"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise CLIError(f"{flag} {path}: directory is not writable ({exc.strerror})") from exc
+    return out
+
+
+def output_file(path: str, *, flag: str = "--out") -> Path:
+    """Check that the file ``path`` can be written (its directory exists and is writable)."""
+    out = Path(path)
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise CLIError(f"{flag} {path}: directory {parent} does not exist")
+    if out.is_dir():
+        raise CLIError(f"{flag} {path}: is a directory, expected a file name")
+    probe = parent / f".{out.name}.ddff-write-test"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise CLIError(f"{flag} {path}: cannot write in {parent} ({exc.strerror})") from exc
+    return out

@@ -1,0 +1,243 @@
+"""Real-machine path: config, data files, simulate -> design -> export round trip, errors."""
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import tomllib
+from scipy.io import savemat
+
+from ddff.cli import main
+from ddff.config import TEMPLATE, ConfigError, load_config, parse_config
+from ddff.data import load_run
+from ddff.errors import DDFFInputError
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    d = tmp_path_factory.mktemp("axis")
+    assert main(["init", str(d / "axis.toml")]) == 0
+    assert (
+        main(
+            ["simulate", "--config", str(d / "axis.toml"), "--condition", "C3", "--out", str(d / "run0.csv")]
+        )
+        == 0
+    )
+    args = ["design", "--config", str(d / "axis.toml"), "--data", str(d / "run0.csv"), "--condition", "C3"]
+    assert main([*args, "--out", str(d / "fa.json")]) == 0
+    return d
+
+
+def test_template_is_the_paper_axis_and_round_trips(tmp_path):
+    cfg = parse_config(tomllib.loads(TEMPLATE))
+    assert cfg.dt == 20e-6 and cfg.plant.modes[0].coefficient == 0.40
+    assert set(cfg.conditions) == {"C1", "C2", "C3"} and cfg.conditions["C3"].window == (36, 136)
+    from ddff.config import config_to_toml
+
+    again = parse_config(tomllib.loads(config_to_toml(cfg)))
+    assert again.plant == cfg.plant and again.feedback == cfg.feedback and again.conditions == cfg.conditions
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (("dt_s = 20e-6", "dt_s = 20e-6\nspeed = 3"), "axis.speed: unknown key"),
+        (("damping = 6.77e-3", 'damping = "low"'), r"plant.modes\[0\].damping: expected"),
+        (("inertia_kgm2 = 1.62e-6", ""), "plant.inertia_kgm2: missing required value"),
+        (('basis = "fir"', 'basis = "chebyshev"'), "design.basis"),
+        (("settling_samples = 24", "settling_samples = 2.5"), "conditions.C1.settling_samples: expected int"),
+        (("seed = 0", "seed = 0\nwarp_drive = 1.0"), "twin.warp_drive: unknown key"),
+    ],
+)
+def test_config_errors_name_the_key(edit, match):
+    text = TEMPLATE.replace(*edit, 1)
+    with pytest.raises(ConfigError, match=match):
+        parse_config(tomllib.loads(text))
+
+
+def test_data_formats_agree(work, tmp_path):
+    run = load_run(work / "run0.csv", dt=20e-6)
+    assert {"r", "y_mot", "r_prime", "u_mff", "u", "y_mir", "t"} <= set(run.signals)
+    np.savez(tmp_path / "run.npz", **{k: v for k, v in run.signals.items() if k != "t"})
+    savemat(tmp_path / "run.mat", {k: v for k, v in run.signals.items()})
+    for f in ("run.npz", "run.mat"):
+        other = load_run(tmp_path / f, dt=20e-6)
+        np.testing.assert_array_equal(other["y_mot"], run["y_mot"])
+
+
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda t: t.replace("y_mot", "y_motor", 1), "missing required column 'y_mot'"),
+        (lambda t: _nan_line(t), "not finite"),
+        (lambda t: "\n".join(t.splitlines()[:-1] + [t.splitlines()[-1] + ",1"]), "fields"),
+    ],
+)
+def test_bad_data_files(work, tmp_path, mutate, match):
+    text = (work / "run0.csv").read_text()
+    bad = tmp_path / "bad.csv"
+    bad.write_text(mutate(text))
+    with pytest.raises(DDFFInputError, match=match):
+        load_run(bad, dt=20e-6)
+
+
+def _nan_line(text):
+    lines = text.splitlines()
+    header_at = next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
+    fields = lines[header_at + 5].split(",")
+    fields[-1] = "nan"
+    lines[header_at + 5] = ",".join(fields)
+    return "\n".join(lines) + "\n"
+
+
+def test_t_column_checked_against_config(work, tmp_path):
+    with pytest.raises(DDFFInputError, match="sample time"):
+        load_run(work / "run0.csv", dt=10e-6)
+
+
+def test_design_json_contents(work):
+    doc = json.loads((work / "fa.json").read_text())
+    assert len(doc["rho"]) == 8 and doc["window"] == [36, 136]
+    assert doc["predicted_rms_rad"] < doc["measured_rms_rad"]
+    for key in ("predicted_settling_s", "condition_number", "peak_u_aff_v", "provenance"):
+        assert doc[key] is not None
+    assert abs(sum(doc["fir_taps"])) <= 1e-9 * max(abs(v) for v in doc["fir_taps"])
+
+
+def test_simulated_run_with_fa_meets_the_prediction(work):
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                str(work / "axis.toml"),
+                "--condition",
+                "C3",
+                "--fa",
+                str(work / "fa.json"),
+                "--out",
+                str(work / "run1.csv"),
+            ]
+        )
+        == 0
+    )
+    cfg = load_config(work / "axis.toml")
+    cond = cfg.condition("C3")
+    before = cond.evaluate(load_run(work / "run0.csv", dt=cfg.dt)["y_mot"])
+    after = cond.evaluate(load_run(work / "run1.csv", dt=cfg.dt)["y_mot"])
+    predicted = json.loads((work / "fa.json").read_text())["predicted_rms_rad"]
+    assert after.rms_rad < 0.5 * before.rms_rad and after.meets_spec
+    assert abs(after.rms_rad - predicted) < 0.5 * predicted
+
+
+@pytest.mark.parametrize("fmt", ["json", "csv", "c"])
+def test_export(work, fmt):
+    out = work / f"fa.{fmt if fmt != 'c' else 'h'}"
+    assert main(["export", str(work / "fa.json"), "--format", fmt, "--out", str(out)]) == 0
+    text = out.read_text()
+    taps = json.loads((work / "fa.json").read_text())["fir_taps"]
+    if fmt == "c":
+        assert "DDFF_FA_N 7" in text and "DDFF_FA_TS_S 2e-05" in text and "run0.csv" in text
+        assert repr(taps[0]) in text
+    elif fmt == "csv":
+        assert text.splitlines()[1] == "k,fir_tap_v_per_rad,rho"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_c_header_compiles_and_taps_are_exact(work, tmp_path):
+    header = work / "fa.h"
+    assert main(["export", str(work / "fa.json"), "--format", "c", "--out", str(header)]) == 0
+    src = tmp_path / "use.c"
+    src.write_text(
+        f'#include "{header}"\n#include <stdio.h>\nint main(void){{for(int k=0;k<DDFF_FA_NTAPS;k++)'
+        'printf("%.17g %.17g\\n", ddff_fa_taps_f64[k], (double)ddff_fa_taps_f32[k]);return 0;}\n'
+    )
+    subprocess.run(
+        [
+            "cc",
+            "-c",
+            "-Wall",
+            "-Werror",
+            "-Wno-unused-const-variable",
+            "-x",
+            "c",
+            str(header),
+            "-o",
+            str(tmp_path / "h.o"),
+        ],
+        check=True,
+    )
+    subprocess.run(["cc", "-Wall", "-o", str(tmp_path / "use"), str(src)], check=True)
+    out = subprocess.run([str(tmp_path / "use")], capture_output=True, text=True, check=True).stdout.split()
+    taps = json.loads((work / "fa.json").read_text())["fir_taps"]
+    np.testing.assert_array_equal(np.array(out[0::2], float), taps)  # doubles are bit-exact
+    np.testing.assert_array_equal(np.array(out[1::2], float), np.float32(taps).astype(float))
+
+
+def _run_cli(args, capsys):
+    code = main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (
+            [
+                "design",
+                "--config",
+                "{d}/axis.toml",
+                "--data",
+                "{d}/missing.csv",
+                "--condition",
+                "C3",
+                "--out",
+                "{d}/o.json",
+            ],
+            "not found",
+        ),
+        (
+            ["design", "--config", "{d}/nope.toml", "--data", "{d}/run0.csv", "--out", "{d}/o.json"],
+            "not found",
+        ),
+        (
+            [
+                "design",
+                "--config",
+                "{d}/axis.toml",
+                "--data",
+                "{d}/run0.csv",
+                "--window",
+                "36:9999",
+                "--out",
+                "{d}/o.json",
+            ],
+            "outside the data",
+        ),
+        (
+            [
+                "design",
+                "--config",
+                "{d}/axis.toml",
+                "--data",
+                "{d}/run0.csv",
+                "--condition",
+                "C3",
+                "--out",
+                "/nonexistent/dir/o.json",
+            ],
+            "--out",
+        ),
+        (["simulate", "--config", "{d}/axis.toml", "--condition", "C9", "--out", "{d}/o.csv"], "C9"),
+        (["export", "{d}/run0.csv", "--format", "c", "--out", "{d}/o.h"], "FA file"),
+    ],
+)
+def test_bad_input_one_line_no_output(work, capsys, args, match):
+    args = [a.format(d=work) for a in args]
+    code, err = _run_cli(args, capsys)
+    assert code != 0 and len(err) == 1 and match in err[0] and "Traceback" not in err[0]
+    assert not (work / "o.json").exists() and not (work / "o.csv").exists() and not (work / "o.h").exists()
+    assert not list(work.glob(".*.tmp"))
