@@ -19,24 +19,52 @@ Conditions and metrics, Sect. II-B, Tables I, III, IV
     peak_error_after, SETTLING_BAND_RAD
 Data-driven additive FF, Sect. III
     design_additive_ff, AdditiveFFDesign, fir_basis, difference_basis, custom_basis, Basis
+Digital twin and the loop of Fig. 3
+    GalvoTwin, TwinParams, twin_deviations, simulate_loop, LoopRun, closed_loop_ss
+The experiment, Sect. IV
+    run_experiment, ExperimentSettings, ConditionResult
+A real machine: config, data, coefficients
+    load_config, AxisConfig, load_run, save_run, MeasuredRun, load_fa, FAFile
 Errors (all subclass ValueError)
     DDFFInputError, SampleTimeError, UnstableLoopError, RankDeficientError, ConfigError
 """
 
 from .additive import AdditiveFFDesign, design_additive_ff
 from .basis import Basis, custom_basis, difference_basis, fir_basis
+from .config import AxisConfig, load_config
+from .data import MeasuredRun, load_run, save_run
 from .deadbeat import DEFAULT_SHAPING_BANDS, Band, DeadbeatFF, deadbeat_ff, min_settling_samples
 from .errors import ConfigError, DDFFInputError, RankDeficientError, SampleTimeError, UnstableLoopError
+from .experiment import ConditionResult, ExperimentSettings, run_experiment
+from .fafile import FAFile, load_fa
 from .feedback import PID, FeedbackDesign, LoopMargins, Notch, default_feedback, loop_margins
+from .loop import LoopRun, closed_loop_ss, simulate_loop
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, peak_error_after, settling_time, window_rms
 from .metrics import evaluate as evaluate_positioning
 from .plant import ModalPlant, Mode, dead_time_filter, thiran
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
+from .twin import GalvoTwin, TwinParams, twin_deviations
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AxisConfig",
+    "ConditionResult",
+    "ExperimentSettings",
+    "FAFile",
+    "GalvoTwin",
+    "LoopRun",
+    "MeasuredRun",
+    "TwinParams",
+    "closed_loop_ss",
+    "load_config",
+    "load_fa",
+    "load_run",
+    "run_experiment",
+    "save_run",
+    "simulate_loop",
+    "twin_deviations",
     "AdditiveFFDesign",
     "Band",
     "Basis",

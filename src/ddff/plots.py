@@ -1,0 +1,242 @@
+"""The paper's figures (2, 4-11) from an experiment's results. matplotlib is imported
+inside the functions so the core imports fast. Angles are shown in urad or mrad."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .experiment import ConditionResult
+from .metrics import SETTLING_BAND_RAD
+
+__all__ = ["write_figures"]
+
+URAD = 1e6
+MS = 1e3
+COLORS = {"C1": "tab:blue", "C2": "tab:orange", "C3": "tab:green"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110})
+    return plt
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def _color(name: str) -> str:
+    return COLORS.get(name, "k")
+
+
+def fig2_frf(model: Any, twin: Any, path: Path) -> Path:
+    """Fig. 2: FRF of the design model vs the twin, u -> y_mot and u -> y_mir."""
+    plt = _plt()
+    f = np.geomspace(50, 20000, 1500)
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    curves = [
+        (twin.freqresp_motor(f), "twin u→y_mot", "tab:blue", "-"),
+        (twin.freqresp_mirror(f), "twin u→y_mir", "tab:purple", "-"),
+        (model.freqresp(f), "model P~ (Tustin)", "k", "--"),
+    ]
+    for h, label, col, ls in curves:
+        ax[0].semilogx(f, 20 * np.log10(np.abs(h)), ls, color=col, label=label, lw=1)
+        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(h))), ls, color=col, lw=1)
+    ax[0].set_ylabel("gain [dB rad/V]")
+    ax[1].set_ylabel("phase [deg]")
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[0].legend(loc="lower left")
+    ax[0].set_title("Fig. 2 — plant frequency response: model vs digital twin")
+    return _save(fig, path)
+
+
+def fig4_fm(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 4: gain of the model-based FF F_m(z) per condition."""
+    plt = _plt()
+    f = np.geomspace(50, 24000, 2000)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for res in results:
+        h = res.ff.freqresp(f)
+        ax.semilogx(
+            f,
+            20 * np.log10(np.abs(h) / np.abs(h[0])),
+            color=_color(res.condition.name),
+            label=res.condition.name,
+        )
+    for fr in (2925, 6053):
+        ax.axvline(fr, color="grey", ls=":", lw=1)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("gain re. 50 Hz [dB]")
+    ax.set_title("Fig. 4 — model-based FF F_m(z): notches at 2.9 and 6.0 kHz (dotted)")
+    ax.legend()
+    return _save(fig, path)
+
+
+def fig5_trajectories(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 5: position reference r and model-based FF input u_mff."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for res in results:
+        t = res.ff.time_s * MS
+        c = _color(res.condition.name)
+        ax[0].plot(t, res.ff.r * 1e3, color=c, label=res.condition.name)
+        ax[1].plot(t, res.ff.u_mff, color=c)
+        ax[0].axvline(res.condition.target_settling_s * MS, color=c, ls=":", lw=1)
+    ax[0].set_ylabel("r [mrad]")
+    ax[1].set_ylabel("u_mff [V]")
+    ax[1].set_xlabel("time [ms]")
+    ax[0].legend()
+    ax[0].set_title("Fig. 5 — deadbeat trajectories (dotted: target settling time)")
+    ax[1].set_xlim(0, 1.2)
+    return _save(fig, path)
+
+
+def _positions(results: Sequence[ConditionResult], path: Path, *, with_fa: bool, number: int) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(2, len(results), figsize=(3.6 * len(results), 5.5), squeeze=False)
+    for j, res in enumerate(results):
+        run = res.validation if with_fa else res.learning
+        c = res.condition
+        t = np.arange(run.y_mot.size) * c.dt * MS
+        ax[0, j].plot(t, run.y_mot * 1e3, label="y_mot")
+        ax[0, j].plot(t, run.y_mir * 1e3, label="y_mir", color="tab:purple", ls="--")
+        ax[0, j].set_title(f"{c.name}: stroke {c.stroke_rad * 1e3:g} mrad")
+        ax[0, j].set_ylabel("position [mrad]")
+        ax[1, j].plot(t, (c.stroke_rad - run.y_mot) * URAD, label="Y_r − y_mot")
+        ax[1, j].plot(t, (c.stroke_rad - run.y_mir) * URAD, label="Y_r − y_mir", color="tab:purple", ls="--")
+        band = SETTLING_BAND_RAD * URAD
+        ax[1, j].axhspan(-band, band, color="tab:green", alpha=0.12, label="±13.2 µrad")
+        for a in ax[:, j]:
+            a.axvline(c.target_settling_s * MS, color="red", ls=":", lw=1.2)
+        ax[1, j].set_ylim(-6 * band, 6 * band)
+        ax[1, j].set_xlim(0, t[-1])
+        ax[1, j].set_xlabel("time [ms]  (red: target settling time)")
+        ax[1, j].set_ylabel("error [µrad]")
+    ax[0, 0].legend(loc="lower right")
+    ax[1, 0].legend(loc="lower right", fontsize=7)
+    what = "with additive FF F_a" if with_fa else "model-based FF only"
+    fig.suptitle(f"Fig. {number} — positions and errors, {what}")
+    return _save(fig, path)
+
+
+def fig7_fa(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 7: frequency response of the designed F_a(z)."""
+    plt = _plt()
+    f = np.geomspace(50, 24000, 2000)
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for res in results:
+        h = res.design.filter.freqresp(f)
+        c = _color(res.condition.name)
+        ax[0].semilogx(f, 20 * np.log10(np.abs(h)), color=c, label=res.condition.name)
+        ax[1].semilogx(f, np.degrees(np.angle(h)), color=c)
+    ax[0].set_ylabel("gain [dB V/rad]")
+    ax[1].set_ylabel("phase [deg]")
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[0].legend()
+    ax[0].set_title("Fig. 7 — additive FF F_a(z, ρ*)")
+    return _save(fig, path)
+
+
+def fig8_uaff(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 8: additive FF input u_aff in the validation run."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for res in results:
+        u = res.validation.u_aff
+        ax.plot(
+            np.arange(u.size) * res.condition.dt * MS,
+            u,
+            color=_color(res.condition.name),
+            label=res.condition.name,
+        )
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("u_aff [V]")
+    ax.legend()
+    ax.set_title("Fig. 8 — additive FF input u_aff (zero once r' is constant)")
+    return _save(fig, path)
+
+
+def fig10_emot(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 10: motor tracking error e_mot = r - y_mot in time and its spectrum."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, len(results), figsize=(3.6 * len(results), 5.5), squeeze=False)
+    for j, res in enumerate(results):
+        c = res.condition
+        for run, label, col in (
+            (res.learning, "without F_a", "tab:red"),
+            (res.validation, "with F_a", "tab:blue"),
+        ):
+            e = run.e_mot
+            t = np.arange(e.size) * c.dt * MS
+            ax[0, j].plot(t, e * URAD, color=col, label=label)
+            n = 4096
+            spec = np.abs(np.fft.rfft(e, n)) * c.dt
+            f = np.fft.rfftfreq(n, c.dt)
+            ax[1, j].semilogx(f[1:], 20 * np.log10(spec[1:] + 1e-30), color=col, label=label)
+        ax[1, j].axvspan(500, 1200, color="grey", alpha=0.15, label="0.5–1.2 kHz")
+        ax[0, j].set_title(c.name)
+        ax[0, j].set_xlabel("time [ms]")
+        ax[0, j].set_ylabel("e_mot [µrad]")
+        ax[1, j].set_xlabel("frequency [Hz]")
+        ax[1, j].set_ylabel("|E(f)| [dB rad·s]")
+        ax[1, j].set_xlim(100, 25000)
+    ax[0, 0].legend()
+    ax[1, 0].legend(fontsize=7)
+    fig.suptitle("Fig. 10 — motor tracking error e_mot without / with F_a")
+    return _save(fig, path)
+
+
+def fig11_prediction(results: Sequence[ConditionResult], path: Path) -> Path:
+    """Fig. 11: predicted error Y_r - y_hat(rho*) against the measured one with F_a."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, len(results), figsize=(3.6 * len(results), 3.3), squeeze=False)
+    for j, res in enumerate(results):
+        c = res.condition
+        pred = res.predicted_error
+        meas = c.stroke_rad - res.validation.y_mot[: pred.size]
+        before = c.stroke_rad - res.learning.y_mot[: pred.size]
+        t = np.arange(pred.size) * c.dt * MS
+        ax[0, j].plot(t, before * URAD, color="tab:red", lw=0.8, label="measured, without F_a")
+        ax[0, j].plot(t, meas * URAD, color="tab:blue", label="measured, with F_a")
+        ax[0, j].plot(t, pred * URAD, "k--", label="predicted, eq. (11)")
+        band = SETTLING_BAND_RAD * URAD
+        ax[0, j].axhspan(-band, band, color="tab:green", alpha=0.12)
+        ax[0, j].axvline(c.target_settling_s * MS, color="red", ls=":", lw=1.2)
+        ax[0, j].set_ylim(-5 * band, 5 * band)
+        ax[0, j].set_title(c.name)
+        ax[0, j].set_xlabel("time [ms]")
+        ax[0, j].set_ylabel("Y_r − y_mot [µrad]")
+    ax[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Fig. 11 — predicted vs measured motor error with F_a")
+    return _save(fig, path)
+
+
+def write_figures(
+    results: Sequence[ConditionResult], out_dir: Path, *, model: Any, twin: Any
+) -> dict[str, Path]:
+    """Write every figure as PNG into ``out_dir``; returns {figure number: path}."""
+    out_dir = Path(out_dir)
+    return {
+        "2": fig2_frf(model, twin, out_dir / "fig2_frf.png"),
+        "4": fig4_fm(results, out_dir / "fig4_fm.png"),
+        "5": fig5_trajectories(results, out_dir / "fig5_trajectories.png"),
+        "6": _positions(results, out_dir / "fig6_without_fa.png", with_fa=False, number=6),
+        "7": fig7_fa(results, out_dir / "fig7_fa.png"),
+        "8": fig8_uaff(results, out_dir / "fig8_uaff.png"),
+        "9": _positions(results, out_dir / "fig9_with_fa.png", with_fa=True, number=9),
+        "10": fig10_emot(results, out_dir / "fig10_emot.png"),
+        "11": fig11_prediction(results, out_dir / "fig11_prediction.png"),
+    }

@@ -1,0 +1,123 @@
+"""`ddff reproduce`: schema, files, determinism, the paper's result on the twin."""
+
+import json
+import math
+import shutil
+import subprocess
+
+import pytest
+
+from ddff.cli import main
+
+FIGS = [
+    "2_frf",
+    "4_fm",
+    "5_trajectories",
+    "6_without_fa",
+    "7_fa",
+    "8_uaff",
+    "9_with_fa",
+    "10_emot",
+    "11_prediction",
+]
+METRIC_KEYS = {"rms_motor_rad", "rms_mirror_rad", "settling_motor_s", "settling_mirror_s"}
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    d = tmp_path_factory.mktemp("repro")
+    assert main(["reproduce", "--out", str(d), "--seed", "0"]) == 0
+    return d
+
+
+def test_results_schema(out):
+    doc = json.loads((out / "results.json").read_text())
+    assert isinstance(doc["version"], str) and isinstance(doc["settings"], dict)
+    names = [c["name"] for c in doc["conditions"]]
+    assert names == ["C1", "C2", "C3"]
+    for c in doc["conditions"]:
+        assert isinstance(c["stroke_rad"], float) and isinstance(c["target_settling_s"], float)
+        m_st, m_ed = c["window"]
+        assert m_ed - m_st == 100 and len(c["rho"]) == 8
+        assert METRIC_KEYS <= set(c["without"]) and METRIC_KEYS <= set(c["with"])
+        assert isinstance(c["predicted_rms_motor_rad"], float)
+
+
+def test_the_result_settles_by_target_and_halves_rms(out):
+    """Issue acceptance: with F_a both outputs settle by the target in every condition
+    and the window RMS drops by >= 50 %; without F_a every condition misses it."""
+    doc = json.loads((out / "results.json").read_text())
+    for c in doc["conditions"]:
+        w, wo, target = c["with"], c["without"], c["target_settling_s"]
+        for out_name in ("motor", "mirror"):
+            assert w[f"settling_{out_name}_s"] is not None and w[f"settling_{out_name}_s"] <= target + 1e-12
+            assert w[f"rms_{out_name}_rad"] <= 0.5 * wo[f"rms_{out_name}_rad"], (c["name"], out_name)
+            st = wo[f"settling_{out_name}_s"]
+            assert st is None or st > target, (c["name"], out_name)
+            assert 3e-6 <= wo[f"rms_{out_name}_rad"] <= 15e-6, (c["name"], out_name)
+        # Sect. IV-C: without F_a the tracking error sits at 0.5-1.2 kHz
+        assert 500.0 <= c["error_peak_hz_without"] <= 1200.0, c["name"]
+        # the prediction of eq. (11) is close to what the validation run measured
+        assert math.isclose(c["predicted_rms_motor_rad"], w["rms_motor_rad"], rel_tol=0.5)
+
+
+def test_files_table_and_figures(out):
+    table = (out / "table4.md").read_text()
+    assert "| C1 | w/o |" in table and "| C3 | w/ |" in table and "8.84 / 8.65" in table
+    for f in FIGS:
+        png = out / f"fig{f}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(FIGS) and "Settings" in html
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_same_seed_same_numbers(out, tmp_path):
+    assert main(["reproduce", "--out", str(tmp_path), "--seed", "0"]) == 0
+    a = json.loads((out / "results.json").read_text())["conditions"]
+    b = json.loads((tmp_path / "results.json").read_text())["conditions"]
+    assert a == b
+
+
+def test_unwritable_out_is_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["reproduce", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0]
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="headless Chromium not installed")
+def test_report_renders_in_headless_chromium(out, tmp_path):
+    """Render report.html and count images that decoded (naturalWidth > 0)."""
+    script = (
+        "<script>window.onload=function(){var im=document.images,ok=0;"
+        "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
+        "document.title='loaded '+ok+' of '+im.length;};</script>"
+    )
+    page = tmp_path / "probe.html"
+    page.write_text((out / "report.html").read_text().replace("</body>", script + "</body>"))
+    cmd = [
+        _chromium(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={tmp_path / 'prof'}",
+        "--virtual-time-budget=5000",
+        "--dump-dom",
+        page.as_uri(),
+    ]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    assert f"<title>loaded {len(FIGS)} of {len(FIGS)}</title>" in dom
