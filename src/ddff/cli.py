@@ -7,6 +7,7 @@ import dataclasses
 import json
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 
 from . import __version__
@@ -84,11 +85,18 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ddff`` console script."""
     args = _parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (CLIError, DDFFInputError) as exc:
-        print(f"ddff {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+
+    def one_line(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        print(f"ddff {args.command}: warning: {message}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = one_line
+        try:
+            return int(args.func(args))
+        except (CLIError, DDFFInputError) as exc:
+            print(f"ddff {args.command}: error: {exc}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

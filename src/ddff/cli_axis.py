@@ -177,6 +177,7 @@ def _design(args: argparse.Namespace) -> int:
         "peak_u_aff_v": float(np.max(np.abs(u_aff))) if u_aff is not None else None,
         "r_prime_peak_rad": float(np.max(np.abs(r_prime))) if r_prime is not None else None,
         "rho0": d.rho0.tolist(),
+        "predicted_error_rad": pred_err.tolist(),
         "provenance": {
             "data": str(args.data),
             "data_sha256": _sha256(args.data),
@@ -205,8 +206,31 @@ def _design(args: argparse.Namespace) -> int:
     print(f"  peak u_aff   {peak}")
     if run.ignored:
         print(f"  note: ignored columns {', '.join(run.ignored)}")
+    if rho0 is not None:
+        _report_iteration(fa0.doc, run["r"], run["y_mot"], d, stroke)
     print(f"wrote {out}")
     return 0
+
+
+def _report_iteration(prev: dict[str, Any], r: np.ndarray, y: np.ndarray, d: Any, stroke: float) -> None:
+    """How well the previous design predicted this run, against the gain now predicted.
+
+    A linear plant makes the previous prediction exact and the new design returns
+    rho0 itself; on a real (nonlinear, noisy) machine the miss of the previous
+    prediction is the yardstick for whether a predicted gain can be trusted.
+    """
+    m_st, m_ed = d.window
+    pe = prev.get("predicted_error_rad")
+    if not isinstance(pe, list) or len(pe) != m_ed + 1 or list(prev.get("window", [])) != [m_st, m_ed]:
+        return
+    measured = stroke - y[: m_ed + 1]
+    miss = float(np.sqrt(np.mean((measured[m_st:] - np.asarray(pe)[m_st:]) ** 2)))
+    gain = d.measured_rms - d.predicted_rms
+    print(f"  iteration    the design this run was made with predicted it to {miss * 1e6:.3f} urad RMS "
+          f"(nonlinearity + noise); predicted gain now {gain * 1e6:.3f} urad")
+    if gain < miss:
+        print("  note: the predicted gain is smaller than that miss: validate rho1 with a run and keep rho0 "
+              "if it is not better")
 
 
 # ----------------------------------------------------------------------------- export
@@ -234,7 +258,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--fa", help="FA.json: run with this additive FF active")
     p.add_argument("--out", required=True, help="CSV file to write")
     p.add_argument("--seed", type=int, help="noise seed (default: the config's [twin] seed)")
-    p.add_argument("--tail", type=int, default=100, help="samples simulated after M_ed (default 100)")
+    p.add_argument(
+        "--tail", type=int, default=2000, help="samples simulated after M_ed (default 2000: 40 ms at 50 kHz)"
+    )
     p.set_defaults(func=_simulate)
 
     p = sub.add_parser("design", help="design F_a from a measured run")

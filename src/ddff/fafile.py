@@ -119,7 +119,7 @@ def _c_array(ctype: str, name: str, values: np.ndarray) -> str:
         items = ", ".join(np.format_float_scientific(np.float32(v), unique=True) + "f" for v in values)
     else:
         items = ", ".join(repr(float(v)) for v in values)
-    return f"static const {ctype} {name}[DDFF_FA_NTAPS] = {{{items}}};"
+    return f"static const {ctype} {name}[DDFF_FA_NTAPS] DDFF_FA_UNUSED = {{{items}}};"
 
 
 def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
@@ -157,9 +157,14 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
         f"#define {prefix}_N {d['order']}",
         f"#define {prefix}_NTAPS {d['order'] + 1}",
         f"#define {prefix}_TS_S {fa.dt!r}",
+        "#if defined(__GNUC__) || defined(__clang__)",
+        f"#define {prefix}_UNUSED __attribute__((unused))",
+        "#else",
+        f"#define {prefix}_UNUSED",
+        "#endif",
         "",
-        _c_array("double", f"{low}_taps_f64", taps).replace("DDFF_FA_NTAPS", f"{prefix}_NTAPS"),
-        _c_array("float", f"{low}_taps_f32", taps).replace("DDFF_FA_NTAPS", f"{prefix}_NTAPS"),
+        _c_array("double", f"{low}_taps_f64", taps).replace("DDFF_FA_", f"{prefix}_"),
+        _c_array("float", f"{low}_taps_f32", taps).replace("DDFF_FA_", f"{prefix}_"),
         "",
         f"#endif /* {prefix}_H */",
     ]
