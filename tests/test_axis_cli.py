@@ -241,3 +241,23 @@ def test_bad_input_one_line_no_output(work, capsys, args, match):
     assert code != 0 and len(err) == 1 and match in err[0] and "Traceback" not in err[0]
     assert not (work / "o.json").exists() and not (work / "o.csv").exists() and not (work / "o.h").exists()
     assert not list(work.glob(".*.tmp"))
+
+
+def test_iteration_with_rho0_lowers_rms_in_c1(work, capsys):
+    """Issue acceptance (documented in docs/walkthrough.md): on the default nonlinear
+    twin, C1, a second design from the run made with F_a(rho0) lowers the window RMS.
+    (In C2/C3 friction dominates the residual and it does not; the CLI says so.)"""
+    cfg = str(work / "axis.toml")
+    w = lambda name: str(work / name)  # noqa: E731
+    assert main(["simulate", "--config", cfg, "--condition", "C1", "--out", w("c1r0.csv")]) == 0
+    assert main(["design", "--config", cfg, "--data", w("c1r0.csv"), "--condition", "C1", "--out", w("c1f0.json")]) == 0
+    assert main(["simulate", "--config", cfg, "--condition", "C1", "--fa", w("c1f0.json"), "--out", w("c1r1.csv")]) == 0
+    capsys.readouterr()
+    assert main(["design", "--config", cfg, "--data", w("c1r1.csv"), "--condition", "C1", "--rho0", w("c1f0.json"),
+                 "--out", w("c1f1.json")]) == 0
+    said = capsys.readouterr()
+    assert "iteration" in said.out and "warning: rho0 makes the prediction operator non-minimum phase" in said.err
+    assert main(["simulate", "--config", cfg, "--condition", "C1", "--fa", w("c1f1.json"), "--out", w("c1r2.csv")]) == 0
+    cond = load_config(cfg).condition("C1")
+    rms = [cond.evaluate(load_run(w(f), dt=20e-6)["y_mot"]).rms_rad for f in ("c1r0.csv", "c1r1.csv", "c1r2.csv")]
+    assert rms[2] < rms[1] < 0.5 * rms[0]
