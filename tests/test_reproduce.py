@@ -43,9 +43,27 @@ def test_results_schema(out):
         assert isinstance(c["predicted_rms_motor_rad"], float)
 
 
+@pytest.fixture(scope="module")
+def out_identified(tmp_path_factory):
+    """`ddff reproduce --identified`: the design model comes from the twin's measured FRF."""
+    d = tmp_path_factory.mktemp("repro_id")
+    assert main(["reproduce", "--out", str(d), "--seed", "0", "--identified"]) == 0
+    return d
+
+
 def test_the_result_settles_by_target_and_halves_rms(out):
     """Issue acceptance: with F_a both outputs settle by the target in every condition
     and the window RMS drops by >= 50 %; without F_a every condition misses it."""
+    _check_result(out)
+
+
+def test_the_result_with_the_identified_model(out_identified):
+    doc = json.loads((out_identified / "results.json").read_text())
+    assert "identification" in json.dumps(doc["settings"])
+    _check_result(out_identified)
+
+
+def _check_result(out):
     doc = json.loads((out / "results.json").read_text())
     for c in doc["conditions"]:
         w, wo, target = c["with"], c["without"], c["target_settling_s"]

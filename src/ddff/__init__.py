@@ -23,6 +23,9 @@ Digital twin and the loop of Fig. 3
     GalvoTwin, TwinParams, twin_deviations, simulate_loop, LoopRun, closed_loop_ss
 The experiment, Sect. IV
     run_experiment, ExperimentSettings, ConditionResult
+Identification (Fig. 2, ref. [18])
+    FRFData, measure_frf, multisine, read_frf, write_frf, fit_modal, identify_twin,
+    IdentificationResult, vector_fit, VectorFit
 A real machine: config, data, coefficients
     load_config, AxisConfig, load_run, save_run, MeasuredRun, load_fa, FAFile
 Errors (all subclass ValueError)
@@ -38,6 +41,8 @@ from .errors import ConfigError, DDFFInputError, RankDeficientError, SampleTimeE
 from .experiment import ConditionResult, ExperimentSettings, run_experiment
 from .fafile import FAFile, load_fa
 from .feedback import PID, FeedbackDesign, LoopMargins, Notch, default_feedback, loop_margins
+from .frf import FRFData, measure_frf, multisine, read_frf, write_frf
+from .identify import IdentificationResult, fit_modal, identify_twin
 from .loop import LoopRun, closed_loop_ss, simulate_loop
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, peak_error_after, settling_time, window_rms
 from .metrics import evaluate as evaluate_positioning
@@ -45,10 +50,21 @@ from .plant import ModalPlant, Mode, dead_time_filter, thiran
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
 from .twin import GalvoTwin, TwinParams, twin_deviations
+from .vectfit import VectorFit, vector_fit
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "FRFData",
+    "IdentificationResult",
+    "VectorFit",
+    "fit_modal",
+    "identify_twin",
+    "measure_frf",
+    "multisine",
+    "read_frf",
+    "vector_fit",
+    "write_frf",
     "AxisConfig",
     "ConditionResult",
     "ExperimentSettings",

@@ -19,7 +19,7 @@ __all__ = ["main"]
 
 #: Modules that add a sub-command: each has ``add_parser(subparsers)`` which registers
 #: its parser and sets ``func`` (returning the exit code) as the default.
-_COMMAND_MODULES: tuple[str, ...] = ("cli_axis",)
+_COMMAND_MODULES: tuple[str, ...] = ("cli_axis", "cli_identify")
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -37,11 +37,19 @@ def _reproduce(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    plant = ModalPlant()
-    model = plant.discretize(settings.dt, dead_time=settings.model_dead_time)  # type: ignore[arg-type]
     controller = default_feedback(settings.dt)
     twin_params = TwinParams(**settings.twin_overrides)
     twin = GalvoTwin(twin_params, dt=settings.dt)
+    identification: dict = {}
+    if getattr(args, "identified", None):
+        from .cli_identify import identified_design_plant
+
+        plant, identification = identified_design_plant(
+            args.identified, settings=settings, controller=controller, twin=twin, out=out, progress=say
+        )
+    else:
+        plant = ModalPlant()
+    model = plant.discretize(settings.dt, dead_time=settings.model_dead_time)  # type: ignore[arg-type]
     margins = loop_margins(controller, model)
     say(f"feedback: {margins}")
     results = run_experiment(settings, model=model, controller=controller, twin=twin, progress=say)
@@ -51,6 +59,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         "design_model": dataclasses.asdict(plant),
         "feedback_margins": dataclasses.asdict(margins),
         "twin": dataclasses.asdict(twin_params),
+        **identification,
     }
     doc = results_dict(results, {**settings.to_dict(), **extra}, __version__)
     table = table4_markdown(results)
