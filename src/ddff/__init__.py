@@ -18,7 +18,8 @@ Conditions and metrics, Sect. II-B, Tables I, III, IV
     evaluate_positioning, PositioningMetrics, window_rms, settling_time,
     peak_error_after, SETTLING_BAND_RAD
 Data-driven additive FF, Sect. III
-    design_additive_ff, AdditiveFFDesign, fir_basis, difference_basis, custom_basis, Basis
+    design_additive_ff, AdditiveFFDesign, design_additive_ff_batch, BatchDesign,
+    fir_basis, difference_basis, custom_basis, Basis
 Digital twin and the loop of Fig. 3
     GalvoTwin, TwinParams, twin_deviations, simulate_loop, LoopRun, closed_loop_ss
 The experiment, Sect. IV
@@ -34,6 +35,7 @@ Errors (all subclass ValueError)
 
 from .additive import AdditiveFFDesign, design_additive_ff
 from .basis import Basis, custom_basis, difference_basis, fir_basis
+from .batch import BatchDesign, design_additive_ff_batch
 from .config import AxisConfig, load_config
 from .data import MeasuredRun, load_run, save_run
 from .deadbeat import DEFAULT_SHAPING_BANDS, Band, DeadbeatFF, deadbeat_ff, min_settling_samples
@@ -55,6 +57,8 @@ from .vectfit import VectorFit, vector_fit
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchDesign",
+    "design_additive_ff_batch",
     "FRFData",
     "IdentificationResult",
     "VectorFit",

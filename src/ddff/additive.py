@@ -11,15 +11,18 @@ subject to ``F_a(1, rho) = 0`` (eq. (14)). The paper solves this by Lagrange
 multipliers, eqs. (16)-(20); the normal matrix ``W^T W`` of that form has a condition
 number near 1e15 at N = 7, so here the constraint is eliminated with an orthonormal
 null-space basis Z (``rho = Z theta``) and ``theta`` comes from a column-equilibrated
-SVD least-squares solve of ``W Z theta = b``, which only squares nothing.
+least-squares solve of ``W Z theta = b`` through one thin QR (``ddff._lstsq``), which
+squares nothing.
 
 ``y_S`` is computed by filtering ``y_0`` once through a single rational filter whose
 coefficients come from the models (O(M) time and memory); no (M+1)x(M+1) lifted
-matrix is ever formed.
+matrix is ever formed. Building that filter (exact polynomial expansion, 40-digit
+roots) depends only on the models, the controller and ``rho_0``, so it is cached.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -29,6 +32,7 @@ import numpy as np
 from scipy import signal
 
 from ._checks import as_signal, integer
+from ._lstsq import RANK_TOL, condition_number_normal, solve_constrained
 from .basis import Basis, as_basis
 from .errors import DDFFInputError, RankDeficientError, UnstableLoopError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
@@ -41,10 +45,6 @@ __all__ = [
     "prediction_filter",
     "RANK_TOL",
 ]
-
-#: Problems whose equilibrated least-squares matrix has a condition number above this
-#: are rejected as rank deficient (double precision leaves < 3 significant digits).
-RANK_TOL = 1e13
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,23 +169,29 @@ def _as_rho(name: str, rho: object, size: int) -> np.ndarray:
     return arr
 
 
-def _resolve_models(model: Any, model_delay_free: Any, controller: Any) -> tuple[DelayedSystem, DiscreteTF]:
+def _resolve_models(
+    model: Any,
+    model_delay_free: Any,
+    controller: Any,
+    names: tuple[str, str, str] = ("model", "model_delay_free", "controller"),
+) -> tuple[DelayedSystem, DiscreteTF]:
+    n_model, n_free, n_ctrl = names
     if model_delay_free is None:
         if not isinstance(model, DelayedSystem):
             raise DDFFInputError(
-                "model_delay_free is required unless model is a ddff.DelayedSystem "
-                f"(which carries both); got model of type {type(model).__name__}"
+                f"{n_free} is required unless {n_model} is a ddff.DelayedSystem "
+                f"(which carries both); got {n_model} of type {type(model).__name__}"
             )
         delayed = model
     elif isinstance(model, DelayedSystem) and model_delay_free is model.delay_free:
         delayed = model
     else:
-        full = as_discrete_tf(model, name="model")
-        free = as_discrete_tf(model_delay_free, name="model_delay_free")
-        check_same_dt(("model", full.dt), ("model_delay_free", free.dt))
+        full = as_discrete_tf(model, name=n_model)
+        free = as_discrete_tf(model_delay_free, name=n_free)
+        check_same_dt((n_model, full.dt), (n_free, free.dt))
         delayed = split_dead_time(full, free)
-    c = as_discrete_tf(controller, name="controller")
-    check_same_dt(("model", delayed.dt), ("controller", c.dt))
+    c = as_discrete_tf(controller, name=n_ctrl)
+    check_same_dt((n_model, delayed.dt), (n_ctrl, c.dt))
     return delayed, c
 
 
@@ -200,7 +206,9 @@ def prediction_filter(
 
     ``A_n`` (with the rigid-body double pole at z = 1) cancels symbolically, so the
     filter is as stable as the loop itself. The products are expanded exactly and the
-    poles found to 40 digits (:func:`ddff.systems.exact_rational`).
+    poles found to 40 digits (:func:`ddff.systems.exact_rational`). That costs tens of
+    milliseconds and depends only on the coefficients, so results are cached (keyed on
+    the coefficient bytes; the returned filter is immutable and may be shared).
 
     Raises
     ------
@@ -208,19 +216,23 @@ def prediction_filter(
         If the nominal loop ``1 + C P~`` or, with ``rho_0 != 0``, the operator
         ``I + C P~ + F_a(rho_0) P~'`` that the prediction inverts, is unstable.
     """
-    bn, an = model.delay_free.num, model.delay_free.den
-    bd, ad = model.dead_time.num, model.dead_time.den
-    bc, ac = controller.num, controller.den
+    parts = [model.delay_free, model.dead_time, controller] + ([] if fa0 is None else [fa0])
+    key = (model.dt,) + tuple(c.tobytes() for tf in parts for c in (tf.num, tf.den))
+    return _prediction_filter_cached(key)
+
+
+@functools.lru_cache(maxsize=128)
+def _prediction_filter_cached(key: tuple) -> DiscreteTF:
+    dt, coeffs = key[0], [np.frombuffer(c, dtype=float) for c in key[1:]]
+    bn, an, bd, ad, bc, ac = coeffs[:6]
     nominal = [[ac, an, ad], [bc, bn, bd]]
-    if fa0 is None:
-        out = exact_rational([[bn, ac, ad]], nominal, model.dt)
+    if len(coeffs) == 6:
+        out = exact_rational([[bn, ac, ad]], nominal, dt)
         _check_stable(out, "the nominal loop 1 + C P~ (controller with model)")
         return out
-    bf, af = fa0.num, fa0.den
-    _check_stable(
-        exact_rational([[np.ones(1)]], nominal, model.dt), "the nominal loop 1 + C P~ (controller with model)"
-    )
-    out = exact_rational([[bn, ac, ad, af]], [[ac, an, ad, af], [bc, bn, bd, af], [bf, bn, ac, ad]], model.dt)
+    bf, af = coeffs[6:]
+    _check_stable(exact_rational([[np.ones(1)]], nominal, dt), "the nominal loop 1 + C P~ (controller with model)")
+    out = exact_rational([[bn, ac, ad, af]], [[ac, an, ad, af], [bc, bn, bd, af], [bf, bn, ac, ad]], dt)
     p = out.poles()
     if p.size and np.min(np.abs(np.abs(p) - 1.0)) < _UNIT_CIRCLE_GAP:
         raise UnstableLoopError(
@@ -252,21 +264,30 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.n
     error at M_ed is about ``|p|^-(len(y0) - 1 - M_ed)`` times how far the record's
     tail is from constant; a :class:`PredictionAccuracyWarning` says when that
     exceeds 1e-6.
+
+    ``y0`` may be 2-D (one run per row, filtered along the last axis).
     """
+    y_s, message = _prediction(filt, np.asarray(y0, dtype=float), m_ed)
+    if message:
+        warnings.warn(message, PredictionAccuracyWarning, stacklevel=2)
+    return y_s
+
+
+def _prediction(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.ndarray, str | None]:
+    """``(y_S, warning message or None)``; see :func:`apply_prediction_filter`."""
     poles = filt.poles()
     outside = poles[np.abs(poles) > 1.0]
     if outside.size == 0:
-        return filt._filter_unchecked(y0)[: m_ed + 1]
-    tail = y0.size - 1 - m_ed
+        return _causal(filt, y0[..., : m_ed + 1]), None  # causal: later samples do not matter
+    tail = y0.shape[-1] - 1 - m_ed
     decay = float(np.min(np.abs(outside)) ** (-tail))
+    message = None
     if decay > _TAIL_TOL:
         need = int(np.ceil(np.log(1.0 / _TAIL_TOL) / np.log(np.min(np.abs(outside)))))
-        warnings.warn(
+        message = (
             f"rho0 makes the prediction operator non-minimum phase (zero radius "
             f"{np.min(np.abs(outside)):.4f}); the {tail} samples recorded after M_ed leave an end "
-            f"effect of {decay:.1e}: record at least {need} samples after M_ed",
-            PredictionAccuracyWarning,
-            stacklevel=3,
+            f"effect of {decay:.1e}: record at least {need} samples after M_ed"
         )
     inside = poles[np.abs(poles) < 1.0]
     d = filt.delay_samples
@@ -276,17 +297,28 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.n
     du = np.real(np.poly(outside))  # coefficients of prod(1 - p z^-1) in z^-1
     num_rev = np.r_[np.zeros(du.size - 1), 1.0]
     den_rev = du[::-1]
-    x = y0[::-1]
-    zi = signal.lfilter_zi(num_rev, den_rev) * x[0]
-    v = signal.lfilter(num_rev, den_rev, x, zi=zi)[0][::-1]
+    x = y0[..., ::-1]
+    zi = signal.lfilter_zi(num_rev, den_rev) * x[..., :1]
+    v = signal.lfilter(num_rev, den_rev, x, axis=-1, zi=zi)[0][..., ::-1]
     # causal part: the zeros and the stable poles; zpk2sos realises
     # k prod(1 - z_i z^-1) / prod(1 - p_i z^-1) whatever the degrees
     gain = b[0] / filt.den[0]
     sos = signal.zpk2sos(zeros, inside, gain)
-    y = signal.sosfilt(sos, v)
+    y = signal.sosfilt(sos, v, axis=-1)
     if d:
-        y = np.r_[np.zeros(d), y[: y.size - d]]
-    return y[: m_ed + 1]
+        y = np.concatenate([np.zeros(y.shape[:-1] + (d,)), y[..., : y.shape[-1] - d]], axis=-1)
+    return y[..., : m_ed + 1], message
+
+
+def _causal(filt: DiscreteTF, x: np.ndarray) -> np.ndarray:
+    """``filt`` applied along the last axis, exactly as :meth:`DiscreteTF.filter` per row."""
+    if x.ndim == 1:
+        return filt._filter_unchecked(x)
+    if filt.is_fir or filt.order <= 2 or not filt.is_stable():
+        return np.stack([filt._filter_unchecked(row) for row in x.reshape(-1, x.shape[-1])]).reshape(x.shape)
+    d = filt.delay_samples
+    y = signal.sosfilt(filt._sos(), x[..., : x.shape[-1] - d] if d else x, axis=-1)
+    return np.concatenate([np.zeros(x.shape[:-1] + (d,)), y], axis=-1) if d else y
 
 
 def _check_stable(sys: DiscreteTF, what: str) -> None:
@@ -321,36 +353,18 @@ def _window(window: object, n_samples: int, n_params: int) -> tuple[int, int]:
     return m_st, m_ed
 
 
-def _constraint_nullspace(g: np.ndarray) -> np.ndarray:
-    """Orthonormal basis of ``{rho : g rho = 0}`` (identity when g is zero)."""
-    norm = float(np.linalg.norm(g))
-    if norm == 0.0:
-        return np.eye(g.size)
-    # Householder reflector mapping g/|g| to e_1: its other columns span g's null space
-    v = g / norm
-    v = v.copy()
-    v[0] += math.copysign(1.0, v[0]) if v[0] != 0 else 1.0
-    h = np.eye(g.size) - 2.0 * np.outer(v, v) / float(v @ v)
-    return h[:, 1:]
-
-
-def _solve_ls(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float]:
-    """Column-equilibrated SVD least squares; returns (x, condition number)."""
-    scale = np.linalg.norm(a, axis=0)
-    if np.any(scale == 0.0):
+def _check_rank(zero_column: bool, cond: float, where: str = "") -> None:
+    """Raise :class:`RankDeficientError` (``where`` prefixes the message, e.g. a run)."""
+    if zero_column:
         raise RankDeficientError(
-            "the least-squares problem is rank deficient: a basis function has zero response "
+            f"{where}the least-squares problem is rank deficient: a basis function has zero response "
             "to y_S over the window (y_mot identically zero, or a basis filter with no output)"
         )
-    u, s, vt = np.linalg.svd(a / scale, full_matrices=False)
-    cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
     if not cond < RANK_TOL:
         raise RankDeficientError(
-            f"the least-squares problem is rank deficient (condition number {cond:.3g} >= {RANK_TOL:g}): "
+            f"{where}the least-squares problem is rank deficient (condition number {cond:.3g} >= {RANK_TOL:g}): "
             "the data do not determine rho; use basis='difference', a lower order or a longer window"
         )
-    x = (vt.T @ ((u.T @ b) / s)) / scale
-    return x, cond
 
 
 def design_additive_ff(
@@ -429,22 +443,18 @@ def design_additive_ff(
     p0 = np.zeros(psi.size) if rho0 is None else _as_rho("rho0", rho0, psi.size)
 
     fa0 = psi.filter(p0, delayed.dt) if np.any(p0) else None
-    y_s = apply_prediction_filter(prediction_filter(delayed, c, fa0), y_arr, m_ed)
+    y_s, message = _prediction(prediction_filter(delayed, c, fa0), y_arr, m_ed)
+    if message:
+        warnings.warn(message, PredictionAccuracyWarning, stacklevel=2)
     r_arr, y_arr = r_arr[: m_ed + 1], y_arr[: m_ed + 1]
     q = psi.apply(y_s)
 
     w = q[m_st:]
     e0 = r_arr[m_st:] - y_arr[m_st:]
-    b = e0 + w @ p0
-    g = psi.dc_gains()
-    z = _constraint_nullspace(g)
-    theta, cond = _solve_ls(w @ z, b)
-    rho = z @ theta
-    if np.any(g):  # remove the last rounding from the constraint, eq. (14)
-        rho = rho - g * (g @ rho) / (g @ g)
+    b = e0 + w @ p0 if fa0 is not None else e0
+    rho, cond, zero_column, r_w = solve_constrained(w, b, psi.dc_gains())
+    _check_rank(bool(zero_column), float(cond))
     resid = e0 - w @ (rho - p0)
-    sv = np.linalg.svd(w, compute_uv=False)
-    cond_normal = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else math.inf
     return AdditiveFFDesign(
         rho=rho,
         rho0=p0,
@@ -457,6 +467,6 @@ def design_additive_ff(
         q=q,
         cost=float(resid @ resid),
         cost0=float(e0 @ e0),
-        condition_number=cond,
-        condition_number_normal=cond_normal,
+        condition_number=float(cond),
+        condition_number_normal=float(condition_number_normal(r_w)),
     )

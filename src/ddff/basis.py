@@ -19,12 +19,17 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from ._checks import integer
 from .errors import DDFFInputError
 from .systems import DiscreteTF, as_discrete_tf, check_same_dt
 
 __all__ = ["Basis", "fir_basis", "difference_basis", "custom_basis", "as_basis"]
+
+#: Up to this many input samples, the FIR data matrix is filled column by column
+#: (cheapest for short records; a sliding-window copy wins above).
+_SMALL = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,25 +90,73 @@ class Basis:
     def apply(self, x: np.ndarray) -> np.ndarray:
         """Matrix ``[Psi_0 x, ..., Psi_N x]`` of shape ``(len(x), N + 1)``, eq. (11).
 
-        O(len(x) * N) time: shifts or running differences, never a Toeplitz matrix.
+        ``x`` may carry leading axes (one row per run): the result then has shape
+        ``x.shape + (N + 1,)``. O(len(x) * N) time: shifts or running differences,
+        never a Toeplitz matrix.
         """
         x = np.asarray(x, dtype=float)
         m, n = x.shape[-1], self.size
-        out = np.zeros(x.shape[:-1] + (m, n))
+        lead = x.shape[:-1]
         if self.kind == "fir":
-            for i in range(min(n, m)):
-                out[..., i:, i] = x[..., : m - i]
+            if x.size <= _SMALL:
+                out = np.zeros(lead + (m, n))
+                for i in range(min(n, m)):
+                    out[..., i:, i] = x[..., : m - i]
+                return out
+            # column i is x delayed by i samples: a reversed sliding window over the
+            # zero-padded signal, copied once (the column-by-column fill is ~3x slower)
+            padded = np.concatenate([np.zeros(lead + (n - 1,)), x], axis=-1)
+            return np.ascontiguousarray(sliding_window_view(padded, n, axis=-1)[..., ::-1])
+        if self.kind == "difference":
+            cols = np.empty((n,) + x.shape)
+            cols[0] = x
+            for i in range(1, n):  # (1 - z^-1) applied to the previous column
+                cols[i, ..., 0] = cols[i - 1, ..., 0]
+                np.subtract(cols[i - 1, ..., 1:], cols[i - 1, ..., :-1], out=cols[i, ..., 1:])
+            return np.ascontiguousarray(np.moveaxis(cols, 0, -1))
+        out = np.zeros(lead + (m, n))
+        rows = x.reshape(-1, m)
+        flat = out.reshape(-1, m, n)
+        for i, f in enumerate(self.filters):  # type: ignore[arg-type]
+            for j in range(rows.shape[0]):
+                flat[j, :, i] = f._filter_unchecked(rows[j])
+        return out
+
+    def apply_rows(self, x: np.ndarray, start: int = 0, *, out: np.ndarray | None = None) -> np.ndarray:
+        """Rows ``start:`` of :meth:`apply` (the same values), optionally into ``out``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., M)
+            Signal(s), one per row.
+        start : int
+            First row (sample) wanted, ``0 <= start < M``.
+        out : ndarray, shape (..., M - start, >= N + 1), optional
+            Written in its first N + 1 columns (the data matrix of a least-squares
+            problem can so be built next to its right-hand side without a copy).
+
+        Returns
+        -------
+        ndarray
+            ``out`` if given, else a new array of shape ``(..., M - start, N + 1)``.
+        """
+        x = np.asarray(x, dtype=float)
+        m, n = x.shape[-1], self.size
+        start = integer("start", start, minimum=0)
+        if start >= m:
+            raise DDFFInputError(f"start must be < len(x) = {m}, got {start}")
+        if out is None:
+            out = np.empty(x.shape[:-1] + (m - start, n))
+        view = out[..., :n]
+        if self.kind == "fir":
+            padded = np.concatenate([np.zeros(x.shape[:-1] + (n - 1,)), x], axis=-1)
+            view[...] = sliding_window_view(padded, n, axis=-1)[..., start:, ::-1]
         elif self.kind == "difference":
-            col = x.copy()
-            for i in range(n):
-                out[..., :, i] = col
-                col = col - np.concatenate([np.zeros(x.shape[:-1] + (1,)), col[..., :-1]], axis=-1)
+            # row t needs samples t-N..t only: start the running differences N earlier
+            s0 = max(0, start - (n - 1))
+            view[...] = self.apply(x[..., s0:])[..., start - s0 :, :]
         else:
-            rows = x.reshape(-1, m)
-            flat = out.reshape(-1, m, n)
-            for i, f in enumerate(self.filters):  # type: ignore[arg-type]
-                for j in range(rows.shape[0]):
-                    flat[j, :, i] = f._filter_unchecked(rows[j])
+            view[...] = self.apply(x)[..., start:, :]
         return out
 
     def filter(self, rho: np.ndarray, dt: float) -> DiscreteTF:

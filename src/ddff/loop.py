@@ -12,11 +12,17 @@ a :class:`ddff.twin.GalvoTwin` (the "true" galvano scanner, all its effects) or 
 discrete LTI system (a :class:`DiscreteTF`, :class:`DelayedSystem` or python-control
 object), so other modules can test against a linear "true" plant.
 
-Two engines give the same answer on linear plants (a test holds them to python-control's
+Three engines give the same answer on linear plants (tests hold them to python-control's
 ``forced_response`` within 1e-9): ``"lti"`` builds the closed loop as one state-space
-system and iterates it (fast, linear only); ``"sample"`` runs the controller as a
-direct-form-II-transposed difference equation and the twin's per-sample integrator
-(friction sub-steps, quantization and saturation).
+system and iterates it (linear only; exact coefficients, so structural zeros such as
+those of the sensitivity at a rigid-body pole stay exact); ``"modal"`` runs the same
+closed loop mode by mode in compiled recursions (``ddff._lsim``; benchmarks/README.md:
+~80x faster than python-control's ``forced_response`` on 100,000 samples and equal to it
+to ~1e-11 of the peak, but where a response is tiny -- an FRF of an integrating plant
+below ~200 Hz, say -- its relative accuracy is ~cond(V) eps instead of eps, so it is
+opt-in); ``"sample"`` runs the controller as a direct-form-II-transposed difference
+equation and the twin's per-sample integrator (friction sub-steps, quantization and
+saturation).
 """
 
 from __future__ import annotations
@@ -29,13 +35,14 @@ from typing import Any, Literal
 import numpy as np
 
 from ._checks import as_signal
+from ._lsim import lsim_rows
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 from .twin import GalvoTwin, measurement_noise
 
 __all__ = ["LoopRun", "simulate_loop", "closed_loop_ss"]
 
-Engine = Literal["auto", "lti", "sample"]
+Engine = Literal["auto", "lti", "modal", "sample"]
 _SIGNALS = ("r", "r_prime", "u_mff", "u_aff", "u", "y_mot", "y_mot_true", "y_mir", "y_mir_true", "e_mot")
 
 
@@ -65,7 +72,7 @@ class LoopRun:
     e_mot : ndarray
         Tracking error ``r - y_mot`` in rad (what the controller sees).
     engine : str
-        ``"lti"`` or ``"sample"``.
+        ``"lti"``, ``"modal"`` or ``"sample"``.
     friction_events : int
         Samples with a friction event (stop, reversal or break-away), which the twin
         resolves on its sub-step grid (0 for LTI plants).
@@ -92,7 +99,10 @@ class LoopRun:
             val = getattr(self, name)
             if val is None and name in ("y_mir", "y_mir_true"):
                 continue
-            arr = np.array(val, dtype=float)
+            # an array that owns its data and is read-only cannot change under us
+            # (simulate_loop hands over its fresh results so); anything else is copied
+            owned = isinstance(val, np.ndarray) and val.flags.owndata and not val.flags.writeable
+            arr = val if owned and val.dtype == np.float64 else np.array(val, dtype=float)
             if arr.shape != (n,):
                 raise DDFFInputError(f"{name} must have shape ({n},), got {arr.shape}")
             arr.flags.writeable = False
@@ -478,9 +488,14 @@ def simulate_loop(
     rng : numpy Generator, int or None
         Seed or generator of the twin's measurement noise (``None``: fresh entropy, as
         :func:`numpy.random.default_rng`). Unused for LTI plants.
-    engine : {"auto", "lti", "sample"}
+    engine : {"auto", "lti", "modal", "sample"}
         ``"auto"``: ``"lti"`` for LTI plants and twins without Coulomb friction,
         quantization and saturation, ``"sample"`` otherwise. ``"sample"`` needs a twin.
+        ``"modal"``: the linear loop of ``"lti"``, simulated mode by mode (for long
+        records: 100,000 samples in ~16 ms; see the module docstring for its accuracy);
+        it falls back to ``"lti"``'s iteration when the loop is not diagonalisable
+        with a well-conditioned eigenvector matrix. An LTI ``mirror`` lies outside
+        the loop and is filtered from ``u`` on its exact coefficients.
 
     Returns
     -------
@@ -490,7 +505,7 @@ def simulate_loop(
     ------
     DDFFInputError
         Bad signals (non-finite, not 1-D, lengths differ), missing ``r_prime``, a bad
-        engine, or ``engine="lti"`` on a nonlinear twin.
+        engine, or ``engine="lti"``/``"modal"`` on a nonlinear twin.
     SampleTimeError
         Plant, controller, ``fa`` and ``mirror`` do not share one sample time.
 
@@ -512,16 +527,16 @@ def simulate_loop(
     check_same_dt(("plant", dt), ("controller", c.dt))
     fa_tf = None if fa is None else as_discrete_tf(fa, dt=dt, name="fa")
     um, rr, rp = _signals(u_mff, r, r_prime, fa)
-    if engine not in ("auto", "lti", "sample"):
-        raise DDFFInputError(f"engine must be 'auto', 'lti' or 'sample', got {engine!r}")
+    if engine not in ("auto", "lti", "modal", "sample"):
+        raise DDFFInputError(f"engine must be 'auto', 'lti', 'modal' or 'sample', got {engine!r}")
     twin = p if isinstance(p, GalvoTwin) else None
     if engine == "auto":
         engine = "lti" if twin is None or twin.params.is_linear else "sample"
     if engine == "sample" and twin is None:
         raise DDFFInputError(f"engine='sample' needs a GalvoTwin plant, got {type(plant).__name__}")
-    if engine == "lti" and twin is not None and not twin.params.is_linear:
+    if engine in ("lti", "modal") and twin is not None and not twin.params.is_linear:
         raise DDFFInputError(
-            "engine='lti' needs a linear twin (no Coulomb friction, quantization or saturation); "
+            f"engine={engine!r} needs a linear twin (no Coulomb friction, quantization or saturation); "
             "use TwinParams.linear() or engine='sample'"
         )
     u_aff = np.zeros(um.size) if fa_tf is None else fa_tf.filter(rp, name="r_prime")
@@ -538,12 +553,23 @@ def simulate_loop(
         u, y_true = out[0], out[1]
         y_mir_true = out[2] if out.shape[0] > 2 else None
         y_meas = y_true + nmot
+    elif engine == "modal":
+        # an LTI mirror lies outside the loop (and its double pole at z = 1 would make
+        # the closed loop defective): filter u through it on its exact coefficients
+        out = lsim_rows(*closed_loop_ss(_plant_ss(p, None), c), [rr, u_ff, nmot], n_s)
+        u, y_true = out[0], out[1]
+        y_mir_true = out[2] if len(out) > 2 else (None if mir is None else mir._filter_unchecked(u))
+        y_meas = y_true + nmot if np.any(nmot) else y_true  # one frozen array serves both
     else:
         u, y_meas, y_true, y_mir_true, events = _run_sample(twin, c, rr, u_ff, nmot)
-    y_mir = None if y_mir_true is None else y_mir_true + nmir
+    y_mir = None if y_mir_true is None else (y_mir_true + nmir if np.any(nmir) else y_mir_true)
+    t_s, e_mot = np.arange(n_s) * dt, rr - y_meas
+    for arr in (t_s, e_mot, u_aff, u, y_meas, y_true, y_mir, y_mir_true):  # handed to LoopRun uncopied
+        if arr is not None and arr.flags.owndata:
+            arr.flags.writeable = False
     return LoopRun(
         dt=dt,
-        t_s=np.arange(n_s) * dt,
+        t_s=t_s,
         r=rr,
         r_prime=rp,
         u_mff=um,
@@ -553,7 +579,7 @@ def simulate_loop(
         y_mot_true=y_true,
         y_mir=y_mir,
         y_mir_true=y_mir_true,
-        e_mot=rr - y_meas,
+        e_mot=e_mot,
         engine=engine,
         friction_events=events,
     )

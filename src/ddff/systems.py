@@ -242,7 +242,14 @@ def exact_rational(
         raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
     out = DiscreteTF(to_float(num_exact), to_float(den_exact), dt)
     delay = next((i for i, v in enumerate(num_exact) if v != 0), 0)
-    zeros = roots_z(num_exact[delay:])
+    if len(num_products) == 1:
+        # zeros of a product are the zeros of its factors: numpy.roots on each short,
+        # exactly given factor is backward stable; no need to polish the expansion
+        zeros = np.concatenate(
+            [np.zeros(0, complex)] + [_factor_roots(np.asarray(f, dtype=float)) for f in num_products[0]]
+        )
+    else:
+        zeros = roots_z(num_exact[delay:])
     poles = roots_z(den_exact)
     gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
     object.__setattr__(out, "_poles_cache", poles)
@@ -251,6 +258,14 @@ def exact_rational(
         return out
     object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
     return out
+
+
+def _factor_roots(c: np.ndarray) -> np.ndarray:
+    nz = np.flatnonzero(c)
+    if nz.size == 0:
+        return np.zeros(0, complex)
+    c = c[nz[0] : nz[-1] + 1]
+    return np.roots(c).astype(complex) if c.size > 1 else np.zeros(0, complex)
 
 
 def _poly_add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
