@@ -55,6 +55,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     results = run_experiment(settings, model=model, controller=controller, twin=twin, progress=say)
     say("figures")
     figures = write_figures(results, out, model=model, twin=twin)
+    identified_png = out / "fig_identified_frf.png"
+    if identification and identified_png.is_file():
+        figures = {"2 (identified model vs measured FRF)": identified_png, **figures}
     extra = {
         "design_model": dataclasses.asdict(plant),
         "feedback_margins": dataclasses.asdict(margins),

@@ -19,7 +19,7 @@ from ._cliutil import CLIError, output_file
 from .config import TEMPLATE, AxisConfig, load_config
 from .errors import DDFFInputError
 
-__all__ = ["add_parser"]
+__all__ = ["add_parser", "twin_from_config"]
 
 
 def _write(path: Path, text: str) -> None:
@@ -43,7 +43,8 @@ def _init(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------- simulate
-def _twin_from(cfg: AxisConfig) -> tuple[Any, int]:
+def twin_from_config(cfg: AxisConfig) -> tuple[Any, int]:
+    """The digital twin of a config's ``[twin]`` table and its noise seed ("off" -> None)."""
     from .twin import GalvoTwin, TwinParams
 
     over = dict(cfg.twin)
@@ -74,7 +75,7 @@ def _simulate(args: argparse.Namespace) -> int:
             raise CLIError(f"--fa {args.fa}: sample time {fa.dt} s differs from the config's {cfg.dt} s")
         fa_filter = fa.basis.filter(fa.rho, cfg.dt)
         label = f"with F_a from {args.fa}"
-    twin, seed = _twin_from(cfg)
+    twin, seed = twin_from_config(cfg)
     seed = args.seed if args.seed is not None else seed
     run = simulate_loop(
         twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa_filter, rng=seed

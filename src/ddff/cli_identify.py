@@ -164,12 +164,12 @@ def _measure(args: argparse.Namespace) -> int:
 
     out = output_dir(args.out)
     if args.config:
-        from .cli_axis import _twin_from
+        from .cli_axis import twin_from_config
         from .config import load_config
 
         cfg = load_config(args.config)
         dt, controller = cfg.dt, cfg.controller()
-        twin, seed = _twin_from(cfg)
+        twin, seed = twin_from_config(cfg)
     else:
         from .feedback import default_feedback
         from .twin import GalvoTwin
