@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
+from _common import moves
 
 from ddff import ModalPlant
 from ddff.feedback import default_feedback
@@ -27,22 +27,6 @@ from ddff.twin import GalvoTwin, TwinParams
 
 DT = 20e-6
 N_SAMPLES = 25_000
-
-
-def moves(n_samples: int, dt: float) -> np.ndarray:
-    """u_mff of back-and-forth moves: acceleration ``A sin(2 pi t / T)`` over T samples."""
-    gain = ModalPlant().gain
-    u = np.zeros(n_samples)
-    plan = [(0.5e-3, 24), (1.0e-3, 32), (2.0e-3, 36)]
-    start, sign, i = 0, 1.0, 0
-    while start + 1000 <= n_samples:
-        stroke, n_move = plan[i % 3]
-        t = np.arange(n_move) * dt
-        t_move = n_move * dt
-        acc = 2 * math.pi * stroke / t_move**2 * np.sin(2 * math.pi * t / t_move)
-        u[start : start + n_move] = sign * acc / gain
-        start, sign, i = start + 1000, -sign, i + 1
-    return u
 
 
 def best_of(n: int, fn) -> tuple[float, object]:

@@ -44,6 +44,7 @@ import control  # noqa: E402
 import mpmath  # noqa: E402, F401  (imported here so that no timing below includes its import)
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+from _common import moves  # noqa: E402
 from scipy import signal  # noqa: E402
 
 from ddff import DiscreteTF, ModalPlant, design_additive_ff  # noqa: E402
@@ -78,25 +79,9 @@ def rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(b)))
 
 
-def moves(n_samples: int) -> np.ndarray:
-    """u_mff of back-and-forth moves (0.5, 1, 2 mrad in 24-36 samples), one per 1000 samples."""
-    gain = ModalPlant().gain
-    u = np.zeros(n_samples)
-    plan = [(0.5e-3, 24), (1.0e-3, 32), (2.0e-3, 36)]
-    start, sign, i = 0, 1.0, 0
-    while start + 100 <= n_samples:
-        stroke, n_move = plan[i % 3]
-        t = np.arange(n_move) * DT
-        t_move = n_move * DT
-        acc = 2 * math.pi * stroke / t_move**2 * np.sin(2 * math.pi * t / t_move)
-        u[start : start + n_move] = sign * acc / gain
-        start, sign, i = start + 1000, -sign, i + 1
-    return u
-
-
 def learning_run(n_samples: int, model, controller, twin) -> tuple[np.ndarray, np.ndarray]:
     """(r, y_mot) of the linear twin in the loop over ``n_samples`` (modal engine)."""
-    u = moves(n_samples)
+    u = moves(n_samples, DT)
     r = model.full.filter(u)
     run = simulate_loop(twin, controller, u_mff=u, r=r, engine="modal")
     return r, run.y_mot
@@ -283,7 +268,7 @@ def bench_simulation(model, controller, n_samples: int, n_twin: int) -> None:
     print(f"\n[5] Simulation of the linear 2-DoF loop (linear twin, F_a active), {n_samples:,d} samples")
     twin = GalvoTwin(TwinParams().linear(), dt=DT)
     fa = DiscreteTF([2e-4, -5e-4, 1e-4, 3e-4, -1e-4, 0.0, -0.5e-4, -0.5e-4], [1.0], DT)
-    u = moves(n_samples)
+    u = moves(n_samples, DT)
     r, rp = model.full.filter(u), model.delay_free.filter(u)
 
     def reference():
@@ -319,7 +304,7 @@ def bench_simulation(model, controller, n_samples: int, n_twin: int) -> None:
         fmt_t(t_lti),
         f"forced_response/lti = {t_ref / t_lti:.1f}; max rel. difference {diff_lti:.1e}",
     )
-    u_t = moves(n_twin)
+    u_t = moves(n_twin, DT)
     r_t, rp_t = model.full.filter(u_t), model.delay_free.filter(u_t)
     nonlinear = GalvoTwin(TwinParams(), dt=DT)
     t_nl, res = best_of(3, lambda: simulate_loop(nonlinear, controller, u_mff=u_t, r=r_t, r_prime=rp_t, rng=0))

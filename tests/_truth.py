@@ -139,3 +139,21 @@ def y_s_mp(model, c: DiscreteTF, y0, fa0: DiscreteTF | None = None, dps: int = 6
             ff.step(w_pn)
         out.append(w_pn)
     return np.array([float(x) for x in out])
+
+
+# The shared exactness test bench: design model, default feedback, a "true" plant 2-5 %
+# off the model in every parameter (integer+thiran: strictly proper), a 24-sample move.
+def _bench():
+    from ddff import ModalPlant, Mode
+    from ddff.feedback import default_feedback
+
+    dt = 20e-6
+    true = ModalPlant(
+        ksa_nm_per_v=3e-3 * 1.03,
+        dead_time_s=29.49e-6 * 1.04,
+        modes=(Mode(2925 * 1.02, 6.77e-3 * 1.05, 0.40 * 0.96), Mode(6053 * 0.98, 8.23e-3 * 1.03, -1.54 * 1.03)),
+    ).discretize(dt)
+    return dt, (24, 124), ModalPlant().discretize(dt), default_feedback(dt), true, smooth_move(24, 200, dt)
+
+
+DT, WINDOW, MODEL, C, TRUE, U_MFF = _bench()

@@ -15,23 +15,12 @@ import control
 import numpy as np
 import pytest
 
-from _truth import simulate_loop_mp, smooth_move
-from ddff import DDFFInputError, DiscreteTF, ModalPlant, Mode, RankDeficientError, SampleTimeError, UnstableLoopError
+from _truth import DT, MODEL, TRUE, U_MFF, WINDOW, C, simulate_loop_mp
+from ddff import DDFFInputError, DiscreteTF, RankDeficientError, SampleTimeError, UnstableLoopError
 from ddff import _lstsq as lstsq
 from ddff.additive import PredictionAccuracyWarning, design_additive_ff
 from ddff.batch import BatchDesign, design_additive_ff_batch
 from ddff.feedback import default_feedback
-
-DT = 20e-6
-WINDOW = (24, 124)
-MODEL = ModalPlant().discretize(DT)
-C = default_feedback(DT)
-TRUE = ModalPlant(
-    ksa_nm_per_v=3e-3 * 1.03,
-    dead_time_s=29.49e-6 * 1.04,
-    modes=(Mode(2925 * 1.02, 6.77e-3 * 1.05, 0.40 * 0.96), Mode(6053 * 0.98, 8.23e-3 * 1.03, -1.54 * 1.03)),
-).discretize(DT)
-U_MFF = smooth_move(24, 200, DT)
 
 
 @pytest.fixture(scope="module")

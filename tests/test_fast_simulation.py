@@ -105,7 +105,7 @@ def test_lsim_equals_iteration_for_random_stable_systems(seed):
     w[1] = 0.0
     assert lsim._modal_form(a) is not None
     got = lsim.lsim_from_rest(a, b, c, d, w)
-    ref = lsim._iterate(a, b, c, w) + d @ w
+    ref = lsim.iterate_states(a, b, c, w) + d @ w
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11 * np.max(np.abs(ref)))
 
 
@@ -127,4 +127,4 @@ def test_lsim_iterates_a_nearly_real_pair():
     assert lsim._modal_form(a) is None
     b, c, d = np.array([[1.0], [0.5]]), np.array([[1.0, -2.0]]), np.zeros((1, 1))
     w = np.random.default_rng(0).standard_normal((1, 300))
-    np.testing.assert_array_equal(lsim.lsim_from_rest(a, b, c, d, w), lsim._iterate(a, b, c, w))
+    np.testing.assert_array_equal(lsim.lsim_from_rest(a, b, c, d, w), lsim.iterate_states(a, b, c, w))

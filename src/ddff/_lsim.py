@@ -71,7 +71,7 @@ def lsim_rows(
     ab, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
     modal = _modal_form(ab)
     if modal is None:
-        y = _iterate(a, b, c, np.vstack(rows))
+        y = iterate_states(a, b, c, np.vstack(rows))
         return [y[o] + _feedthrough(d[o], rows, m) for o in range(n_out)]
     lam, v, vi = modal
     return _run_modal(lam, (c * scale[None, :]) @ v, vi @ (b / scale[:, None]), d, rows, m)
@@ -185,7 +185,7 @@ def _run_modal(
     return ys
 
 
-def _iterate(a: np.ndarray, b: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
+def iterate_states(a: np.ndarray, b: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``C x`` by plain iteration of the state recursion (exact coefficients)."""
     n_s = w.shape[1]
     bw = (b @ w).T.copy()

@@ -108,6 +108,7 @@ class ConditionResult:
         c, d = self.condition, self.design
         m_st, m_ed = c.window
         pred = self.predicted_error[m_st : m_ed + 1]
+        peak_without, share_without = error_spectrum(self.learning.e_mot, dt=c.dt)
         return {
             "name": c.name,
             "stroke_rad": c.stroke_rad,
@@ -122,8 +123,8 @@ class ConditionResult:
             "condition_number_normal": d.condition_number_normal,
             "peak_u_mff_v": self.ff.peak_u_mff,
             "peak_u_aff_v": float(np.max(np.abs(self.validation.u_aff))),
-            "error_peak_hz_without": error_spectrum(self.learning.e_mot, dt=c.dt)[0],
-            "error_band_share_without": error_spectrum(self.learning.e_mot, dt=c.dt)[1],
+            "error_peak_hz_without": peak_without,
+            "error_band_share_without": share_without,
             "error_peak_hz_with": error_spectrum(self.validation.e_mot, dt=c.dt)[0],
         }
 

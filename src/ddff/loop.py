@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._checks import as_signal
-from ._lsim import lsim_rows
+from ._lsim import iterate_states, lsim_rows
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 from .twin import GalvoTwin, measurement_noise
@@ -221,15 +221,7 @@ def closed_loop_ss(
 
 def _run_lti(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Outputs (n_out, N) of ``x+ = A x + B w``, ``y = C x + D w`` from rest."""
-    n_s = w.shape[1]
-    bw = (b @ w).T.copy()
-    xs = np.zeros((n_s, a.shape[0]))
-    at = a.T.copy()
-    x = np.zeros(a.shape[0])
-    for k in range(n_s - 1):
-        x = x @ at + bw[k]
-        xs[k + 1] = x
-    return c @ xs.T + d @ w
+    return iterate_states(a, b, c, w) + d @ w
 
 
 class _TwinStepper:
