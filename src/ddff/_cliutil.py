@@ -4,11 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .errors import CLIError
+
 __all__ = ["CLIError", "output_dir", "output_file"]
-
-
-class CLIError(Exception):
-    """An error the CLI reports as one line (no traceback) with exit code 2."""
 
 
 def output_dir(path: str, *, flag: str = "--out") -> Path:

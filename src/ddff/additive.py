@@ -34,7 +34,7 @@ from scipy import signal
 from ._checks import as_signal, integer
 from ._lstsq import RANK_TOL, condition_number_normal, solve_constrained
 from .basis import Basis, as_basis
-from .errors import DDFFInputError, RankDeficientError, UnstableLoopError
+from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
 
 __all__ = [
@@ -247,10 +247,6 @@ def _prediction_filter_cached(key: tuple) -> DiscreteTF:
 _UNIT_CIRCLE_GAP = 1e-6
 #: Largest acceptable end effect of the anti-causal part (see apply_prediction_filter).
 _TAIL_TOL = 1e-6
-
-
-class PredictionAccuracyWarning(UserWarning):
-    """The record after M_ed is too short for the anti-causal part of eq. (10)."""
 
 
 def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:

@@ -15,17 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DDFFInputError
+from .errors import DataFileError
 
 __all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS"]
 
 REQUIRED_COLUMNS = ("r", "y_mot")
 OPTIONAL_COLUMNS = ("r_prime", "u_mff", "u", "y_mir", "t")
 _ALL = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
-
-
-class DataFileError(DDFFInputError):
-    """A data file is missing, unreadable or does not hold a valid run."""
 
 
 @dataclass(frozen=True, eq=False)

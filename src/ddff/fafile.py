@@ -25,15 +25,11 @@ from typing import Any
 import numpy as np
 
 from .basis import Basis, difference_basis, fir_basis
-from .errors import DDFFInputError
+from .errors import FAFileError
 
 __all__ = ["FAFile", "load_fa", "fa_to_json", "fa_to_csv", "fa_to_c_header", "FORMAT"]
 
 FORMAT = "ddff-fa/1"
-
-
-class FAFileError(DDFFInputError):
-    """An FA.json file is missing or malformed."""
 
 
 @dataclass(frozen=True, eq=False)

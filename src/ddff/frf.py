@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import as_signal, integer, positive_float
-from .errors import DDFFInputError
+from .errors import DDFFInputError, FRFFileError
 
 __all__ = [
     "FRFData",
@@ -56,10 +56,6 @@ __all__ = [
 ]
 
 FORMAT_VERSION = "1"
-
-
-class FRFFileError(DDFFInputError):
-    """An FRF file that cannot be read (names the file, line and what was expected)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,7 +36,7 @@ import numpy as np
 from scipy import optimize
 
 from ._checks import integer, nonnegative_float, positive_float
-from .errors import DDFFInputError
+from .errors import DDFFInputError, IdentificationWarning
 from .frf import FRFData
 from .plant import ModalPlant, Mode
 from .vectfit import PoleVerdict, VectorFit, classify_poles, vector_fit
@@ -58,10 +58,6 @@ __all__ = [
 #: an amplitude-dependent damping of the rigid body (``T_c / (J v)`` rad/s), above 10 kHz
 #: the response is 20-40 dB below the modes and noisy (docs/identify.md).
 TWIN_FIT_BAND_HZ = (300.0, 10e3)
-
-
-class IdentificationWarning(UserWarning):
-    """The fit found fewer modes than asked for, or a mode at a band edge."""
 
 
 def frf_weights(frf: FRFData, *, floor: float = 1e-3) -> np.ndarray:
