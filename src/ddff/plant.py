@@ -17,7 +17,7 @@ from scipy import signal
 
 from ._checks import finite_float, integer, nonnegative_float, positive_float
 from .errors import DDFFInputError
-from .systems import DelayedSystem, DiscreteTF
+from .systems import DelayedSystem, DiscreteTF, tustin_constant
 
 __all__ = [
     "Mode",
@@ -192,26 +192,17 @@ class ModalPlant:
         c_plain = 2.0 / dt
         if prewarp is not None and prewarp != "modes":
             f0 = positive_float("prewarp", prewarp)
-            c_plain = _prewarp_constant(2.0 * math.pi * f0, dt)
+            c_plain = tustin_constant(f0, dt)
         # rigid body 1/s^2 with s = c (1 - z^-1)/(1 + z^-1)
         total = DiscreteTF(np.array([1.0, 2.0, 1.0]) / c_plain**2, [1.0, -2.0, 1.0], dt)
         for m in self.modes:
-            w = m.omega_rad_s
-            c = _prewarp_constant(w, dt) if prewarp == "modes" else c_plain
+            c = tustin_constant(m.freq_hz, dt, name=f"mode at {m.freq_hz:.6g} Hz") if prewarp == "modes" else c_plain
             total = total + _tustin_mode(m, c, dt)
         delay_free = total * self.gain
         dead = dead_time_filter(
             self.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order
         )
         return DelayedSystem(delay_free, dead, self.dead_time_s)
-
-
-def _prewarp_constant(w: float, dt: float) -> float:
-    if w * dt / 2.0 >= math.pi / 2.0:
-        raise DDFFInputError(
-            f"prewarp frequency {w / 2 / math.pi:.6g} Hz must be below Nyquist {0.5 / dt:.6g} Hz"
-        )
-    return w / math.tan(w * dt / 2.0)
 
 
 def _tustin_mode(m: Mode, c: float, dt: float) -> DiscreteTF:

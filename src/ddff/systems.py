@@ -36,6 +36,7 @@ __all__ = [
     "check_same_dt",
     "split_dead_time",
     "exact_rational",
+    "tustin_constant",
 ]
 
 _DT_RTOL = 1e-9
@@ -274,6 +275,40 @@ def _poly_add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[: a.size] += a
     out[: b.size] += b
     return out
+
+
+def tustin_constant(freq_hz: float | None, dt: float, *, name: str = "prewarp") -> float:
+    """The constant ``c`` of the Tustin map ``s = c (1 - z^-1) / (1 + z^-1)``.
+
+    ``c = 2 / dt`` for plain Tustin (``freq_hz=None``); prewarped at ``f0``,
+    ``c = w0 / tan(w0 dt / 2)`` with ``w0 = 2 pi f0``, so that a response at ``f0`` is
+    mapped exactly: ``H_d(e^{j w0 dt}) = H(j w0)``.
+
+    Parameters
+    ----------
+    freq_hz : float or None
+        Prewarping frequency in Hz (below Nyquist), or None for plain Tustin.
+    dt : float
+        Sample time in seconds.
+    name : str
+        Argument name used in error messages.
+
+    Examples
+    --------
+    >>> from ddff.systems import tustin_constant
+    >>> round(tustin_constant(None, 20e-6), 6)              # plain Tustin: 2 / dt
+    100000.0
+    >>> round(tustin_constant(1000.0, 20e-6) / 1e5, 6)       # slightly below 2 / dt
+    0.998684
+    """
+    dt = positive_float("dt", dt)
+    if freq_hz is None:
+        return 2.0 / dt
+    f0 = positive_float(name, freq_hz)
+    w = 2.0 * math.pi * f0
+    if w * dt / 2.0 >= math.pi / 2.0:
+        raise DDFFInputError(f"{name} must be below Nyquist {0.5 / dt:.6g} Hz, got {f0!r}")
+    return w / math.tan(w * dt / 2.0)
 
 
 def check_same_dt(*named: tuple[str, float]) -> float:
