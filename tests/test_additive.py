@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from _truth import DT, MODEL, TRUE, U_MFF, WINDOW, C, lifted, simulate_loop_mp
-from ddff import DDFFInputError, RankDeficientError, SampleTimeError, UnstableLoopError
+from ddff import DDFFInputError, DiscreteTF, RankDeficientError, SampleTimeError, UnstableLoopError
 from ddff.additive import PredictionAccuracyWarning, design_additive_ff, prediction_filter
 
 
@@ -18,7 +18,7 @@ def run0():
 
 def _max_pred_error(design, fa_params):
     """max |y_hat - y| / stroke, y from a 60-digit simulation of the loop with F_a."""
-    r, _, y = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, design.basis.filter(fa_params, DT))
+    r, _, y = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, design.basis.tf(fa_params, DT))
     m_ed = design.window[1]
     return np.max(np.abs(design.predict(fa_params) - y[: m_ed + 1])) / abs(r[-1]), (r, y)
 
@@ -38,7 +38,7 @@ def test_prediction_exact_with_rho0_and_redesign_recovers_optimum(run0):
     r, _, y = run0
     d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
     rho0 = 0.1 * d0.rho
-    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.tf(rho0, DT))
     d1 = design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
     np.testing.assert_allclose(d1.predict(rho0), y1[:125], rtol=0, atol=1e-12 * abs(r[-1]))
     err, _ = _max_pred_error(d1, d1.rho)
@@ -56,11 +56,11 @@ def test_non_minimum_phase_rho0_uses_the_bounded_inverse(run0, scale):
     r, _, y = run0
     d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
     rho0 = scale * d0.rho
-    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.tf(rho0, DT))
     with warnings.catch_warnings():
         warnings.simplefilter("error", PredictionAccuracyWarning)
         d1 = design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
-    assert np.any(np.abs(prediction_filter(MODEL, C, d0.basis.filter(rho0, DT)).poles()) > 1.2)
+    assert np.any(np.abs(prediction_filter(MODEL, C, d0.basis.tf(rho0, DT)).poles()) > 1.2)
     err, _ = _max_pred_error(d1, d1.rho)
     assert err <= 1e-9
     np.testing.assert_allclose(d1.rho, d0.rho, rtol=1e-8)
@@ -70,7 +70,7 @@ def test_short_tail_after_window_is_warned(run0):
     r, _, y = run0
     d0 = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
     rho0 = 0.3 * d0.rho  # zero radius ~1.04: the backward recursion decays slowly
-    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(rho0, DT))
+    r1, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.tf(rho0, DT))
     with pytest.warns(PredictionAccuracyWarning, match="samples after M_ed"):
         design_additive_ff(r1, y1, model=MODEL, controller=C, window=WINDOW, rho0=rho0)
 
@@ -84,7 +84,7 @@ def test_constraint_and_fir_difference_equivalence(run0):
     # same span, same constraint -> same filter; agreement limited by cond ~3.5e5 of FIR
     np.testing.assert_allclose(dif.fir_coefficients, fir.rho, rtol=1e-6, atol=1e-6 * np.max(np.abs(fir.rho)))
     assert dif.condition_number < 1e3 < fir.condition_number
-    assert fir.condition_number_normal > 1e13  # NOTES.md: cond(W^T W) ~ 1e15 at N = 7
+    assert fir.condition_number_normal > 1e13  # docs/paper-notes.md: cond(W^T W) ~ 1e15 at N = 7
 
 
 @pytest.mark.parametrize("order", [1, 2, 3])
@@ -135,19 +135,27 @@ def test_u_aff_and_predict_shapes(run0):
     assert "condition number" in str(d)
 
 
-def test_linear_memory_no_square_matrix():
-    """M = 200,000: an (M+1)^2 matrix would need 320 GB; the design must stay O(M N)."""
+@pytest.mark.parametrize("basis", ["fir", "difference"])
+def test_memory_is_what_the_algorithm_needs(basis):
+    """M = 200,000: an (M+1)^2 matrix would need 320 GB, even Q (M x 8) 64 bytes/sample.
+
+    The design keeps r, y_0 and y_S (24 bytes/sample) and builds the least-squares data
+    block by block: measured peak 33.9 (FIR) and 34.4 (difference) bytes/sample, of which
+    ~10 are the fixed few-MB work arrays of one block; the bound is 40.
+    """
     import tracemalloc
 
     m = 200_000
     rng = np.random.default_rng(0)
     y = np.cumsum(rng.standard_normal(m)) * 1e-9
     r = y + 1e-9 * rng.standard_normal(m)
+    design_additive_ff(r[:1000], y[:1000], model=MODEL, controller=C, window=(10, 999))  # filter cached
     tracemalloc.start()
-    design_additive_ff(r, y, model=MODEL, controller=C, window=(10, m - 1))
-    peak = tracemalloc.get_traced_memory()[1]
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=(10, m - 1), basis=basis)
+    held, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    assert peak < 40 * 8 * m * 8  # a few dozen copies of the M x (N+1) matrix at most
+    assert peak <= 40 * m, f"{peak / m:.1f} bytes per sample"
+    assert held <= 25 * m and d.y_s.size == m
 
 
 class TestBadInput:
@@ -175,7 +183,8 @@ class TestBadInput:
         "window, match",
         [
             ((24, 500), "outside the data"),
-            ((50, 50), "M_st < M_ed"),
+            ((50, 50), "fewer than"),
+            ((60, 50), "M_st <= M_ed"),
             ((24, 28), "fewer than"),
             ((-1, 40), "M_st"),
         ],
@@ -206,3 +215,58 @@ class TestBadInput:
             self._call(r, y, rho0=[1.0, -1.0])
         with pytest.raises(DDFFInputError, match="model_delay_free"):
             self._call(r, y, model=MODEL.full)
+
+
+def test_order_is_not_a_sentinel_for_custom_bases(run0):
+    """Bug of 0.1: ``order=7`` meant "not given", so an explicit 7 with 3 filters passed."""
+    r, _, y = run0
+    filters = [DiscreteTF(b, [1.0], DT) for b in ([1.0], [1.0, -1.0], [1.0, -2.0, 1.0])]
+    with pytest.raises(DDFFInputError, match="order=7 disagrees"):
+        design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, basis=filters, order=7)
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, basis=filters)
+    assert d.rho.size == 3 and d.basis.order == 2
+    assert design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, basis=filters, order=2).rho.size == 3
+
+
+@pytest.mark.parametrize("basis", ["fir", "difference"])
+def test_order_zero_is_a_clean_error(run0, basis):
+    """Bug of 0.1: N = 0 leaves no free parameter under F_a(1) = 0 and raised IndexError."""
+    r, _, y = run0
+    with pytest.raises(DDFFInputError, match="order=0 leaves no free parameter"):
+        design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, order=0, basis=basis)
+
+
+def test_to_dict_save_fa_and_load_fa_round_trip(run0, tmp_path):
+    import json
+
+    from ddff import load_fa, save_fa
+
+    r, rp, y = run0
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    doc = d.to_dict()
+    json.dumps(doc)  # JSON-able
+    assert doc["rho"] == d.rho.tolist() and doc["window"] == list(WINDOW) and doc["order"] == 7
+    assert doc["predicted_rms_rad"] == d.predicted_rms and doc["condition_number"] == d.condition_number
+    path = save_fa(d, tmp_path / "fa.json", stroke_rad=float(r[-1]), r_prime=rp, provenance={"data": "run0"})
+    fa = load_fa(path)
+    np.testing.assert_array_equal(fa.rho, d.rho)
+    np.testing.assert_array_equal(fa.fir_taps, d.fir_coefficients)
+    assert fa.dt == d.dt and fa.basis.kind == "fir" and fa.doc["provenance"] == {"data": "run0"}
+    np.testing.assert_array_equal(fa.tf().num, d.tf().num)
+    np.testing.assert_allclose(fa.doc["predicted_error_rad"], float(r[-1]) - d.predict(), rtol=0, atol=0)
+    assert fa.doc["peak_u_aff_v"] == pytest.approx(float(np.max(np.abs(d.u_aff(rp)))), rel=1e-15)
+    # the run made with this F_a on the linear plant is what was predicted: the miss is rounding
+    _, _, y1 = simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d.tf())
+    assert fa.prediction_miss_rms(y1, WINDOW) < 1e-9 * abs(r[-1])
+    assert fa.prediction_miss_rms(y1, (WINDOW[0] + 1, WINDOW[1])) is None
+
+
+def test_deprecated_filter_property_warns_and_equals_tf(run0):
+    r, _, y = run0
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    with pytest.warns(DeprecationWarning, match=r"AdditiveFFDesign.tf\(\)"):
+        old = d.filter
+    np.testing.assert_array_equal(old.num, d.tf().num)
+    with pytest.warns(DeprecationWarning, match="Basis.tf"):
+        np.testing.assert_array_equal(d.basis.filter(d.rho, DT).num, d.tf().num)
+    assert str(d) == d.summary() and "condition number" in d.summary()

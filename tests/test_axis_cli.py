@@ -40,6 +40,46 @@ def test_template_is_the_paper_axis_and_round_trips(tmp_path):
     assert again.plant == cfg.plant and again.feedback == cfg.feedback and again.conditions == cfg.conditions
 
 
+def test_template_is_generated_from_the_paper_module():
+    """One home for the paper's numbers: the init template says what ddff.paper says."""
+    from ddff import FeedbackDesign, ModalPlant, paper
+
+    cfg = parse_config(tomllib.loads(TEMPLATE))
+    assert cfg.dt == paper.SAMPLE_TIME_S and cfg.order == paper.FIR_ORDER
+    assert cfg.plant == ModalPlant()
+    assert tuple((m.freq_hz, m.damping, m.coefficient) for m in cfg.plant.modes) == paper.TABLE2_MODES
+    assert cfg.feedback == FeedbackDesign()
+    assert {k: getattr(cfg.feedback.pid, k) for k in paper.DEFAULT_PID} == dict(paper.DEFAULT_PID)
+    assert cfg.feedback.prewarp_hz == paper.DEFAULT_PID_PREWARP_HZ
+    assert {n: (c.stroke_rad, c.settling_samples) for n, c in cfg.conditions.items()} == dict(paper.CONDITIONS_TABLE1)
+    assert all(c.window_length == paper.WINDOW_LENGTH_SAMPLES for c in cfg.conditions.values())
+
+
+@pytest.mark.parametrize("name", ["galvo 'X'", 'stage "Y"', "back\\slash", "tab\there", "ü-axis"])
+def test_config_to_toml_quotes_any_name(name):
+    """Bug of 0.1: a name with ' or " gave invalid TOML (the writer swapped quotes by hand)."""
+    import dataclasses
+
+    from ddff.config import config_to_toml
+
+    cfg = dataclasses.replace(parse_config(tomllib.loads(TEMPLATE)), name=name)
+    again = parse_config(tomllib.loads(config_to_toml(cfg, header="a header\nwith 'quotes' and \"more\"")))
+    assert again.name == name and again.plant == cfg.plant and again.twin_settings == cfg.twin_settings
+
+
+def test_axis_config_builds_its_twin():
+    from ddff import ConfigError, GalvoTwin
+
+    text = TEMPLATE.replace("seed = 0", 'seed = 4\ncoulomb_friction_nm = 0.0\nu_limit_v = "off"')
+    cfg = parse_config(tomllib.loads(text))
+    twin = cfg.twin()
+    assert isinstance(twin, GalvoTwin) and twin.dt == cfg.dt and cfg.twin_seed == 4
+    assert twin.params.coulomb_friction_nm == 0.0 and twin.params.u_limit_v is None
+    bad = parse_config(tomllib.loads(TEMPLATE.replace("seed = 0", "seed = 0\nfriction_substeps = 0")))
+    with pytest.raises(ConfigError, match="twin.friction_substeps"):
+        bad.twin()
+
+
 @pytest.mark.parametrize(
     "edit, match",
     [

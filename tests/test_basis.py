@@ -18,7 +18,7 @@ def _by_filtering(basis, x):
     for i in range(basis.size):
         e = np.zeros(basis.size)
         e[i] = 1.0
-        f = basis.filter(e, DT)
+        f = basis.tf(e, DT)
         cols.append(signal.lfilter(f.num, f.den, x))
     return np.column_stack(cols)
 

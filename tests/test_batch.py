@@ -75,7 +75,7 @@ def test_shared_reference_equals_per_run_reference(runs):
 
 def test_one_model_and_controller_per_run_grouped(runs, monkeypatch):
     """Runs with equal systems share one prediction filter, found by coefficients too."""
-    import ddff.batch as batch_mod
+    import ddff.additive as batch_mod
 
     r, ys = runs
     c2 = default_feedback(DT) * 0.8  # a different controller (still stabilising)
@@ -108,7 +108,7 @@ def test_rho0_per_run_including_non_minimum_phase(runs):
     d0 = design_additive_ff(r, runs[1][0], model=MODEL, controller=C, window=WINDOW)
     rho0 = np.vstack([0.1 * d0.rho, 0.8 * d0.rho, np.zeros(8)])
     ys = np.vstack(
-        [simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.filter(p, DT))[2] for p in rho0[:2]] + [runs[1][0]]
+        [simulate_loop_mp(TRUE.full, C, MODEL, U_MFF, d0.basis.tf(p, DT))[2] for p in rho0[:2]] + [runs[1][0]]
     )
     with warnings.catch_warnings():
         warnings.simplefilter("error", PredictionAccuracyWarning)
@@ -122,10 +122,10 @@ def test_rho0_per_run_including_non_minimum_phase(runs):
 
 def test_long_windows_are_blocked_like_the_single_run(monkeypatch):
     """Windows longer than a block go run by run through the blocked (TSQR) factorisation."""
-    import ddff.batch as batch_mod
+    import ddff.additive as batch_mod
 
-    monkeypatch.setattr(lstsq, "_BLOCK_ROWS", 64)
-    monkeypatch.setattr(batch_mod, "_BLOCK_ROWS", 64)
+    monkeypatch.setattr(lstsq, "BLOCK_ROWS", 64)
+    monkeypatch.setattr(batch_mod, "BLOCK_ROWS", 64)
     monkeypatch.setattr(lstsq, "_CHUNK_ROWS", 16)
     rng = np.random.default_rng(0)
     m = 700
@@ -171,8 +171,10 @@ def test_results_are_read_only(runs):
     with pytest.raises(ValueError):
         out.condition_number_normal[0] = 1.0
     d = out.design(-1)
-    d.rho[0] = 1.0  # a single design owns copies
-    assert out.rho[1, 0] != 1.0
+    with pytest.raises(ValueError):  # a single design shares the batch's read-only arrays
+        d.rho[0] = 1.0
+    with pytest.raises(ValueError):
+        d.y_s[0] = 1.0
 
 
 class TestBadInput:

@@ -14,7 +14,7 @@ from ddff.plant import ModalPlant, Mode
 from ddff.systems import DelayedSystem, DiscreteTF
 
 DT = 20e-6
-# (name, stroke_rad, settling_samples) from NOTES.md "Target specifications"
+# (name, stroke_rad, settling_samples): docs/paper-notes.md, "Conditions (Table I)"
 CONDITIONS = [("C1", 0.5e-3, 24), ("C2", 1.0e-3, 32), ("C3", 2.0e-3, 36)]
 
 
@@ -69,7 +69,7 @@ def test_r_and_r_prime_equal_model_outputs(name, designs, model):
 
 @pytest.mark.parametrize("name", [c[0] for c in CONDITIONS])
 def test_fm_equals_a_times_x(name, designs, model):
-    # F_m(z) = A(z) X(z) (NOTES.md); the library builds it as (1 - z^-1) u_mff / Y_r.
+    # F_m(z) = A(z) X(z) (docs/paper-notes.md); the library builds it as (1 - z^-1) u_mff / Y_r.
     # conv(A, x) cancels ~4 digits (x is large and alternating), so compare to 1e-9
     ff = designs[name]
     ax = np.convolve(model.full.den, ff.x)
@@ -116,7 +116,7 @@ def test_x_is_the_constrained_minimiser_of_a_brute_force_cost(model):
     u[ff.u_mff_length :] = 0.0  # the exact support (cumsum leaves ~1e-15 residue)
     h = du.T @ du
     for band in bands:
-        w = band.filter(DT)
+        w = band.tf(DT)
         wu = signal.lfilter(w.num, w.den, u, axis=0)
         h += band.weight * wu.T @ wu
     kkt = np.block([[2 * h, np.full((n_x, 1), np.sum(b))], [np.full((1, n_x), np.sum(b)), 0.0]])
@@ -149,7 +149,7 @@ def test_jerk_only_and_bands_only_designs(model):
     bands_only = deadbeat_ff(model, 1e-3, 30, jerk_weight=0.0)
     for ff in (jerk_only, bands_only):
         _check_deadbeat(ff, model)
-    assert jerk_only.cond_h > 0.0 and np.isfinite(bands_only.cond_h)
+    assert jerk_only.condition_number > 0.0 and np.isfinite(bands_only.condition_number)
 
 
 def test_integer_dead_time_counts_leading_zeros_in_deg_b():

@@ -47,8 +47,8 @@ def control_reference(plant_sys, outputs, u_mff, r, r_prime):
 
 
 def test_linear_twin_matches_python_control_over_chunks():
-    """3 chunks of the modal path (carried filter states). Tolerance 1e-9 of max |y| as
-    test_loop; the modal path's rounding is ~cond(V) eps ~ 1e-11 (measured 1e-12)."""
+    """3 chunks of the modal path (carried filter states). The modal path's rounding is
+    ~cond(V) eps ~ 1e-11 of max |y| (measured 1.5e-12 for y, 2.8e-12 for u)."""
     n = 2 * lsim._CHUNK + 1234
     u = moves(n)
     r, rp = MODEL.full.filter(u), MODEL.delay_free.filter(u)
@@ -59,7 +59,7 @@ def test_linear_twin_matches_python_control_over_chunks():
     scale = np.max(np.abs(ref[0]))
     for i, name in enumerate(["y_mot", "y_mir", "u", "u_aff", "e_mot"]):
         s = scale if name in ("y_mot", "y_mir", "e_mot") else np.max(np.abs(ref[i]))
-        np.testing.assert_allclose(getattr(run, name), ref[i], rtol=0, atol=1e-9 * s, err_msg=name)
+        np.testing.assert_allclose(getattr(run, name), ref[i], rtol=0, atol=3e-11 * s, err_msg=name)
 
 
 def test_lti_plant_with_mirror_and_noise_free_outputs():
@@ -69,8 +69,9 @@ def test_lti_plant_with_mirror_and_noise_free_outputs():
     b = simulate_loop(MODEL.full, C, u_mff=u, r=r, mirror=MODEL.delay_free, engine="lti")
     # the mirror lies outside the loop: filtered from u on its exact coefficients
     np.testing.assert_array_equal(a.y_mir, MODEL.delay_free.filter(a.u))
+    # measured: 2.9e-12 (y_mot, e_mot) and 3.0e-11 (u) of the peak
     for name, scale in (("y_mot", b.y_mot), ("u", b.u), ("e_mot", b.y_mot)):  # e_mot ~ 0: plant = model
-        tol = 1e-9 * np.max(np.abs(scale))
+        tol = 3e-10 * np.max(np.abs(scale))
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=tol, err_msg=name)
     assert a.y_mot is a.y_mot_true  # no noise: one frozen array serves both
     with pytest.raises(ValueError):
@@ -83,13 +84,13 @@ def test_noisy_linear_twin_agrees_with_the_lti_engine():
     r = MODEL.full.filter(u)
     a = simulate_loop(twin, C, u_mff=u, r=r, rng=5, engine="modal")
     b = simulate_loop(twin, C, u_mff=u, r=r, rng=5, engine="lti")
-    for name in ("y_mot", "y_mot_true", "y_mir", "u"):
+    for name in ("y_mot", "y_mot_true", "y_mir", "u"):  # measured <= 2.7e-12 of the peak
         ref = getattr(b, name)
-        np.testing.assert_allclose(getattr(a, name), ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)), err_msg=name)
+        np.testing.assert_allclose(getattr(a, name), ref, rtol=0, atol=3e-11 * np.max(np.abs(ref)), err_msg=name)
 
 
 def test_modal_needs_a_linear_twin():
-    with pytest.raises(DDFFInputError, match="engine='modal' needs a linear twin"):
+    with pytest.raises(DDFFInputError, match="engine='modal' needs a linear plant"):
         simulate_loop(GalvoTwin(), C, u_mff=np.zeros(10), r=np.zeros(10), engine="modal")
 
 
@@ -106,7 +107,8 @@ def test_lsim_equals_iteration_for_random_stable_systems(seed):
     assert lsim._modal_form(a) is not None
     got = lsim.lsim_from_rest(a, b, c, d, w)
     ref = lsim.iterate_states(a, b, c, w) + d @ w
-    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11 * np.max(np.abs(ref)))
+    # well-conditioned random modes: measured 2.1e-14 and 3.8e-14 of the peak
+    np.testing.assert_allclose(got, ref, rtol=0, atol=5e-13 * np.max(np.abs(ref)))
 
 
 def test_lsim_falls_back_to_iteration_when_defective():

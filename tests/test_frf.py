@@ -63,21 +63,21 @@ def test_noise_free_twin_measurement_matches_its_sampled_frf():
     m = measure_frf(twin, default_feedback(), n_periods=2)
     f = m.motor.freq_hz
     # exact sampled response of the twin (ZOH, fractional delay); residue of the transient
-    np.testing.assert_allclose(m.motor.response, twin.freqresp_motor(f), rtol=1e-6)
-    np.testing.assert_allclose(m.mirror.response, twin.freqresp_mirror(f), rtol=1e-6)
+    np.testing.assert_allclose(m.motor.response, twin.freqresp(f, output="y_mot"), rtol=1e-6)
+    np.testing.assert_allclose(m.mirror.response, twin.freqresp(f, output="y_mir"), rtol=1e-6)
 
 
 def test_noisy_estimate_is_unbiased_and_coherence_predicts_its_error(noisy):
     twin, m = noisy
-    for frf, true in ((m.motor, twin.freqresp_motor), (m.mirror, twin.freqresp_mirror)):
-        err = np.abs(frf.response / true(frf.freq_hz) - 1)
+    for frf, true in ((m.motor, "y_mot"), (m.mirror, "y_mir")):
+        err = np.abs(frf.response / twin.freqresp(frf.freq_hz, output=true) - 1)
         g2 = frf.coherence
         predicted = np.sqrt((1 - g2) / (2 * frf.n_averages * g2))  # Bendat-Piersol, |H| error
         # the complex error is sqrt(2) x the magnitude error; 0.5..3 allows for chi statistics
         assert 0.5 < np.median(err / predicted) < 3.0
         assert np.median(err) < 0.02
         # unbiased: the mean relative error over many lines is far below its spread
-        rel = frf.response / true(frf.freq_hz) - 1
+        rel = frf.response / twin.freqresp(frf.freq_hz, output=true) - 1
         assert abs(np.mean(rel)) < 5 * np.std(rel) / np.sqrt(rel.size)
         assert 0.5 < g2.min() and np.median(g2) > 0.999
 

@@ -75,6 +75,6 @@ def test_sampled_matrices_and_frequency_response_unchanged():
     for name, m in (("a", a), ("b", b), ("c", c)):
         _close("linear_ss", name, m)
     f = GOLDEN["freqresp/f"]
-    _close("freqresp", "motor", twin.freqresp_motor(f))
-    _close("freqresp", "mirror", twin.freqresp_mirror(f))
-    _close("freqresp", "motor_cont", twin.freqresp_motor(f, discrete=False))
+    _close("freqresp", "motor", twin.freqresp(f, output="y_mot"))
+    _close("freqresp", "mirror", twin.freqresp(f, output="y_mir"))
+    _close("freqresp", "motor_cont", twin.freqresp(f, output="y_mot", discrete=False))

@@ -18,12 +18,18 @@ from ddff.identify import (
     fit_modal,
     identify_twin,
     latency_dead_time,
-    relative_errors,
 )
-from ddff.twin import GalvoTwin, TwinParams
+from ddff.twin import GalvoTwin, TwinParams, relative_deviations
 
 DT = 20e-6
 LINES = multisine(DT).freq_hz  # the default measurement's lines, 50 Hz - 12 kHz
+
+
+def relative_errors(identified, reference):
+    """The identifiable deviations: an FRF gives K_sa / J, not K_sa and J apart."""
+    out = relative_deviations(identified, reference)
+    del out["ksa_nm_per_v"], out["inertia_kgm2"]
+    return out
 
 
 def _within(errors, f_tol, z_tol, k_tol):
@@ -48,7 +54,7 @@ def test_noise_free_twin_with_its_lag_known_meets_item_4():
     """Issue item 4, noise-free: f 0.1 %, zeta 5 %, k 2 % of the twin's (measured: < 3e-4 %)."""
     params = TwinParams().linear()
     twin = GalvoTwin(params)
-    frf = FRFData(LINES, twin.freqresp_motor(LINES), dt_s=DT)  # the exact sampled FRF
+    frf = FRFData(LINES, twin.freqresp(LINES), dt_s=DT)  # the exact sampled FRF
     res = fit_modal(frf, band_hz=TWIN_FIT_BAND_HZ, known_lag_hz=params.amp_bandwidth_hz)
     errs = relative_errors(res.plant, params)
     assert not _within(errs, 1e-3, 0.05, 0.02), errs
@@ -66,7 +72,7 @@ def test_noise_free_twin_without_the_lag_absorbs_it():
     an eq. (1) fit of the twin can give (k_2 -8 % at 14 kHz bandwidth)."""
     params = TwinParams().linear()
     twin = GalvoTwin(params)
-    res = fit_modal(FRFData(LINES, twin.freqresp_motor(LINES), dt_s=DT), band_hz=TWIN_FIT_BAND_HZ)
+    res = fit_modal(FRFData(LINES, twin.freqresp(LINES), dt_s=DT), band_hz=TWIN_FIT_BAND_HZ)
     fa = params.amp_bandwidth_hz
     for fitted, true in zip(res.plant.modes, params.modes, strict=True):
         droop = 1 / math.hypot(1.0, true.freq_hz / fa)
@@ -119,7 +125,7 @@ def test_identify_twin_defaults(full_twin_id):
     assert res.dead_time_source == "given" and math.isnan(res.dead_time_phase_slope_s)
     assert res.band_hz == (300.0, 10e3) and res.measurement.mirror is not None
     assert len(res.plant.modes) == 2 and res.zoh_dt_s == DT
-    assert "dead time L = 30.000 us (given)" in res.report()
+    assert "dead time L = 30.000 us (given)" in res.summary()
     with pytest.raises(SampleTimeError):
         identify_twin(twin, default_feedback(), dt=1e-5)
     with pytest.raises(DDFFInputError, match="dead_time_s must be 'latency'"):
@@ -211,26 +217,28 @@ def test_cli_measure_then_identify(tmp_path, capsys):
         _cli(argv + ["--out", str(out), "--dead-time", "soon"])
 
 
-def test_reproduce_gets_the_identified_flag():
-    args = _cli(["reproduce", "--identified"])
-    assert args.identified == "latency"
-    assert _cli(["reproduce", "--identified", "estimate"]).identified == "estimate"
-    assert _cli(["reproduce"]).identified is None
+def test_reproduce_declares_the_identified_flag():
+    from ddff.cli import _parser
+
+    assert _parser().parse_args(["reproduce", "--identified"]).identified == "latency"
+    assert _parser().parse_args(["reproduce", "--identified", "estimate"]).identified == "estimate"
+    assert _parser().parse_args(["reproduce"]).identified is None
 
 
 def test_item5_experiment_with_the_identified_model(tmp_path):
     """Issue item 5: the paper's experiment with the model identified from the twin's FRF
     (dead time = DSP latency, as Table II's L): every condition settles by its target with
-    F_a and the window RMS drops by >= 50 % (measured: 76-88 %)."""
-    from ddff.cli_identify import identified_design_plant
-    from ddff.experiment import ExperimentSettings, run_experiment
+    F_a and the window RMS drops by >= 50 % (measured: 76-88 %). This is what
+    ``ddff reproduce --identified`` runs (the README's block runs that command itself)."""
+    from ddff.experiment import ExperimentSettings, identified_design_plant, run_experiment
 
     s = ExperimentSettings(seed=0)
     controller = default_feedback(s.dt)
     twin = GalvoTwin(TwinParams(**s.twin_overrides), dt=s.dt)
     plant, extra = identified_design_plant("latency", settings=s, controller=controller, twin=twin, out=tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig_identified_frf.png", "frf_mir.csv", "frf_mot.csv"]
-    assert extra["identification"]["plant"]["dead_time_s"] == pytest.approx(30e-6)
+    ident = extra["identification"]
+    assert ident["plant"]["dead_time_s"] == pytest.approx(30e-6) and ident["dead_time_mode"] == "latency"
     model = plant.discretize(s.dt, dead_time=s.model_dead_time)
     for c in run_experiment(s, model=model, controller=controller, twin=twin):
         target = c.condition.target_settling_s

@@ -8,8 +8,9 @@ import warnings
 import control
 import numpy as np
 import pytest
+from scipy.optimize import linear_sum_assignment
 
-from ddff import DDFFInputError, DiscreteTF, ModalPlant, SampleTimeError
+from ddff import DDFFInputError, DiscreteTF, ModalPlant, SampleTimeError, UnstableLoopError
 from ddff.feedback import default_feedback
 from ddff.loop import LoopRun, closed_loop_ss, simulate_loop
 from ddff.twin import GalvoTwin, TwinParams
@@ -56,9 +57,9 @@ def _tf_pos(tf: DiscreteTF):
 @pytest.mark.parametrize("engine", ["lti", "sample"])
 def test_linear_twin_matches_python_control(engine):
     """Every nonlinear effect off: both engines equal forced_response of the same
-    interconnection. Tolerance 1e-9 of max |y|: the two are different realisations
-    (canonical controller form vs control's tf2ss; DF2T floats in the sample engine)
-    of the same 14-state loop, so rounding differs; measured ~4e-13."""
+    interconnection. The two are different realisations (canonical controller form vs
+    control's tf2ss; DF2T floats in the sample engine) of the same 14-state loop, so
+    rounding differs: measured 2.1e-13 of max |y| (u, lti engine), 1.4e-13 (sample)."""
     twin = GalvoTwin(TwinParams().linear())
     ref = control_reference(twin.to_control(), ["y_mot", "y_mir"])
     run = simulate_loop(twin, C, u_mff=U_MFF, r=R, r_prime=R_PRIME, fa=FA, engine=engine)
@@ -66,23 +67,27 @@ def test_linear_twin_matches_python_control(engine):
     scale = np.max(np.abs(ref[0]))
     for i, name in enumerate(["y_mot", "y_mir", "u", "u_aff", "e_mot"]):
         s = scale if name in ("y_mot", "y_mir", "e_mot") else np.max(np.abs(ref[i]))
-        np.testing.assert_allclose(getattr(run, name), ref[i], rtol=0, atol=1e-9 * s, err_msg=name)
+        np.testing.assert_allclose(getattr(run, name), ref[i], rtol=0, atol=2e-12 * s, err_msg=name)
 
 
 def test_linear_tf_plant_matches_python_control_and_accepts_control_objects():
-    p_true = GalvoTwin(TwinParams().linear()).linear_motor()  # any LTI "true" plant
+    p_true = GalvoTwin(TwinParams().linear()).tf("y_mot")  # any LTI "true" plant
     ref = control_reference(control.tf(*_tf_pos(p_true), DT, inputs="u", outputs="y_mot"), ["y_mot"])
     run = simulate_loop(p_true.to_control(), C.to_control(), u_mff=U_MFF, r=R, r_prime=R_PRIME, fa=FA.to_control())
     assert run.y_mir is None and run.engine == "lti" and run.friction_events == 0
-    np.testing.assert_allclose(run.y_mot, ref[0], rtol=0, atol=1e-9 * np.max(np.abs(ref[0])))
-    np.testing.assert_allclose(run.u, ref[1], rtol=0, atol=1e-9 * np.max(np.abs(ref[1])))
+    # the ss2tf plant's companion form rounds more than the twin's own matrices:
+    # measured 7.5e-12 (y_mot) and 1.2e-11 (u) of the peak
+    np.testing.assert_allclose(run.y_mot, ref[0], rtol=0, atol=1e-10 * np.max(np.abs(ref[0])))
+    np.testing.assert_allclose(run.u, ref[1], rtol=0, atol=1e-10 * np.max(np.abs(ref[1])))
 
 
 def test_no_model_error_means_no_tracking_error():
     """If the true plant is the design model, y_mot = P~ u_mff = r exactly (Sect. II-D)."""
     run = simulate_loop(MODEL, C, u_mff=U_MFF, r=R)
-    assert np.max(np.abs(run.e_mot)) < 1e-9 * np.max(np.abs(R))
-    np.testing.assert_allclose(run.u, U_MFF, rtol=0, atol=1e-9 * np.max(np.abs(U_MFF)))
+    # rounding of two realisations of P~ (lfilter for r, the loop's state space): measured
+    # 8.2e-12 of max |r| and 7.5e-12 of max |u_mff|
+    assert np.max(np.abs(run.e_mot)) < 1e-10 * np.max(np.abs(R))
+    np.testing.assert_allclose(run.u, U_MFF, rtol=0, atol=1e-10 * np.max(np.abs(U_MFF)))
 
 
 def test_mirror_for_an_lti_plant():
@@ -97,10 +102,12 @@ def test_engines_agree_on_a_linear_twin_with_noise():
     twin = GalvoTwin(TwinParams().linear(noise=True))
     a = simulate_loop(twin, C, u_mff=U_MFF, r=R, rng=5, engine="lti")
     b = simulate_loop(twin, C, u_mff=U_MFF, r=R, rng=5, engine="sample")
-    assert np.std(a.y_mot - a.y_mot_true) > 0.05e-6
+    # 800 samples estimate the 0.1 urad RMS to 2.5 % (one standard error); measured -1.3 %
+    assert np.std(a.y_mot - a.y_mot_true) == pytest.approx(twin.params.encoder_noise_rms_rad, rel=0.1)
     for name in ("y_mot", "y_mot_true", "y_mir", "u"):
         ref = getattr(a, name)
-        np.testing.assert_allclose(getattr(b, name), ref, rtol=0, atol=1e-9 * np.max(np.abs(ref)))
+        # as test_linear_twin_matches_python_control: measured 1.4e-13 of the peak
+        np.testing.assert_allclose(getattr(b, name), ref, rtol=0, atol=2e-12 * np.max(np.abs(ref)))
 
 
 def test_full_nonlinear_twin_run():
@@ -114,11 +121,13 @@ def test_full_nonlinear_twin_run():
     np.testing.assert_allclose(run.u_aff, FA.filter(R_PRIME), rtol=1e-12)
     np.testing.assert_array_equal(run.e_mot, run.r - run.y_mot)
     # u = C e + u_mff + u_aff (no saturation by default): C applied to the recorded error
-    np.testing.assert_allclose(run.u, C.filter(run.e_mot) + run.u_mff + run.u_aff, rtol=0, atol=1e-9)
-    # the twin's friction/mismatch moves the response by microradians, not more
+    # (DF2T in floats vs sosfilt; measured 5.8e-12 V on an 11.4 V peak)
+    np.testing.assert_allclose(run.u, C.filter(run.e_mot) + run.u_mff + run.u_aff, rtol=0, atol=1e-10)
+    # friction, quantization and noise move the response by ~2 urad (docs/twin.md: 2.2-2.5
+    # urad in the window; measured here 2.12-2.18 urad over seeds 0-5)
     lin = simulate_loop(GalvoTwin(twin.params.linear()), C, u_mff=U_MFF, r=R, r_prime=R_PRIME, fa=FA)
-    assert 1e-8 < np.max(np.abs(run.y_mot_true - lin.y_mot_true)) < 2e-5
-    assert run.t_s[1] == pytest.approx(DT) and run.n_samples == N
+    assert 1.5e-6 < np.max(np.abs(run.y_mot_true - lin.y_mot_true)) < 3e-6
+    assert run.time_s[1] == pytest.approx(DT) and run.n_samples == N
     with pytest.raises(ValueError):
         run.y_mot[0] = 1.0  # frozen arrays
 
@@ -134,11 +143,13 @@ def test_closed_loop_ss_poles_match_python_control():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         loop = control.feedback(GalvoTwin(TwinParams().linear()).to_control()[0, 0] * C.to_control(), 1)
-    ours = np.sort_complex(np.linalg.eigvals(cl[0]))
-    ref = np.sort_complex(loop.poles())
-    # 16 poles; a few at the origin (delay line, zero-order parts) compare in absolute terms
-    assert ours.size == ref.size
-    np.testing.assert_allclose(np.abs(ours), np.abs(ref), atol=1e-6)
+    ours, ref = np.linalg.eigvals(cl[0]), loop.poles()
+    # 14 poles, compared as complex numbers: each of ours against its counterpart in the
+    # one-to-one assignment of least total distance (measured largest 5.7e-12)
+    assert ours.size == ref.size == 14
+    dist = np.abs(ours[:, None] - ref[None, :])
+    rows, cols = linear_sum_assignment(dist)
+    assert np.max(dist[rows, cols]) < 5e-11
     assert np.all(np.abs(ours) < 1.0)
 
 
@@ -159,12 +170,18 @@ def test_plot_returns_axes():
         ({"fa": FA}, DDFFInputError, "r_prime is required when fa is given"),
         ({"r_prime": R_PRIME[:10]}, DDFFInputError, "r_prime must have the same length"),
         ({"engine": "fast"}, DDFFInputError, "engine must be"),
-        ({"plant": MODEL, "engine": "sample"}, DDFFInputError, "engine='sample' needs a GalvoTwin"),
-        ({"engine": "lti"}, DDFFInputError, "engine='lti' needs a linear twin"),
+        ({"plant": MODEL, "engine": "sample"}, DDFFInputError, "engine='sample' needs a SampledPlant"),
+        ({"engine": "lti"}, DDFFInputError, "engine='lti' needs a linear plant"),
         ({"mirror": MODEL.full}, DDFFInputError, "mirror must be None"),
         ({"controller": default_feedback(1e-5)}, SampleTimeError, "sample time"),
         ({"plant": MODEL, "fa": DiscreteTF([1.0], [1.0], 1e-5), "r_prime": R_PRIME}, SampleTimeError, "fa"),
         ({"plant": "twin"}, DDFFInputError, "plant must be"),
+        ({"plant": GalvoTwin, "engine": "lti"}, DDFFInputError, "plant must be"),
+        ({"controller": GalvoTwin()}, DDFFInputError, "controller must be"),
+        ({"rng": "seed"}, DDFFInputError, "rng must be"),
+        ({"rng": -1}, DDFFInputError, "rng must be"),
+        ({"engine": ["lti"]}, DDFFInputError, "engine must be"),
+        ({"u_mff": "u"}, DDFFInputError, "u_mff"),
     ],
 )
 def test_errors_name_the_argument(kwargs, exc, match):
@@ -179,3 +196,36 @@ def test_looprun_validates_shapes():
     z = np.zeros(3)
     with pytest.raises(DDFFInputError, match="u must have shape"):
         LoopRun(DT, z, z, z, z, z, np.zeros(2), z, z, None, None, z)
+    with pytest.raises(DDFFInputError, match="r must be an array of numbers"):
+        LoopRun(DT, z, [None, "a", 1], z, z, z, z, z, z, None, None, z)
+    with pytest.raises(DDFFInputError, match="dt"):
+        LoopRun("20 us", z, z, z, z, z, z, z, z, None, None, z)
+
+
+@pytest.mark.parametrize("engine", ["sample", "lti", "modal"])
+def test_an_unstable_loop_is_refused_before_it_overflows(engine):
+    """Four times the default gain destabilises the loop (poles at |z| = 1.06); ddff 0.1's
+    sample engine ran into an OverflowError after the state blew up."""
+    twin = GalvoTwin() if engine == "sample" else GalvoTwin(TwinParams().linear())
+    u = np.zeros(20000)
+    with pytest.raises(UnstableLoopError, match=r"largest pole radius is \|z\| = 1\.0"):
+        simulate_loop(twin, C * 4.0, u_mff=u, r=np.full(u.size, 1e-3), engine=engine)
+    with pytest.raises(UnstableLoopError, match="pole radius"):
+        simulate_loop(MODEL, C * 4.0, u_mff=u, r=u)
+
+
+def test_a_loop_left_open_is_not_unstable():
+    """C = 0 leaves the rigid body's double pole at z = 1: marginal, simulated."""
+    zero = DiscreteTF([0.0], [1.0], DT)
+    run = simulate_loop(MODEL, zero, u_mff=U_MFF, r=R)
+    np.testing.assert_array_equal(run.u, U_MFF)
+    run = simulate_loop(GalvoTwin(), zero, u_mff=U_MFF, r=np.zeros(N), rng=0)
+    assert run.engine == "sample"
+
+
+def test_time_axis_and_its_deprecated_alias():
+    run = simulate_loop(MODEL, C, u_mff=U_MFF, r=R)
+    np.testing.assert_array_equal(run.time_s, np.arange(N) * DT)
+    with pytest.warns(DeprecationWarning, match="LoopRun.time_s"):
+        old = run.t_s
+    assert old is run.time_s

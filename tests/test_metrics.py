@@ -44,7 +44,7 @@ def test_rms_of_a_sinusoid_over_whole_periods():
 @pytest.mark.parametrize(
     ("window", "match"),
     [
-        ((5, 10), r"window=\(5, 10\) reaches sample 10 but the signal has only 10 samples"),
+        ((5, 10), r"window=\(5, 10\) is outside the data: M_ed=10 but error has 10 samples"),
         ((6, 5), "M_st <= M_ed"),
         ((-1, 5), r"window\[0\]"),
         ((1.5, 5), r"window\[0\]"),
@@ -175,7 +175,7 @@ def test_evaluate_negative_stroke():
     ("args", "match"),
     [
         ((np.r_[np.nan, np.zeros(130)], 0.5e-3, (24, 124), 24, DT), "y must be finite"),
-        ((np.zeros(100), 0.5e-3, (24, 124), 24, DT), "signal has only 100 samples"),
+        ((np.zeros(100), 0.5e-3, (24, 124), 24, DT), "outside the data: M_ed=124 but y has 100 samples"),
         ((np.zeros(130), np.inf, (24, 124), 24, DT), "stroke_rad"),
         ((np.zeros(130), 0.5e-3, (24, 124), 125, DT), "target_settling_samples=125"),
         ((np.zeros(130), 0.5e-3, (24, 124), -1, DT), "target_settling_samples"),

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ddff import DDFFInputError, ModalPlant, Mode, dead_time_filter, thiran
+from ddff import DDFFInputError, ModalPlant, Mode, dead_time_filter, dead_time_tf, thiran
 
 DT = 20e-6
 
@@ -62,13 +62,13 @@ def test_prewarp_puts_resonances_in_place_and_plain_tustin_shifts_them():
     # the peak of a lightly damped mode sits at w*sqrt(1-2 zeta^2) ~ w: grid 0.04 Hz
     assert abs(_peak_hz(warped, 5600, 6400) - f_cont) < 0.5
     shift = _peak_hz(plain, 5000, 6400) / f_cont - 1
-    assert -0.05 < shift < -0.04  # NOTES.md: plain Tustin moves the 6.05 kHz mode by ~ -4.5 %
+    assert -0.05 < shift < -0.04  # docs/paper-notes.md: plain Tustin moves the 6.05 kHz mode by ~ -4.5 %
 
 
 @pytest.mark.parametrize("method", ["thiran", "integer+thiran", "pade"])
 def test_dead_time_approximants_low_frequency_phase(method):
     L = 29.49e-6
-    g = dead_time_filter(L, DT, method=method)
+    g = dead_time_tf(L, DT, method=method)
     f = np.array([10.0, 100.0, 500.0, 1000.0])
     err_deg = np.degrees(np.angle(g.freqresp(f) * np.exp(2j * np.pi * f * L)))
     assert np.all(np.abs(err_deg) < 0.1)
@@ -91,7 +91,7 @@ def test_thiran_group_delay_and_allpass():
 def test_default_dead_time_is_strictly_proper_and_integer_option():
     full = ModalPlant().discretize(DT).full
     assert full.num[0] == 0.0 and full.delay_samples == 1
-    g = dead_time_filter(29.49e-6, DT, method="integer")
+    g = dead_time_tf(29.49e-6, DT, method="integer")
     assert g.delay_samples == 1 and g.is_fir
 
 
@@ -108,3 +108,54 @@ def test_any_number_of_modes_and_errors():
     with pytest.raises(DDFFInputError, match="dead_time"):
         p.discretize(DT, dead_time="bogus")  # type: ignore[arg-type]
     assert math.isclose(ModalPlant().gain, 3e-3 / 1.62e-6)
+
+
+def test_thiran_order_is_honoured_by_integer_plus_thiran():
+    """Bug of 0.1: ``thiran_order`` was ignored for the default "integer+thiran" method.
+
+    Order n puts n - 1 whole samples into the Thiran part (stable for a delay above
+    n - 1 samples); both keep the exact DC group delay L / dt = 1.4745 samples, and the
+    second-order filter holds the phase closer at high frequency (independent check: the
+    exact phase -w L of e^{-sL}).
+    """
+    L = 29.49e-6
+    g1 = dead_time_tf(L, DT, method="integer+thiran", thiran_order=1)
+    g2 = dead_time_tf(L, DT, method="integer+thiran", thiran_order=2)
+    assert (g1.delay_samples, g1.den.size - 1) == (1, 1)
+    assert (g2.delay_samples, g2.den.size - 1) == (0, 2)
+    w = 1e-4
+    for g in (g1, g2):
+        ph = np.unwrap(np.angle(g.freqresp(np.array([w, 2 * w]) / (2 * np.pi * DT))))
+        assert abs(-(ph[1] - ph[0]) / w - L / DT) < 1e-5
+    f = 6053.0
+    err = [abs(np.angle(g.freqresp(f) * np.exp(2j * np.pi * f * L))) for g in (g1, g2)]
+    assert err[1] < err[0]
+    m1 = ModalPlant().discretize(DT, thiran_order=1)
+    m2 = ModalPlant().discretize(DT, thiran_order=2)
+    assert m2.dead_time.den.size == 3 and m1.dead_time.den.size == 2
+    with pytest.raises(DDFFInputError, match="thiran_order=3"):
+        dead_time_tf(L, DT, method="integer+thiran", thiran_order=3)
+
+
+def test_with_modes_replaces_only_the_modes():
+    p = ModalPlant()
+    q = p.with_modes((Mode(1000.0, 0.01, 0.2),))
+    assert q.modes == (Mode(1000.0, 0.01, 0.2),) and q.gain == p.gain and q.dead_time_s == p.dead_time_s
+    with pytest.raises(DDFFInputError, match="modes"):
+        p.with_modes((1.0,))  # type: ignore[arg-type]
+
+
+def test_deprecated_dead_time_filter_warns_and_equals_dead_time_tf():
+    with pytest.warns(DeprecationWarning, match="dead_time_tf"):
+        old = dead_time_filter(29.49e-6, DT, method="thiran")
+    new = dead_time_tf(29.49e-6, DT, method="thiran")
+    np.testing.assert_array_equal(old.num, new.num)
+    np.testing.assert_array_equal(old.den, new.den)
+
+
+def test_table2_defaults_come_from_the_paper_module():
+    from ddff import paper
+
+    p = ModalPlant()
+    assert (p.ksa_nm_per_v, p.inertia_kgm2, p.dead_time_s) == tuple(paper.TABLE2_PLANT.values())
+    assert tuple((m.freq_hz, m.damping, m.coefficient) for m in p.modes) == paper.TABLE2_MODES

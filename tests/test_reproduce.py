@@ -23,11 +23,9 @@ FIGS = [
 METRIC_KEYS = {"rms_motor_rad", "rms_mirror_rad", "settling_motor_s", "settling_mirror_s"}
 
 
-@pytest.fixture(scope="module")
-def out(tmp_path_factory):
-    d = tmp_path_factory.mktemp("repro")
-    assert main(["reproduce", "--out", str(d), "--seed", "0"]) == 0
-    return d
+@pytest.fixture
+def out(reproduced):
+    return reproduced
 
 
 def test_results_schema(out):
@@ -43,24 +41,10 @@ def test_results_schema(out):
         assert isinstance(c["predicted_rms_motor_rad"], float)
 
 
-@pytest.fixture(scope="module")
-def out_identified(tmp_path_factory):
-    """`ddff reproduce --identified`: the design model comes from the twin's measured FRF."""
-    d = tmp_path_factory.mktemp("repro_id")
-    assert main(["reproduce", "--out", str(d), "--seed", "0", "--identified"]) == 0
-    return d
-
-
 def test_the_result_settles_by_target_and_halves_rms(out):
     """Issue acceptance: with F_a both outputs settle by the target in every condition
     and the window RMS drops by >= 50 %; without F_a every condition misses it."""
     _check_result(out)
-
-
-def test_the_result_with_the_identified_model(out_identified):
-    doc = json.loads((out_identified / "results.json").read_text())
-    assert "identification" in json.dumps(doc["settings"])
-    _check_result(out_identified)
 
 
 def _check_result(out):
@@ -90,11 +74,15 @@ def test_files_table_and_figures(out):
     assert not list(out.glob(".*.tmp"))
 
 
-def test_same_seed_same_numbers(out, tmp_path):
-    assert main(["reproduce", "--out", str(tmp_path), "--seed", "0"]) == 0
+def test_same_seed_same_numbers(out):
+    """The CLI's results.json is the library's experiment, number for number (and so
+    deterministic: the library run here is a second run with the same seed)."""
+    from ddff.experiment import ExperimentSettings, run_experiment
+    from ddff.report import results_dict
+
     a = json.loads((out / "results.json").read_text())["conditions"]
-    b = json.loads((tmp_path / "results.json").read_text())["conditions"]
-    assert a == b
+    b = results_dict(run_experiment(ExperimentSettings(seed=0)), {}, "")["conditions"]
+    assert a == json.loads(json.dumps(b))
 
 
 def test_unwritable_out_is_one_line_error(tmp_path, capsys):

@@ -11,7 +11,7 @@ from ddff.errors import DDFFInputError, SampleTimeError
 from ddff.plant import ModalPlant
 from ddff.scenarios import CONDITIONS, PAPER_TABLE4, SETTLING_BAND_RAD, Condition, get_condition
 
-# NOTES.md "Target specifications" and "Evaluation window"
+# docs/paper-notes.md, "Conditions (Table I)" and "Evaluation window (Table III)"
 EXPECTED = {
     "C1": (0.5e-3, 24, 0.48e-3, (24, 124)),
     "C2": (1.0e-3, 32, 0.64e-3, (32, 132)),
@@ -70,7 +70,7 @@ def test_paper_table4_values_and_consistency():
     for name, c in CONDITIONS.items():
         without, with_fa = PAPER_TABLE4[(name, False)], PAPER_TABLE4[(name, True)]
         # F_a improves every figure; with F_a both outputs settle by the target,
-        # without they do not: this is what bounds the estimated targets (NOTES.md)
+        # without they do not: this is what bounds the estimated targets
         for f in ("rms_motor_rad", "rms_mirror_rad", "settling_motor_s", "settling_mirror_s"):
             assert getattr(with_fa, f) < getattr(without, f)
         for f in ("settling_motor_s", "settling_mirror_s"):

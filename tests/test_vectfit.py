@@ -44,7 +44,7 @@ def test_exact_rational_data_recovers_poles_residues_and_rigid_body():
     # residue of K k / ((s - a)(s - a*)) at a is K k / (a - a*)
     for a, r, (_, _, k) in zip(fit.poles, fit.residues, MODES, strict=True):
         assert r == pytest.approx(K * k / (a - np.conj(a)), rel=1e-8)
-    np.testing.assert_allclose(fit.evaluate(F), _eq1(), rtol=1e-9)
+    np.testing.assert_allclose(fit.freqresp(F), _eq1(), rtol=1e-9)
     assert fit.converged and fit.rms_error < 1e-9
 
 
@@ -150,7 +150,7 @@ def test_against_scikit_rf_vector_fitting():
     params = TwinParams().linear()
     twin = GalvoTwin(params)
     f = np.arange(100.0, 10001.0, 10.0)
-    frf = FRFData(f, twin.freqresp_motor(f), dt_s=twin.dt)
+    frf = FRFData(f, twin.freqresp(f, output="y_mot"), dt_s=twin.dt)
     ours = fit_modal(frf, known_lag_hz=params.amp_bandwidth_hz)
     s = 2j * np.pi * f
     g = known_factors(f, zoh_dt_s=twin.dt, known_lag_hz=params.amp_bandwidth_hz)

@@ -7,10 +7,13 @@ API index
 ---------
 Systems
     DiscreteTF, DelayedSystem, as_discrete_tf, split_dead_time
+The paper's numbers
+    paper (module: Table II, the default controller, C1-C3, Table IV, the band, N)
 Plant model, eq. (1)
-    ModalPlant, Mode, thiran, dead_time_filter
-Feedback controller C(z)
-    PID, Notch, FeedbackDesign, default_feedback, loop_margins, LoopMargins
+    ModalPlant, Mode, thiran, dead_time_tf
+Feedback controller C(z), the closed loop and its margins
+    PID, Notch, FeedbackDesign, default_feedback, pid_tf, notch_tf,
+    closed_loop_poles, closed_loop_ss, SampledPlant, PlantStepper, loop_margins, LoopMargins
 Model-based deadbeat FF, Sect. II-D
     deadbeat_ff, DeadbeatFF, Band, DEFAULT_SHAPING_BANDS, min_settling_samples
 Conditions and metrics, Sect. II-B, Tables I, III, IV
@@ -21,40 +24,62 @@ Data-driven additive FF, Sect. III
     design_additive_ff, AdditiveFFDesign, design_additive_ff_batch, BatchDesign,
     fir_basis, difference_basis, custom_basis, Basis
 Digital twin and the loop of Fig. 3
-    GalvoTwin, TwinParams, twin_deviations, simulate_loop, LoopRun, closed_loop_ss
+    GalvoTwin, TwinParams, relative_deviations, simulate_loop, LoopRun
 The experiment, Sect. IV
     run_experiment, ExperimentSettings, ConditionResult
 Identification (Fig. 2, ref. [18])
     FRFData, measure_frf, multisine, read_frf, write_frf, fit_modal, identify_twin,
     IdentificationResult, vector_fit, VectorFit
+The whole reproduction
+    reproduce, Reproduction
 A real machine: config, data, coefficients
-    load_config, AxisConfig, load_run, save_run, MeasuredRun, load_fa, FAFile
-Errors (all subclass ValueError)
-    DDFFInputError, SampleTimeError, UnstableLoopError, RankDeficientError, ConfigError
+    load_config, AxisConfig, load_run, save_run, MeasuredRun, save_fa, load_fa, FAFile
+Errors (all subclass ValueError) and warnings
+    DDFFInputError, SampleTimeError, UnstableLoopError, RankDeficientError, ConfigError,
+    DataFileError, FAFileError, FRFFileError, CLIError; DDFFWarning,
+    PredictionAccuracyWarning, IdentificationWarning
+
+Deprecated names (kept for one release, each warns): dead_time_filter, twin_deviations.
+Vocabulary: ``docs/glossary.md``.
 """
 
-from .additive import AdditiveFFDesign, design_additive_ff
+from . import paper
+from ._version import __version__
+from .additive import AdditiveFFDesign, BatchDesign, design_additive_ff, design_additive_ff_batch
 from .basis import Basis, custom_basis, difference_basis, fir_basis
-from .batch import BatchDesign, design_additive_ff_batch
+from .closedloop import PlantStepper, SampledPlant, closed_loop_poles, closed_loop_ss
 from .config import AxisConfig, load_config
 from .data import MeasuredRun, load_run, save_run
 from .deadbeat import DEFAULT_SHAPING_BANDS, Band, DeadbeatFF, deadbeat_ff, min_settling_samples
-from .errors import ConfigError, DDFFInputError, RankDeficientError, SampleTimeError, UnstableLoopError
+from .errors import (
+    CLIError,
+    ConfigError,
+    DataFileError,
+    DDFFInputError,
+    DDFFWarning,
+    FAFileError,
+    FRFFileError,
+    IdentificationWarning,
+    PredictionAccuracyWarning,
+    RankDeficientError,
+    SampleTimeError,
+    UnstableLoopError,
+)
 from .experiment import ConditionResult, ExperimentSettings, run_experiment
-from .fafile import FAFile, load_fa
-from .feedback import PID, FeedbackDesign, LoopMargins, Notch, default_feedback, loop_margins
+from .fafile import FAFile, load_fa, save_fa
+from .feedback import PID, FeedbackDesign, Notch, default_feedback, notch_tf, pid_tf
 from .frf import FRFData, measure_frf, multisine, read_frf, write_frf
 from .identify import IdentificationResult, fit_modal, identify_twin
-from .loop import LoopRun, closed_loop_ss, simulate_loop
+from .loop import LoopRun, simulate_loop
+from .margins import LoopMargins, loop_margins
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, peak_error_after, settling_time, window_rms
 from .metrics import evaluate as evaluate_positioning
-from .plant import ModalPlant, Mode, dead_time_filter, thiran
+from .plant import ModalPlant, Mode, dead_time_filter, dead_time_tf, thiran
+from .report import Reproduction, reproduce
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
-from .twin import GalvoTwin, TwinParams, twin_deviations
+from .twin import GalvoTwin, TwinParams, relative_deviations, twin_deviations
 from .vectfit import VectorFit, vector_fit
-
-__version__ = "0.1.0"
 
 __all__ = [
     "BatchDesign",
@@ -85,6 +110,12 @@ __all__ = [
     "save_run",
     "simulate_loop",
     "twin_deviations",
+    "relative_deviations",
+    "closed_loop_poles",
+    "SampledPlant",
+    "PlantStepper",
+    "pid_tf",
+    "notch_tf",
     "AdditiveFFDesign",
     "Band",
     "Basis",
@@ -112,6 +143,18 @@ __all__ = [
     "as_discrete_tf",
     "custom_basis",
     "dead_time_filter",
+    "dead_time_tf",
+    "save_fa",
+    "reproduce",
+    "Reproduction",
+    "paper",
+    "CLIError",
+    "DataFileError",
+    "FAFileError",
+    "FRFFileError",
+    "DDFFWarning",
+    "PredictionAccuracyWarning",
+    "IdentificationWarning",
     "deadbeat_ff",
     "default_feedback",
     "design_additive_ff",

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -13,7 +15,7 @@ def as_signal(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
     """Return ``x`` as a finite 1-D float array or raise naming ``name``."""
     try:
         arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise DDFFInputError(f"{name} must be a 1-D array of numbers, got {type(x).__name__}") from exc
     if arr.ndim != 1:
         raise DDFFInputError(f"{name} must be 1-D (one value per sample), got shape {arr.shape}")
@@ -28,42 +30,87 @@ def as_signal(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
     return arr
 
 
+def as_signals(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
+    """Return ``x`` as a finite float array of one or more signals (last axis: samples)."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be an array of numbers, got {type(x).__name__}") from exc
+    if arr.ndim == 1:
+        return as_signal(name, arr, min_length=min_length)
+    if arr.ndim == 0 or arr.shape[-1] < min_length:
+        raise DDFFInputError(
+            f"{name} must have at least {min_length} samples along its last axis, got shape {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        rows = arr.reshape(-1, arr.shape[-1])
+        i = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
+        as_signal(f"{name}[{i}]", rows[i])  # raises, naming the row and the sample
+    return arr
+
+
 def as_coefficients(name: str, x: object) -> np.ndarray:
     """Return polynomial coefficients as a finite, non-empty 1-D float array."""
-    return as_signal(name, np.atleast_1d(np.asarray(x, dtype=float)) if np.isscalar(x) else x)
+    return as_signal(name, np.atleast_1d(as_array(name, x)) if np.isscalar(x) else x)
+
+
+def as_array(name: str, x: object, dtype: type = float) -> np.ndarray:
+    """``np.asarray(x, dtype)`` or a DDFFInputError naming ``name`` (no finiteness check)."""
+    try:
+        return np.asarray(x, dtype=dtype)
+    except (TypeError, ValueError, OverflowError) as exc:
+        kind = "complex numbers" if dtype is complex else "numbers"
+        raise DDFFInputError(f"{name} must be an array of {kind}, got {type(x).__name__} {_short(x)}") from exc
+
+
+def as_frequencies(name: str, freq_hz: object) -> np.ndarray:
+    """Frequencies in Hz as a finite float array (any shape) or a DDFFInputError naming ``name``."""
+    f = as_array(name, freq_hz)
+    if not np.all(np.isfinite(f)):
+        raise DDFFInputError(f"{name} must be finite frequencies in Hz, got {_short(freq_hz)}")
+    return f
+
+
+def as_path(name: str, path: object) -> Path:
+    """A file-system path from a str or os.PathLike, or a DDFFInputError naming ``name``."""
+    if isinstance(path, (str, os.PathLike)) and not isinstance(path, bytes):
+        return Path(path)
+    raise DDFFInputError(f"{name} must be a file path (str or pathlib.Path), got {type(path).__name__} {_short(path)}")
+
+
+def _short(x: object) -> str:
+    text = repr(x)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _real(name: str, value: object, what: str, ok: object) -> float:
+    """``value`` as a float passing ``ok`` (a predicate), or a DDFFInputError naming ``name``."""
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise DDFFInputError(f"{name} must be {what}, got {value!r}") from exc
+    if not (math.isfinite(v) and ok(v)):  # type: ignore[operator]
+        raise DDFFInputError(f"{name} must be a finite {what.removeprefix('a ')}, got {value!r}")
+    return v
 
 
 def positive_float(name: str, value: object) -> float:
     """Return ``value`` as a finite float > 0 or raise naming ``name``."""
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"{name} must be a positive number, got {value!r}") from exc
-    if not math.isfinite(v) or v <= 0.0:
-        raise DDFFInputError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
+    return _real(name, value, "a number > 0", lambda v: v > 0.0)
 
 
 def nonnegative_float(name: str, value: object) -> float:
     """Return ``value`` as a finite float >= 0 or raise naming ``name``."""
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"{name} must be a number >= 0, got {value!r}") from exc
-    if not math.isfinite(v) or v < 0.0:
-        raise DDFFInputError(f"{name} must be a finite number >= 0, got {value!r}")
-    return v
+    return _real(name, value, "a number >= 0", lambda v: v >= 0.0)
 
 
 def finite_float(name: str, value: object) -> float:
     """Return ``value`` as a finite float or raise naming ``name``."""
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise DDFFInputError(f"{name} must be finite, got {value!r}")
-    return v
+    return _real(name, value, "a number", lambda v: True)
+
+
+#: Largest integer argument accepted (sample counts, orders, seeds): 2**53.
+_INT_MAX = 2**53
 
 
 def integer(name: str, value: object, *, minimum: int | None = None) -> int:
@@ -74,6 +121,44 @@ def integer(name: str, value: object, *, minimum: int | None = None) -> int:
         else:
             raise DDFFInputError(f"{name} must be an integer, got {value!r}")
     v = int(value)
+    if abs(v) > _INT_MAX:
+        raise DDFFInputError(f"{name} must be an integer of reasonable size (|n| <= 2**53), got {value!r}")
     if minimum is not None and v < minimum:
         raise DDFFInputError(f"{name} must be an integer >= {minimum}, got {v}")
     return v
+
+
+def check_window(
+    window: object,
+    n_samples: int,
+    *,
+    name: str = "window",
+    min_samples: int = 1,
+    why: str = "",
+    data: str = "the signal",
+) -> tuple[int, int]:
+    """Return ``(M_st, M_ed)`` as ints: ``0 <= M_st <= M_ed < n_samples``, at least ``min_samples`` long.
+
+    The one window check of ddff: windows are inclusive at both ends, so
+    ``(M_st, M_ed)`` holds ``M_ed - M_st + 1`` samples. ``why`` explains ``min_samples``
+    in the message; ``data`` names what the window indexes.
+    """
+    try:
+        start, end = window  # type: ignore[misc]
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be a pair (M_st, M_ed) of sample indices, got {window!r}") from exc
+    start = integer(f"{name}[0] (M_st)", start, minimum=0)
+    end = integer(f"{name}[1] (M_ed)", end, minimum=0)
+    if end < start:
+        raise DDFFInputError(f"{name}=({start}, {end}) must have M_st <= M_ed")
+    if end >= n_samples:
+        raise DDFFInputError(
+            f"{name}=({start}, {end}) is outside the data: M_ed={end} but {data} has {n_samples} "
+            f"samples (t = 0..{n_samples - 1})"
+        )
+    if end - start + 1 < min_samples:
+        raise DDFFInputError(
+            f"{name}=({start}, {end}) has {end - start + 1} samples, fewer than {min_samples}"
+            + (f": {why}" if why else "")
+        )
+    return start, end

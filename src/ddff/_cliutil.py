@@ -2,11 +2,33 @@
 
 from __future__ import annotations
 
+import contextlib
+import re
+from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import CLIError
+from .errors import CLIError, DDFFInputError
 
-__all__ = ["CLIError", "output_dir", "output_file"]
+__all__ = ["CLIError", "flag_names", "output_dir", "output_file"]
+
+
+@contextlib.contextmanager
+def flag_names(mapping: dict[str, str]) -> Iterator[None]:
+    """Report a library error in the user's words: parameter names become the flags typed.
+
+    ``with flag_names({"n_periods": "--periods"}): measure_frf(..., n_periods=k)`` turns
+    "n_periods must be an integer >= 2, got 1" into "--periods must be ...". Only whole
+    words at the start of the message or after a space are replaced.
+    """
+    try:
+        yield
+    except DDFFInputError as exc:
+        text = str(exc)
+        for name, flag in mapping.items():
+            text = re.sub(rf"(^|(?<=[\s(]))({re.escape(name)})(?=[\s=\[:,)]|$)", flag, text)
+        if text == str(exc):
+            raise
+        raise CLIError(text) from exc
 
 
 def output_dir(path: str, *, flag: str = "--out") -> Path:

@@ -2,10 +2,10 @@
 
 ``x(k+1) = A x(k) + B w(k)``, ``y(k) = C x(k) + D w(k)``, ``x(0) = 0``, over M samples.
 
-A per-sample Python loop costs microseconds a sample (python-control's
-``forced_response``: ~12 us for the 21-state loop of Fig. 3). Here, when ``A`` is
-diagonalisable with a well-conditioned eigenvector matrix, the recursion runs mode by
-mode in compiled code:
+A per-sample Python loop (python-control's ``forced_response`` is one) costs
+microseconds a sample, far more than the arithmetic; benchmarks/README.md has the
+figures for the loop of Fig. 3. Here, when ``A`` is diagonalisable with a
+well-conditioned eigenvector matrix, the recursion runs mode by mode in compiled code:
 
 1. ``A`` is balanced (an exact diagonal scaling by powers of 2): the loop's states mix
    rad, rad/s and V, and without it the eigenvectors are needlessly ill-conditioned.
@@ -50,6 +50,10 @@ def lsim_from_rest(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w
         State-space matrices, shapes (n, n), (n, n_in), (n_out, n), (n_out, n_in).
     w : ndarray, shape (n_in, M)
         Inputs, one row per input, one column per sample.
+
+    Returns
+    -------
+    ndarray, shape (n_out, M)
     """
     w = np.asarray(w, dtype=float)
     rows = lsim_rows(a, b, c, d, list(w), w.shape[1])
@@ -59,7 +63,23 @@ def lsim_from_rest(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w
 def lsim_rows(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w: Sequence[np.ndarray], n_samples: int
 ) -> list[np.ndarray]:
-    """As :func:`lsim_from_rest`, inputs and outputs as lists of 1-D arrays (one per row)."""
+    """As :func:`lsim_from_rest`, inputs and outputs as lists of 1-D arrays (one per row).
+
+    Parameters
+    ----------
+    a, b, c, d : ndarray
+        State-space matrices, shapes (n, n), (n, n_in), (n_out, n), (n_out, n_in).
+    w : sequence of ndarray
+        The ``n_in`` inputs, each of shape (n_samples,); rows that are identically zero
+        cost nothing.
+    n_samples : int
+        Number of samples M.
+
+    Returns
+    -------
+    list of ndarray
+        The ``n_out`` outputs, each of shape (n_samples,).
+    """
     a, b, c, d = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (a, b, c, d))
     m = int(n_samples)
     # inputs that are identically zero (no measurement noise, say) cost nothing
@@ -186,7 +206,20 @@ def _run_modal(
 
 
 def iterate_states(a: np.ndarray, b: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``C x`` by plain iteration of the state recursion (exact coefficients)."""
+    """``C x`` by plain iteration of the state recursion (exact coefficients), from rest.
+
+    Parameters
+    ----------
+    a, b, c : ndarray
+        State-space matrices, shapes (n, n), (n, n_in), (n_out, n).
+    w : ndarray, shape (n_in, M)
+        Inputs, one row per input.
+
+    Returns
+    -------
+    ndarray, shape (n_out, M)
+        ``C x(k)`` (without the feedthrough ``D w``).
+    """
     n_s = w.shape[1]
     bw = (b @ w).T.copy()
     xs = np.zeros((n_s, a.shape[0]))

@@ -34,7 +34,7 @@ import numpy as np
 #: are rejected as rank deficient (double precision leaves < 3 significant digits).
 RANK_TOL = 1e13
 #: Rows per block in which the augmented matrix of a tall problem is built.
-_BLOCK_ROWS = 16384
+BLOCK_ROWS = 16384
 #: Rows per QR of the blocked (TSQR) factorisation.
 _CHUNK_ROWS = 1024
 
@@ -87,11 +87,11 @@ def augmented_matrix(w: np.ndarray, b: np.ndarray, hp: np.ndarray, out: np.ndarr
 def augmented_r(w: np.ndarray, b: np.ndarray, hp: np.ndarray) -> np.ndarray:
     """R factor of ``[W H_p, b]``, shape (..., n+1, n+1), built block by block for tall ``W``."""
     m, n = w.shape[-2:]
-    if m <= _BLOCK_ROWS:
+    if m <= BLOCK_ROWS:
         return r_factor(augmented_matrix(w, b, hp))
     parts = []
-    for t0 in range(0, m, _BLOCK_ROWS):
-        t1 = min(t0 + _BLOCK_ROWS, m)
+    for t0 in range(0, m, BLOCK_ROWS):
+        t1 = min(t0 + BLOCK_ROWS, m)
         a = augmented_matrix(w[..., t0:t1, :], b[..., t0:t1], hp)
         parts.append(r_factor(a) if t1 - t0 >= n + 1 else a)
     return r_factor(np.concatenate(parts, axis=-2))

@@ -8,16 +8,24 @@ other ``rho`` is predicted exactly (for a linear plant) without a plant model:
 
 ``rho*`` minimises ``J = sum_{t=M_st}^{M_ed} (r(t) - y_hat(t, rho))^2`` (eqs. (3), (12))
 subject to ``F_a(1, rho) = 0`` (eq. (14)). The paper solves this by Lagrange
-multipliers, eqs. (16)-(20); the normal matrix ``W^T W`` of that form has a condition
-number near 1e15 at N = 7, so here the constraint is eliminated with an orthonormal
-null-space basis Z (``rho = Z theta``) and ``theta`` comes from a column-equilibrated
-least-squares solve of ``W Z theta = b`` through one thin QR (``ddff._lstsq``), which
-squares nothing.
+multipliers, eqs. (16)-(20) (``docs/paper-notes.md``, "Eq. (20), corrected"); the normal
+matrix ``W^T W`` of that form has a condition number near 1e15 at N = 7, so here the
+constraint is eliminated with an orthonormal null-space basis Z (``rho = Z theta``) and
+``theta`` comes from a column-equilibrated least-squares solve of ``W Z theta = b``
+through one thin QR (``ddff._lstsq``), which squares nothing.
 
 ``y_S`` is computed by filtering ``y_0`` once through a single rational filter whose
 coefficients come from the models (O(M) time and memory); no (M+1)x(M+1) lifted
-matrix is ever formed. Building that filter (exact polynomial expansion, 40-digit
+matrix is ever formed, nor the whole M x (N+1) matrix ``Q``: the least-squares data are
+built and factored block by block, so a design holds ``r``, ``y_0`` and ``y_S`` (24 bytes
+per sample) and little else. Building the filter (exact polynomial expansion, 40-digit
 roots) depends only on the models, the controller and ``rho_0``, so it is cached.
+
+One code path designs one run or many: :func:`design_additive_ff` is
+:func:`design_additive_ff_batch` on a batch of one. For many runs (axes, conditions,
+plant draws) the batch groups runs by (model, controller, rho_0), filters each group
+along the last axis of a 2-D array, and solves the small least-squares problems as a
+stack. Per run the result equals the single-run design.
 """
 
 from __future__ import annotations
@@ -25,26 +33,45 @@ from __future__ import annotations
 import functools
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from scipy import signal
 
-from ._checks import as_signal, integer
-from ._lstsq import RANK_TOL, condition_number_normal, solve_constrained
+from ._checks import as_signal, as_signals, check_window, integer
+from ._compat import warn_renamed
+from ._lstsq import (
+    BLOCK_ROWS,
+    RANK_TOL,
+    augmented_matrix,
+    condition_number_normal,
+    r_factor,
+    reflector,
+    residual_norm2,
+    solve_from_r,
+)
 from .basis import Basis, as_basis
+from .closedloop import loop_denominator
 from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
+from .paper import FIR_ORDER
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
 
 __all__ = [
     "AdditiveFFDesign",
+    "BatchDesign",
     "PredictionAccuracyWarning",
     "apply_prediction_filter",
     "design_additive_ff",
+    "design_additive_ff_batch",
     "prediction_filter",
     "RANK_TOL",
 ]
+
+#: Values (floats) per block of runs whose least-squares data are built at once.
+_BLOCK_VALUES = 1 << 19
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,8 +94,6 @@ class AdditiveFFDesign:
         Reference and measured motor position of the learning run, t = 0..M_ed.
     y_s : ndarray, shape (M_ed+1,)
         ``y_S`` of eq. (10).
-    q : ndarray, shape (M_ed+1, N+1)
-        ``Q`` of eq. (11).
     cost : float
         ``J(rho*)`` in rad^2 (predicted).
     cost0 : float
@@ -89,13 +114,17 @@ class AdditiveFFDesign:
     r: np.ndarray
     y0: np.ndarray
     y_s: np.ndarray
-    q: np.ndarray
     cost: float
     cost0: float
     condition_number: float
     condition_number_normal: float
 
     # ------------------------------------------------------------------ prediction
+    @property
+    def q(self) -> np.ndarray:
+        """``Q = [Psi_0 y_S ... Psi_N y_S]`` of eq. (11), shape (M_ed+1, N+1) (built on access)."""
+        return self.basis.apply(self.y_s)
+
     def predict(self, rho: object = None) -> np.ndarray:
         """Predicted motor position ``y_hat(rho)`` over t = 0..M_ed, eq. (11).
 
@@ -103,12 +132,26 @@ class AdditiveFFDesign:
         ----------
         rho : array_like, optional
             Parameters in the design's basis; default the optimum ``rho*``.
+
+        Returns
+        -------
+        ndarray, shape (M_ed+1,)
         """
         p = self.rho if rho is None else _as_rho("rho", rho, self.basis.size)
         return self.y0 + self.q @ (p - self.rho0)
 
     def predicted_error(self, rho: object = None) -> np.ndarray:
-        """``r - y_hat(rho)`` over t = 0..M_ed (the paper's Fig. 11)."""
+        """``r - y_hat(rho)`` over t = 0..M_ed (the paper's Fig. 11).
+
+        Parameters
+        ----------
+        rho : array_like, optional
+            Parameters in the design's basis; default the optimum ``rho*``.
+
+        Returns
+        -------
+        ndarray, shape (M_ed+1,)
+        """
         return self.r - self.predict(rho)
 
     @property
@@ -127,10 +170,20 @@ class AdditiveFFDesign:
         return math.sqrt(self.cost0 / self.n_window)
 
     # ------------------------------------------------------------------ the filter
+    def tf(self) -> DiscreteTF:
+        """``F_a(z, rho*)`` as a transfer function.
+
+        Returns
+        -------
+        DiscreteTF
+        """
+        return self.basis.tf(self.rho, self.dt)
+
     @property
     def filter(self) -> DiscreteTF:
-        """``F_a(z, rho*)`` as a transfer function."""
-        return self.basis.filter(self.rho, self.dt)
+        """Deprecated: ``F_a(z, rho*)``; use :meth:`tf` (``.filter(x)`` applies a filter)."""
+        warn_renamed("AdditiveFFDesign.filter", "AdditiveFFDesign.tf()")
+        return self.tf()
 
     @property
     def fir_coefficients(self) -> np.ndarray | None:
@@ -139,20 +192,60 @@ class AdditiveFFDesign:
         return None if t is None else t @ self.rho
 
     def u_aff(self, r_prime: object) -> np.ndarray:
-        """Additive FF input ``u_aff = F_a(z, rho*) r'`` for a delay-free reference."""
-        return self.filter.filter(r_prime, name="r_prime")
+        """Additive FF input ``u_aff = F_a(z, rho*) r'`` for a delay-free reference.
+
+        Parameters
+        ----------
+        r_prime : array_like, shape (n,)
+            Delay-free reference ``r' = P~' u_mff`` in rad.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            ``u_aff`` in V.
+        """
+        return self.tf().filter(r_prime, name="r_prime")
 
     def to_control(self) -> Any:
         """``F_a(z, rho*)`` as a :class:`control.TransferFunction`."""
-        return self.filter.to_control()
+        return self.tf().to_control()
 
-    def __str__(self) -> str:
+    def to_dict(self) -> dict[str, Any]:
+        """The design as a JSON-able dict (SI units); the FA.json fields of the design.
+
+        Returns
+        -------
+        dict
+            ``dt_s``, ``basis``, ``order``, ``rho``, ``rho0``, ``fir_taps`` (None outside
+            the FIR span), ``window``, ``cost_rad2``, ``cost0_rad2``,
+            ``measured_rms_rad``, ``predicted_rms_rad``, ``condition_number``,
+            ``condition_number_normal``.
+        """
+        taps = self.fir_coefficients
+        return {
+            "dt_s": self.dt,
+            "basis": self.basis.kind,
+            "order": self.basis.order,
+            "rho": self.rho.tolist(),
+            "rho0": self.rho0.tolist(),
+            "fir_taps": None if taps is None else taps.tolist(),
+            "window": list(self.window),
+            "cost_rad2": self.cost,
+            "cost0_rad2": self.cost0,
+            "measured_rms_rad": self.measured_rms,
+            "predicted_rms_rad": self.predicted_rms,
+            "condition_number": self.condition_number,
+            "condition_number_normal": self.condition_number_normal,
+        }
+
+    def summary(self) -> str:
+        """A readable report: basis, window, RMS measured and predicted, conditioning, rho."""
         taps = self.fir_coefficients
         lines = [
             f"additive FF design ({self.basis.kind} basis, N = {self.basis.order}, "
             f"window {self.window[0]}..{self.window[1]}, dt = {self.dt * 1e6:g} us)",
-            f"  window RMS: measured {self.measured_rms * 1e6:.3f} urad -> predicted "
-            f"{self.predicted_rms * 1e6:.3f} urad",
+            f"  window RMS: measured {self.measured_rms * 1e6:.4g} urad -> predicted "
+            f"{self.predicted_rms * 1e6:.4g} urad",
             f"  condition number {self.condition_number:.3g} (paper's normal matrix "
             f"{self.condition_number_normal:.3g})",
             f"  rho = {np.array2string(self.rho, precision=6)}",
@@ -160,6 +253,148 @@ class AdditiveFFDesign:
         if taps is not None and self.basis.kind != "fir":
             lines.append(f"  FIR taps = {np.array2string(taps, precision=6)}")
         return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+@dataclass(frozen=True, eq=False)
+class BatchDesign:
+    """Result of :func:`design_additive_ff_batch`: one design per run (row).
+
+    Attributes
+    ----------
+    rho : ndarray, shape (runs, N+1)
+        Optimal parameters ``rho*`` of each run, in the shared basis.
+    rho0 : ndarray, shape (runs, N+1)
+        Parameters active during each measured run.
+    basis : Basis
+        The shared basis ``Psi(z)``.
+    window : tuple of int
+        ``(M_st, M_ed)``, inclusive sample indices of the cost, eq. (3).
+    dt : float
+        Sample time in seconds (shared).
+    r, y0 : ndarray, shape (runs, M_ed+1)
+        References and measured motor positions, t = 0..M_ed.
+    y_s : ndarray, shape (runs, M_ed+1)
+        ``y_S`` of eq. (10) for each run.
+    cost, cost0 : ndarray, shape (runs,)
+        Predicted ``J(rho*)`` and measured ``J(rho0)`` in rad^2.
+    condition_number : ndarray, shape (runs,)
+        Condition number of each run's solved (equilibrated) least-squares matrix.
+    r_factor : ndarray, shape (runs, N+1, N+1)
+        R factor of each run's ``W H`` (``H`` orthogonal): its singular values are
+        those of ``W``, from which :attr:`condition_number_normal` is computed on demand.
+    """
+
+    rho: np.ndarray
+    rho0: np.ndarray
+    basis: Basis
+    window: tuple[int, int]
+    dt: float
+    r: np.ndarray
+    y0: np.ndarray
+    y_s: np.ndarray
+    cost: np.ndarray
+    cost0: np.ndarray
+    condition_number: np.ndarray
+    r_factor: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("rho", "rho0", "r", "y0", "y_s", "cost", "cost0", "condition_number", "r_factor"):
+            getattr(self, name).flags.writeable = False
+
+    def __len__(self) -> int:
+        return int(self.rho.shape[0])
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs (designs)."""
+        return len(self)
+
+    @property
+    def n_window(self) -> int:
+        """Number of samples in the cost window."""
+        return self.window[1] - self.window[0] + 1
+
+    @property
+    def predicted_rms(self) -> np.ndarray:
+        """Predicted RMS of ``r - y_hat(rho*)`` over the window, rad, per run."""
+        return np.sqrt(self.cost / self.n_window)
+
+    @property
+    def measured_rms(self) -> np.ndarray:
+        """RMS of ``r - y_0`` over the window in each learning run, rad."""
+        return np.sqrt(self.cost0 / self.n_window)
+
+    @cached_property
+    def condition_number_normal(self) -> np.ndarray:
+        """Condition number of the paper's normal matrix ``W^T W`` (eq. (18)), per run."""
+        out = condition_number_normal(self.r_factor)
+        out.flags.writeable = False
+        return out
+
+    def predict(self, rho: object = None) -> np.ndarray:
+        """Predicted motor positions ``y_hat(rho)``, shape (runs, M_ed+1), eq. (11).
+
+        Parameters
+        ----------
+        rho : array_like, shape (N+1,) or (runs, N+1), optional
+            Parameters in the design's basis; default each run's optimum ``rho*``.
+
+        Returns
+        -------
+        ndarray, shape (runs, M_ed+1)
+        """
+        p = self.rho if rho is None else _as_rho_rows("rho", rho, len(self), self.basis.size)
+        q = self.basis.apply(self.y_s)
+        return self.y0 + (q @ (p - self.rho0)[:, :, None])[:, :, 0]
+
+    def design(self, i: int) -> AdditiveFFDesign:
+        """The single-run :class:`AdditiveFFDesign` of run ``i``.
+
+        Parameters
+        ----------
+        i : int
+            Run index (negative counts from the end).
+
+        Returns
+        -------
+        AdditiveFFDesign
+            Sharing this batch's (read-only) arrays, no copies.
+        """
+        i = integer("i", i)
+        if not -len(self) <= i < len(self):
+            raise DDFFInputError(f"i must be a run index in [-{len(self)}, {len(self)}), got {i}")
+        return AdditiveFFDesign(
+            rho=self.rho[i],
+            rho0=self.rho0[i],
+            basis=self.basis,
+            window=self.window,
+            dt=self.dt,
+            r=self.r[i],
+            y0=self.y0[i],
+            y_s=self.y_s[i],
+            cost=float(self.cost[i]),
+            cost0=float(self.cost0[i]),
+            condition_number=float(self.condition_number[i]),
+            condition_number_normal=float(condition_number_normal(self.r_factor[i])),
+        )
+
+    def summary(self) -> str:
+        """A readable report: runs, basis, window, RMS gains, conditioning."""
+        gain = self.predicted_rms / np.where(self.measured_rms > 0, self.measured_rms, np.nan)
+        return "\n".join(
+            [
+                f"additive FF batch: {len(self)} designs ({self.basis.kind} basis, N = {self.basis.order}, "
+                f"window {self.window[0]}..{self.window[1]}, dt = {self.dt * 1e6:g} us)",
+                f"  predicted / measured window RMS: median {np.nanmedian(gain):.3f}, worst {np.nanmax(gain):.3f}",
+                f"  condition number: {np.min(self.condition_number):.3g} .. {np.max(self.condition_number):.3g}",
+            ]
+        )
+
+    def __str__(self) -> str:
+        return self.summary()
 
 
 def _as_rho(name: str, rho: object, size: int) -> np.ndarray:
@@ -204,11 +439,27 @@ def prediction_filter(
 
         y_S / y_0 = B_n A_c A_d A_f / (A_c A_n A_d A_f + B_c B_n B_d A_f + B_f B_n A_c A_d)
 
-    ``A_n`` (with the rigid-body double pole at z = 1) cancels symbolically, so the
-    filter is as stable as the loop itself. The products are expanded exactly and the
-    poles found to 40 digits (:func:`ddff.systems.exact_rational`). That costs tens of
-    milliseconds and depends only on the coefficients, so results are cached (keyed on
-    the coefficient bytes; the returned filter is immutable and may be shared).
+    The first two terms of the denominator are the loop's characteristic polynomial
+    (:func:`ddff.closedloop.loop_denominator`, the one closed-loop builder of ddff) times
+    ``A_f``. ``A_n`` (with the rigid-body double pole at z = 1) cancels symbolically, so
+    the filter is as stable as the loop itself. The products are expanded exactly and
+    the poles found to 40 digits (:func:`ddff.systems.exact_rational`). That costs tens
+    of milliseconds and depends only on the coefficients, so results are cached (keyed
+    on the coefficient bytes; the returned filter is immutable and may be shared).
+
+    Parameters
+    ----------
+    model : DelayedSystem
+        ``P~`` with its dead-time factor kept apart (``P~'`` is ``model.delay_free``).
+    controller : DiscreteTF
+        ``C(z)``.
+    fa0 : DiscreteTF, optional
+        ``F_a(z, rho_0)`` active during the run; None for ``rho_0 = 0``.
+
+    Returns
+    -------
+    DiscreteTF
+        The filter, with 40-digit poles and zeros.
 
     Raises
     ------
@@ -224,15 +475,17 @@ def prediction_filter(
 @functools.lru_cache(maxsize=128)
 def _prediction_filter_cached(key: tuple) -> DiscreteTF:
     dt, coeffs = key[0], [np.frombuffer(c, dtype=float) for c in key[1:]]
-    bn, an, bd, ad, bc, ac = coeffs[:6]
-    nominal = [[ac, an, ad], [bc, bn, bd]]
+    free, dead, ctrl = (DiscreteTF(coeffs[2 * i], coeffs[2 * i + 1], dt) for i in range(3))
+    nominal = loop_denominator([free, dead], ctrl)  # [[A_c, A_n, A_d], [B_c, B_n, B_d]]
+    bn, ac, ad = free.num, ctrl.den, dead.den
     if len(coeffs) == 6:
         out = exact_rational([[bn, ac, ad]], nominal, dt)
         _check_stable(out, "the nominal loop 1 + C P~ (controller with model)")
         return out
     bf, af = coeffs[6:]
     _check_stable(exact_rational([[np.ones(1)]], nominal, dt), "the nominal loop 1 + C P~ (controller with model)")
-    out = exact_rational([[bn, ac, ad, af]], [[ac, an, ad, af], [bc, bn, bd, af], [bf, bn, ac, ad]], dt)
+    den = [term + [af] for term in nominal] + [[bf, bn, ac, ad]]
+    out = exact_rational([[bn, ac, ad, af]], den, dt)
     p = out.poles()
     if p.size and np.min(np.abs(np.abs(p) - 1.0)) < _UNIT_CIRCLE_GAP:
         raise UnstableLoopError(
@@ -249,7 +502,7 @@ _UNIT_CIRCLE_GAP = 1e-6
 _TAIL_TOL = 1e-6
 
 
-def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:
+def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, label: str = "") -> np.ndarray:
     """``y_S`` over t = 0..M_ed: causal for stable poles, anti-causal for unstable ones.
 
     With ``rho0 != 0`` the operator ``I + C P~ + F_a(rho0) P~'`` can be non-minimum
@@ -261,29 +514,39 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.n
     tail is from constant; a :class:`PredictionAccuracyWarning` says when that
     exceeds 1e-6.
 
-    ``y0`` may be 2-D (one run per row, filtered along the last axis).
+    Parameters
+    ----------
+    filt : DiscreteTF
+        The filter of :func:`prediction_filter`.
+    y0 : ndarray, shape (..., M)
+        Measured motor position(s), one run per row, filtered along the last axis.
+    m_ed : int
+        Last sample wanted, ``M_ed < M``.
+    label : str
+        Prefix of the warning message (which runs it concerns).
+
+    Returns
+    -------
+    ndarray, shape (..., M_ed+1)
     """
-    y_s, message = _prediction(filt, np.asarray(y0, dtype=float), m_ed)
-    if message:
-        warnings.warn(message, PredictionAccuracyWarning, stacklevel=2)
-    return y_s
-
-
-def _prediction(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.ndarray, str | None]:
-    """``(y_S, warning message or None)``; see :func:`apply_prediction_filter`."""
+    y0 = as_signals("y0", y0)
+    m_ed = integer("m_ed", m_ed, minimum=0)
+    if m_ed >= y0.shape[-1]:
+        raise DDFFInputError(f"m_ed={m_ed} is outside y0 ({y0.shape[-1]} samples)")
     poles = filt.poles()
     outside = poles[np.abs(poles) > 1.0]
     if outside.size == 0:
-        return _causal(filt, y0[..., : m_ed + 1]), None  # causal: later samples do not matter
+        return filt.filter(y0[..., : m_ed + 1], name="y0")  # causal: later samples do not matter
     tail = y0.shape[-1] - 1 - m_ed
     decay = float(np.min(np.abs(outside)) ** (-tail))
-    message = None
     if decay > _TAIL_TOL:
         need = int(np.ceil(np.log(1.0 / _TAIL_TOL) / np.log(np.min(np.abs(outside)))))
-        message = (
-            f"rho0 makes the prediction operator non-minimum phase (zero radius "
+        warnings.warn(
+            f"{label}rho0 makes the prediction operator non-minimum phase (zero radius "
             f"{np.min(np.abs(outside)):.4f}); the {tail} samples recorded after M_ed leave an end "
-            f"effect of {decay:.1e}: record at least {need} samples after M_ed"
+            f"effect of {decay:.1e}: record at least {need} samples after M_ed",
+            PredictionAccuracyWarning,
+            stacklevel=3,
         )
     inside = poles[np.abs(poles) < 1.0]
     d = filt.delay_samples
@@ -303,18 +566,7 @@ def _prediction(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.ndarray
     y = signal.sosfilt(sos, v, axis=-1)
     if d:
         y = np.concatenate([np.zeros(y.shape[:-1] + (d,)), y[..., : y.shape[-1] - d]], axis=-1)
-    return y[..., : m_ed + 1], message
-
-
-def _causal(filt: DiscreteTF, x: np.ndarray) -> np.ndarray:
-    """``filt`` applied along the last axis, exactly as :meth:`DiscreteTF.filter` per row."""
-    if x.ndim == 1:
-        return filt._filter_unchecked(x)
-    if filt.is_fir or filt.order <= 2 or not filt.is_stable():
-        return np.stack([filt._filter_unchecked(row) for row in x.reshape(-1, x.shape[-1])]).reshape(x.shape)
-    d = filt.delay_samples
-    y = signal.sosfilt(filt._sos(), x[..., : x.shape[-1] - d] if d else x, axis=-1)
-    return np.concatenate([np.zeros(x.shape[:-1] + (d,)), y], axis=-1) if d else y
+    return y[..., : m_ed + 1]
 
 
 def _check_stable(sys: DiscreteTF, what: str) -> None:
@@ -325,28 +577,6 @@ def _check_stable(sys: DiscreteTF, what: str) -> None:
             f"{what} is unstable: largest closed-loop pole radius {rad:.6f} >= 1; "
             "check controller, model and their sample time"
         )
-
-
-def _window(window: object, n_samples: int, n_params: int) -> tuple[int, int]:
-    try:
-        m_st, m_ed = window  # type: ignore[misc]
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"window must be a pair (M_st, M_ed) of sample indices, got {window!r}") from exc
-    m_st = integer("window[0] (M_st)", m_st, minimum=0)
-    m_ed = integer("window[1] (M_ed)", m_ed, minimum=0)
-    if m_st >= m_ed:
-        raise DDFFInputError(f"window must have M_st < M_ed, got M_st={m_st}, M_ed={m_ed}")
-    if m_ed > n_samples - 1:
-        raise DDFFInputError(
-            f"window M_ed={m_ed} is outside the data: r and y_mot have {n_samples} samples "
-            f"(t = 0..{n_samples - 1})"
-        )
-    if m_ed - m_st + 1 < n_params:
-        raise DDFFInputError(
-            f"window {m_st}..{m_ed} has {m_ed - m_st + 1} samples, fewer than the N+1 = {n_params} "
-            "parameters; lengthen the window or lower the order"
-        )
-    return m_st, m_ed
 
 
 def _check_rank(zero_column: bool, cond: float, where: str = "") -> None:
@@ -363,6 +593,25 @@ def _check_rank(zero_column: bool, cond: float, where: str = "") -> None:
         )
 
 
+def _resolve_basis(basis: Any, order: int | None, dt: float) -> Basis:
+    """The basis from the ``basis`` and ``order`` arguments (``order=None``: its natural order)."""
+    if order is not None:
+        order = integer("order", order, minimum=0)
+    if isinstance(basis, (list, tuple)) or isinstance(basis, Basis):
+        n_given = len(basis) - 1 if isinstance(basis, (list, tuple)) else basis.order
+        if order is not None and order != n_given:
+            raise DDFFInputError(f"order={order} disagrees with the basis given (N = {n_given}, {n_given + 1} filters)")
+        psi = as_basis(basis, n_given, dt)
+    else:
+        psi = as_basis(basis, FIR_ORDER if order is None else order, dt)
+    if not np.any(psi.dc_gains()) or psi.size > 1:
+        return psi
+    raise DDFFInputError(
+        f"order={psi.order} leaves no free parameter: the constraint F_a(1, rho) = 0 fixes the one "
+        f"parameter of the {psi.kind} basis at 0; use order >= 1"
+    )
+
+
 def design_additive_ff(
     r: object,
     y_mot: object,
@@ -371,7 +620,7 @@ def design_additive_ff(
     model_delay_free: Any = None,
     controller: Any,
     window: tuple[int, int],
-    order: int = 7,
+    order: int | None = None,
     basis: Any = None,
     rho0: object = None,
 ) -> AdditiveFFDesign:
@@ -394,11 +643,13 @@ def design_additive_ff(
         The feedback controller ``C(z)`` used in the run.
     window : (int, int)
         ``(M_st, M_ed)``: inclusive sample indices of the cost, eq. (3).
-    order : int
-        N, the order of the FIR basis (eq. (21)); ``N + 1`` parameters.
+    order : int, optional
+        N, the order of the basis (``N + 1`` parameters). Default: 7 (the paper's
+        eq. (21)) for "fir" and "difference", the given filters' number minus one for a
+        custom basis (an explicit order that disagrees with them is an error).
     basis : None, "fir", "difference", Basis or list of discrete LTI filters
         ``Psi(z)``. None or "fir": eq. (21). "difference": ``(1 - z^-1)^i``, same span,
-        better conditioned. A list: user filters (``order`` is then ``len - 1``).
+        better conditioned. A list: user filters.
     rho0 : array_like, optional
         Parameters of ``F_a`` active during the learning run (default zeros).
 
@@ -410,7 +661,8 @@ def design_additive_ff(
     Raises
     ------
     DDFFInputError
-        Non-finite data, length mismatch, bad window, bad rho0 (all subclass ValueError).
+        Non-finite data, length mismatch, bad window, bad rho0, an order that leaves no
+        free parameter (all subclass ValueError).
     SampleTimeError
         Model, model_delay_free, controller and basis do not share one discrete dt.
     UnstableLoopError
@@ -420,49 +672,337 @@ def design_additive_ff(
 
     Notes
     -----
-    Implements eqs. (2)-(21) with the corrected eq. (20) of NOTES.md; the constrained
-    problem is solved in null-space form instead of via ``(W^T W)^{-1}``.
+    Implements eqs. (2)-(21) with the corrected eq. (20) (``docs/paper-notes.md``); the
+    constrained problem is solved in null-space form instead of via ``(W^T W)^{-1}``.
+    This is :func:`design_additive_ff_batch` on a batch of one run.
 
     Examples
     --------
-    See ``examples/design_from_run.py`` for a complete run on the digital twin.
+    >>> import numpy as np
+    >>> import ddff
+    >>> model = ddff.ModalPlant().discretize(20e-6)
+    >>> u = np.zeros(200); u[:12] = 5e-3; u[12:24] = -5e-3
+    >>> r = model.filter(u)
+    >>> d = ddff.design_additive_ff(r, 0.98 * r, model=model, controller=ddff.default_feedback(),
+    ...                             window=(24, 124))
+    >>> d.rho.shape, bool(abs(d.rho.sum()) < 1e-6 * abs(d.rho).max())      # F_a(1) = 0
+    ((8,), True)
+
+    ``examples/design_from_run.py`` is a complete run on the digital twin.
     """
     r_arr = as_signal("r", r)
     y_arr = as_signal("y_mot", y_mot)
     if r_arr.size != y_arr.size:
         raise DDFFInputError(f"r and y_mot must have the same length, got {r_arr.size} and {y_arr.size}")
     delayed, c = _resolve_models(model, model_delay_free, controller)
-    if isinstance(basis, (list, tuple)) and order not in (7, len(basis) - 1):
-        raise DDFFInputError(f"order={order} disagrees with the {len(basis)} basis filters given")
-    psi = as_basis(basis, integer("order", order, minimum=0), delayed.dt)
-    m_st, m_ed = _window(window, r_arr.size, psi.size)
-    p0 = np.zeros(psi.size) if rho0 is None else _as_rho("rho0", rho0, psi.size)
+    psi = _resolve_basis(basis, order, delayed.dt)
+    win = _design_window(window, r_arr.size, psi.size)
+    p0 = np.zeros((1, psi.size)) if rho0 is None else _as_rho("rho0", rho0, psi.size)[None, :]
+    groups = [((delayed, c), np.array([0]))]
+    return _design(r_arr[None, :], y_arr[None, :], groups, delayed.dt, psi, win, p0).design(0)
 
-    fa0 = psi.filter(p0, delayed.dt) if np.any(p0) else None
-    y_s, message = _prediction(prediction_filter(delayed, c, fa0), y_arr, m_ed)
-    if message:
-        warnings.warn(message, PredictionAccuracyWarning, stacklevel=2)
-    r_arr, y_arr = r_arr[: m_ed + 1], y_arr[: m_ed + 1]
-    q = psi.apply(y_s)
 
-    w = q[m_st:]
-    e0 = r_arr[m_st:] - y_arr[m_st:]
-    b = e0 + w @ p0 if fa0 is not None else e0
-    rho, cond, zero_column, r_w = solve_constrained(w, b, psi.dc_gains())
-    _check_rank(bool(zero_column), float(cond))
-    resid = e0 - w @ (rho - p0)
-    return AdditiveFFDesign(
+def design_additive_ff_batch(
+    r: object,
+    y_mot: object,
+    *,
+    model: Any,
+    model_delay_free: Any = None,
+    controller: Any,
+    window: tuple[int, int],
+    order: int | None = None,
+    basis: Any = None,
+    rho0: object = None,
+) -> BatchDesign:
+    """Design the additive FF of many measured runs at once (paper Sect. III).
+
+    Parameters
+    ----------
+    r : array_like, shape (runs, M) or (M,)
+        Position references of the learning runs, rad; one row per run, or one
+        reference shared by all runs.
+    y_mot : array_like, shape (runs, M)
+        Measured motor positions, rad, one row per run.
+    model : DelayedSystem, DiscreteTF, control system, or a sequence of one per run
+        ``P~(z)`` with its dead time (see :func:`design_additive_ff`).
+    model_delay_free : DiscreteTF, control system or a sequence of one per run, optional
+        ``P~'(z)``; not needed for :class:`DelayedSystem` models.
+    controller : DiscreteTF, control system, or a sequence of one per run
+        The feedback controller ``C(z)`` of each run.
+    window : (int, int)
+        ``(M_st, M_ed)``, shared by all runs.
+    order : int, optional
+        N of the shared basis (default as :func:`design_additive_ff`).
+    basis : None, "fir", "difference", Basis or list of filters
+        The shared basis ``Psi(z)``.
+    rho0 : array_like, shape (N+1,) or (runs, N+1), optional
+        Parameters of ``F_a`` active during the runs (default zeros).
+
+    Returns
+    -------
+    BatchDesign
+        ``.rho`` (runs x (N+1)), ``.cost``, ``.condition_number``, ``.design(i)``.
+
+    Raises
+    ------
+    DDFFInputError
+        As :func:`design_additive_ff`, naming the argument and the run
+        (``y_mot[12] must be finite, ...``); also a per-run sequence of the wrong
+        length or runs whose models do not share one sample time.
+    SampleTimeError, UnstableLoopError, RankDeficientError
+        As :func:`design_additive_ff`, naming the run.
+
+    Notes
+    -----
+    What is shared and what is per run: ``window``, ``order`` and ``basis`` are shared;
+    ``model`` (with ``model_delay_free``) and ``controller`` are one system for all runs
+    or a sequence with one per run; ``rho0`` is one vector or one row per run; ``r`` is
+    ``runs x samples`` or one reference shared by all runs. One prediction filter per
+    distinct (model, controller, rho0) -- runs are grouped by identity first, then by
+    coefficients -- applied to all its runs along the last axis; the small
+    least-squares problems solved as a stack (batched QR and SVD). Cost
+    O(runs * M * N).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ddff import ModalPlant, default_feedback, design_additive_ff_batch
+    >>> model = ModalPlant().discretize(20e-6)
+    >>> u = np.zeros(200); u[:12] = 5e-3; u[12:24] = -5e-3
+    >>> r = model.filter(u)
+    >>> y = np.vstack([0.99 * r, 0.98 * r, 1.01 * r])
+    >>> out = design_additive_ff_batch(r, y, model=model, controller=default_feedback(), window=(24, 124))
+    >>> out.rho.shape, out.design(1).rho.shape
+    ((3, 8), (8,))
+    """
+    y = _as_runs("y_mot", y_mot)
+    n_runs, m = y.shape
+    r_arr = _as_reference(r, n_runs, m)
+    runs_model = _per_run("model", model, n_runs)
+    runs_free = _per_run("model_delay_free", model_delay_free, n_runs)
+    runs_ctrl = _per_run("controller", controller, n_runs)
+    groups, dt = _model_groups(runs_model, runs_free, runs_ctrl, n_runs)
+    psi = _resolve_basis(basis, order, dt)
+    win = _design_window(window, m, psi.size)
+    p0 = np.zeros((n_runs, psi.size)) if rho0 is None else _as_rho_rows("rho0", rho0, n_runs, psi.size)
+    return _design(r_arr, y, groups, dt, psi, win, p0)
+
+
+def _design_window(window: object, n_samples: int, n_params: int) -> tuple[int, int]:
+    return check_window(
+        window,
+        n_samples,
+        min_samples=n_params,
+        why=f"the N+1 = {n_params} parameters need as many; lengthen the window or lower the order",
+        data="r and y_mot",
+    )
+
+
+def _design(
+    r_arr: np.ndarray,
+    y: np.ndarray,
+    groups: list[tuple[tuple[DelayedSystem, DiscreteTF], np.ndarray]],
+    dt: float,
+    psi: Basis,
+    window: tuple[int, int],
+    p0: np.ndarray,
+) -> BatchDesign:
+    """The one design path: prediction filter per group, blocked R factors, stacked solve."""
+    n_runs = y.shape[0]
+    m_st, m_ed = window
+    y_s = np.empty((n_runs, m_ed + 1))
+    for (delayed, ctrl), idx in groups:
+        for p_row, sub in _split_by_rows(p0, idx):
+            fa0 = psi.tf(p_row, dt) if np.any(p_row) else None
+            label = _runs_label("run", sub, n_runs)
+            try:
+                filt = prediction_filter(delayed, ctrl, fa0)
+            except UnstableLoopError as exc:
+                raise UnstableLoopError(f"{label}{exc}") from exc
+            whole = sub.size == n_runs  # no fancy-index copy for a batch of one group
+            ys = apply_prediction_filter(filt, y if whole else y[sub], m_ed, label=label)
+            y_s[slice(None) if whole else sub] = ys
+    r_win, y_win = r_arr[:, : m_ed + 1], y[:, : m_ed + 1]
+    g = psi.dc_gains()
+    hp = reflector(g)[0]
+    r_a, cost0 = _r_factors(psi, y_s, r_win, y_win, p0, m_st, hp)
+    rho, cond, zero_column, r_w = solve_from_r(r_a, g)
+    bad = np.flatnonzero(zero_column | ~(cond < RANK_TOL))
+    if bad.size:
+        i = int(bad[0])
+        _check_rank(bool(zero_column[i]), float(cond[i]), where=f"run {i} (of {n_runs}): " if n_runs > 1 else "")
+    return BatchDesign(
         rho=rho,
         rho0=p0,
         basis=psi,
-        window=(m_st, m_ed),
-        dt=delayed.dt,
-        r=r_arr,
-        y0=y_arr,
+        window=window,
+        dt=dt,
+        r=np.array(r_win),
+        y0=np.array(y_win),
         y_s=y_s,
-        q=q,
-        cost=float(resid @ resid),
-        cost0=float(e0 @ e0),
-        condition_number=float(cond),
-        condition_number_normal=float(condition_number_normal(r_w)),
+        cost=residual_norm2(r_a, rho, hp),
+        cost0=cost0,
+        condition_number=cond,
+        r_factor=r_w,
     )
+
+
+def _r_factors(
+    psi: Basis,
+    y_s: np.ndarray,
+    r_win: np.ndarray,
+    y_win: np.ndarray,
+    p0: np.ndarray,
+    m_st: int,
+    hp: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """R factors (runs, N+2, N+2) of every run's ``[W H_p, b]``, ``b = e_0 + W rho_0``, and J(rho_0).
+
+    ``W`` (rows ``M_st..M_ed`` of ``Q``) is never built whole for a long window: blocks of
+    :data:`ddff._lstsq.BLOCK_ROWS` rows are built from ``y_S``, factored, and their R
+    factors stacked and factored again (TSQR), so the memory beyond the data is a few MB.
+    """
+    n_runs, m_win = r_win.shape[0], r_win.shape[1] - m_st
+    n = psi.size
+    out = np.empty((n_runs, n + 1, n + 1))
+    cost0 = np.empty(n_runs)
+    if m_win > BLOCK_ROWS:  # long windows: run by run, block by block
+        for j in range(n_runs):
+            parts = []
+            cost0[j] = 0.0
+            full = psi.apply_rows(y_s[j], m_st) if psi.kind == "custom" else None  # IIR: filter once
+            for t0 in range(m_st, m_st + m_win, BLOCK_ROWS):
+                t1 = min(t0 + BLOCK_ROWS, m_st + m_win)
+                if full is None:  # FIR span: row t needs y_S[t - N .. t] only
+                    s0 = max(0, t0 - (n - 1))
+                    w = psi.apply_rows(y_s[j, s0:t1], t0 - s0)
+                else:
+                    w = full[t0 - m_st : t1 - m_st]
+                e0 = r_win[j, t0:t1] - y_win[j, t0:t1]
+                cost0[j] += float(e0 @ e0)
+                b = e0 + w @ p0[j] if np.any(p0[j]) else e0
+                a = augmented_matrix(w, b, hp)
+                parts.append(r_factor(a) if t1 - t0 >= n + 1 else a)
+            out[j] = r_factor(np.concatenate(parts, axis=0))
+        return out, cost0
+    # a block of runs at a time: its work arrays (a few MB, reused) stay in cache and
+    # cost no fresh pages
+    e0_all = r_win[:, m_st:] - y_win[:, m_st:]
+    cost0[:] = np.einsum("ij,ij->i", e0_all, e0_all)
+    block = max(1, _BLOCK_VALUES // (m_win * (n + 1)))
+    w = np.empty((min(block, n_runs), m_win, n))
+    a = np.empty((min(block, n_runs), m_win, n + 1))
+    for j0 in range(0, n_runs, block):
+        j1 = min(n_runs, j0 + block)
+        wj, aj = w[: j1 - j0], a[: j1 - j0]
+        psi.apply_rows(y_s[j0:j1], m_st, out=wj)
+        b = e0_all[j0:j1].copy()
+        has_p0 = np.any(p0[j0:j1] != 0.0, axis=1)
+        if np.any(has_p0):
+            b[has_p0] += (wj[has_p0] @ p0[j0:j1][has_p0][:, :, None])[:, :, 0]
+        out[j0:j1] = r_factor(augmented_matrix(wj, b, hp, out=aj))
+    return out, cost0
+
+
+# --------------------------------------------------------------------------- inputs
+def _as_runs(name: str, x: object) -> np.ndarray:
+    """``x`` as a finite (runs, M) float array, or raise naming ``name[i]``."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be a 2-D array of numbers (runs x samples), got {type(x).__name__}") from exc
+    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise DDFFInputError(f"{name} must be 2-D (one row per run, one column per sample), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        i = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        as_signal(f"{name}[{i}]", arr[i])  # raises, naming the run and the sample
+    return arr
+
+
+def _as_reference(r: object, n_runs: int, m: int) -> np.ndarray:
+    try:
+        arr = np.asarray(r, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"r must be an array of numbers, got {type(r).__name__}") from exc
+    if arr.ndim == 1:
+        if arr.size != m:
+            raise DDFFInputError(f"r must have the {m} samples of y_mot's runs, got {arr.size}")
+        as_signal("r", arr)
+        return np.broadcast_to(arr, (n_runs, m))
+    if arr.shape != (n_runs, m):
+        raise DDFFInputError(f"r must have shape (runs, M) = {(n_runs, m)} like y_mot, or (M,), got {arr.shape}")
+    return _as_runs("r", arr)
+
+
+def _as_rho_rows(name: str, rho: object, n_runs: int, size: int) -> np.ndarray:
+    try:
+        arr = np.asarray(rho, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be an array of numbers, got {type(rho).__name__}") from exc
+    if arr.ndim == 1:
+        if arr.size != size:
+            raise DDFFInputError(f"{name} must have N+1 = {size} values (one per basis function), got {arr.size}")
+        return np.array(np.broadcast_to(as_signal(name, arr), (n_runs, size)))
+    if arr.shape != (n_runs, size):
+        raise DDFFInputError(
+            f"{name} must have shape (N+1,) = ({size},) or (runs, N+1) = {(n_runs, size)}, got {arr.shape}"
+        )
+    return np.array(_as_runs(name, arr))
+
+
+def _per_run(name: str, value: Any, n_runs: int) -> list[tuple[str, Any]]:
+    """One ``(name for errors, value)`` per run: a shared value or a per-run sequence."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != n_runs:
+            raise DDFFInputError(
+                f"{name} must be one system or a sequence of one per run ({n_runs} runs), got {len(value)} entries"
+            )
+        return [(f"{name}[{i}]", v) for i, v in enumerate(value)]
+    return [(name, value)] * n_runs
+
+
+def _model_groups(
+    runs_model: list, runs_free: list, runs_ctrl: list, n_runs: int
+) -> tuple[list[tuple[tuple[DelayedSystem, DiscreteTF], np.ndarray]], float]:
+    """Resolve the systems once per distinct object; group the runs by coefficients."""
+    by_id: dict[tuple[int, int, int], list[int]] = {}
+    if all(runs[0] is runs[-1] for runs in (runs_model, runs_free, runs_ctrl)):  # _per_run shares its tuple
+        by_id[(0, 0, 0)] = list(range(n_runs))  # one system of each kind for all runs
+    else:
+        for i in range(n_runs):
+            by_id.setdefault((id(runs_model[i][1]), id(runs_free[i][1]), id(runs_ctrl[i][1])), []).append(i)
+    by_coeff: dict[tuple, tuple[tuple[DelayedSystem, DiscreteTF], list[int]]] = {}
+    first: tuple[str, float] | None = None
+    for runs in by_id.values():
+        i = runs[0]
+        names = (runs_model[i][0], runs_free[i][0], runs_ctrl[i][0])
+        delayed, ctrl = _resolve_models(runs_model[i][1], runs_free[i][1], runs_ctrl[i][1], names=names)
+        if first is None:
+            first = (names[0], delayed.dt)
+        else:
+            check_same_dt(first, (names[0], delayed.dt))
+        key = tuple(c.tobytes() for tf in (delayed.delay_free, delayed.dead_time, ctrl) for c in (tf.num, tf.den))
+        by_coeff.setdefault(key, ((delayed, ctrl), []))[1].extend(runs)
+    assert first is not None
+    return [(pair, np.array(sorted(runs))) for pair, runs in by_coeff.values()], first[1]
+
+
+def _split_by_rows(p0: np.ndarray, idx: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Split run indices ``idx`` by identical rows of ``p0``."""
+    rows = p0[idx]
+    if not np.any(rows):
+        return [(rows[0], idx)]
+    uniq, inverse = np.unique(rows, axis=0, return_inverse=True)
+    return [(uniq[j], idx[inverse.ravel() == j]) for j in range(uniq.shape[0])]
+
+
+def _runs_label(word: str, runs: Sequence[int] | np.ndarray, n_runs: int) -> str:
+    """``"run 3: "``, ``"runs 3, 7, 9 (and 12 more): "``, or ``""`` for all runs."""
+    runs = [int(i) for i in runs]
+    if len(runs) == n_runs:  # all runs (or the one run of a single design)
+        return ""
+    if len(runs) == 1:
+        return f"{word} {runs[0]}: "
+    shown = ", ".join(str(i) for i in runs[:5])
+    more = f" (and {len(runs) - 5} more)" if len(runs) > 5 else ""
+    return f"{word}s {shown}{more}: "

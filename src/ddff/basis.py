@@ -21,7 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from ._checks import integer
+from ._checks import as_signal, integer
+from ._compat import warn_renamed
 from .errors import DDFFInputError
 from .systems import DiscreteTF, as_discrete_tf, check_same_dt
 
@@ -93,6 +94,17 @@ class Basis:
         ``x`` may carry leading axes (one row per run): the result then has shape
         ``x.shape + (N + 1,)``. O(len(x) * N) time: shifts or running differences,
         never a Toeplitz matrix.
+
+        Parameters
+        ----------
+        x : array_like, shape (M,) or (..., M)
+            Signal(s) to filter, one value per sample along the last axis (zero initial
+            state: samples before ``x[..., 0]`` are taken as 0).
+
+        Returns
+        -------
+        ndarray, shape (..., M, N + 1)
+            Column ``i`` is ``x`` filtered by ``Psi_i``.
         """
         x = np.asarray(x, dtype=float)
         m, n = x.shape[-1], self.size
@@ -115,11 +127,8 @@ class Basis:
                 np.subtract(cols[i - 1, ..., 1:], cols[i - 1, ..., :-1], out=cols[i, ..., 1:])
             return np.ascontiguousarray(np.moveaxis(cols, 0, -1))
         out = np.zeros(lead + (m, n))
-        rows = x.reshape(-1, m)
-        flat = out.reshape(-1, m, n)
         for i, f in enumerate(self.filters):  # type: ignore[arg-type]
-            for j in range(rows.shape[0]):
-                flat[j, :, i] = f._filter_unchecked(rows[j])
+            out[..., i] = f.filter(x)
         return out
 
     def apply_rows(self, x: np.ndarray, start: int = 0, *, out: np.ndarray | None = None) -> np.ndarray:
@@ -152,16 +161,35 @@ class Basis:
             padded = np.concatenate([np.zeros(x.shape[:-1] + (n - 1,)), x], axis=-1)
             view[...] = sliding_window_view(padded, n, axis=-1)[..., start:, ::-1]
         elif self.kind == "difference":
-            # row t needs samples t-N..t only: start the running differences N earlier
+            # row t needs samples t-N..t only: start the running differences N earlier,
+            # in one work copy, each column written straight into ``out``
             s0 = max(0, start - (n - 1))
-            view[...] = self.apply(x[..., s0:])[..., start - s0 :, :]
+            cur = np.array(x[..., s0:])
+            for i in range(n):
+                if i:  # (1 - z^-1) in place; the first sample keeps its value (x[-1] = 0)
+                    np.subtract(cur[..., 1:], cur[..., :-1], out=cur[..., 1:])
+                view[..., i] = cur[..., start - s0 :]
         else:
             view[...] = self.apply(x)[..., start:, :]
         return out
 
-    def filter(self, rho: np.ndarray, dt: float) -> DiscreteTF:
-        """``F_a(z, rho) = Psi(z) rho`` as one transfer function."""
-        rho = np.asarray(rho, dtype=float)
+    def tf(self, rho: object, dt: float) -> DiscreteTF:
+        """``F_a(z, rho) = Psi(z) rho`` as one transfer function.
+
+        Parameters
+        ----------
+        rho : array_like, shape (N+1,)
+            Parameters in this basis.
+        dt : float
+            Sample time in seconds.
+
+        Returns
+        -------
+        DiscreteTF
+        """
+        rho = as_signal("rho", rho)
+        if rho.size != self.size:
+            raise DDFFInputError(f"rho must have N+1 = {self.size} values (one per basis function), got {rho.size}")
         t = self.fir_map
         if t is not None:
             return DiscreteTF(t @ rho, [1.0], dt)
@@ -172,25 +200,85 @@ class Basis:
         assert total is not None
         return total
 
+    def filter(self, rho: object, dt: float) -> DiscreteTF:
+        """Deprecated alias of :meth:`tf` (``.filter(x)`` applies a filter; ``.tf`` builds one)."""
+        warn_renamed("Basis.filter", "Basis.tf")
+        return self.tf(rho, dt)
+
     def check_dt(self, dt: float) -> None:
-        """Custom bases must share the design's sample time."""
+        """Check that a custom basis shares the design's sample time.
+
+        FIR and difference bases carry no filters (they adopt any sample time), so
+        only a custom basis is checked.
+
+        Parameters
+        ----------
+        dt : float
+            The design's sample time in seconds; every filter's ``dt`` must match it
+            to 1e-9 relative.
+
+        Raises
+        ------
+        SampleTimeError
+            If a basis filter has a different sample time.
+        """
         if self.filters is not None:
             for i, f in enumerate(self.filters):
                 check_same_dt(("model", dt), (f"basis[{i}]", f.dt))
 
 
 def fir_basis(order: int = 7) -> Basis:
-    """FIR basis ``[1, z^-1, ..., z^-N]`` of eq. (21)."""
+    """FIR basis ``[1, z^-1, ..., z^-N]`` of eq. (21).
+
+    Parameters
+    ----------
+    order : int, default 7
+        N, the highest delay in samples: the basis has N+1 functions. Integer >= 0.
+
+    Returns
+    -------
+    Basis
+        A basis of kind ``"fir"``.
+    """
     return Basis("fir", integer("order", order, minimum=0))
 
 
 def difference_basis(order: int = 7) -> Basis:
-    """Difference basis ``[(1 - z^-1)^0, ..., (1 - z^-1)^N]``: FIR span, better conditioned."""
+    """Difference basis ``[(1 - z^-1)^0, ..., (1 - z^-1)^N]``: FIR span, better conditioned.
+
+    Parameters
+    ----------
+    order : int, default 7
+        N, the highest difference order: the basis has N+1 functions and spans the
+        same FIR filters as ``fir_basis(order)``. Integer >= 0.
+
+    Returns
+    -------
+    Basis
+        A basis of kind ``"difference"``.
+    """
     return Basis("difference", integer("order", order, minimum=0))
 
 
 def custom_basis(filters: Sequence[Any], *, dt: float | None = None) -> Basis:
-    """A basis of user-supplied discrete LTI filters (DiscreteTF or python-control)."""
+    """A basis of user-supplied discrete LTI filters (DiscreteTF or python-control).
+
+    Parameters
+    ----------
+    filters : sequence of DiscreteTF, DelayedSystem, control.TransferFunction or control.StateSpace
+        The basis functions ``Psi_0 ... Psi_N``, discrete-time SISO systems; at least
+        one. A str or a non-sequence is rejected.
+    dt : float, optional
+        Expected sample time in seconds; a filter with a different one is a
+        :class:`~ddff.errors.SampleTimeError`. None (default) accepts each filter's own.
+
+    Returns
+    -------
+    Basis
+        A basis of kind ``"custom"`` with ``order = len(filters) - 1``.
+    """
+    if isinstance(filters, (str, bytes)) or not isinstance(filters, Sequence):
+        raise DDFFInputError(f"basis must be a sequence of discrete LTI filters, got {type(filters).__name__}")
     if len(filters) == 0:
         raise DDFFInputError("basis must hold at least one filter, got an empty sequence")
     fs = tuple(as_discrete_tf(f, dt=dt, name=f"basis[{i}]") for i, f in enumerate(filters))
@@ -198,7 +286,31 @@ def custom_basis(filters: Sequence[Any], *, dt: float | None = None) -> Basis:
 
 
 def as_basis(basis: Any, order: int, dt: float) -> Basis:
-    """Resolve the ``basis`` argument of the design functions."""
+    """Resolve the ``basis`` argument of the design functions.
+
+    Parameters
+    ----------
+    basis : None, str, Basis or list/tuple of filters
+        None or ``"fir"``: :func:`fir_basis`; ``"difference"``: :func:`difference_basis`;
+        a :class:`Basis` is used as is; a list or tuple of discrete LTI filters becomes
+        a :func:`custom_basis`.
+    order : int
+        N for the ``"fir"`` and ``"difference"`` bases (N+1 functions, integer >= 0);
+        ignored for a Basis or a list of filters, whose size is their own.
+    dt : float
+        The design's sample time in seconds; a custom basis must share it.
+
+    Returns
+    -------
+    Basis
+
+    Raises
+    ------
+    DDFFInputError
+        If ``basis`` is of none of the accepted kinds.
+    SampleTimeError
+        If a custom basis filter has a sample time other than ``dt``.
+    """
     if basis is None or basis == "fir":
         return fir_basis(order)
     if isinstance(basis, str):

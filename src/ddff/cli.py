@@ -1,17 +1,19 @@
-"""Command line: ``ddff reproduce`` (the paper end to end on the twin)."""
+"""Command line: ``ddff reproduce`` (the paper end to end on the twin) and the parser.
+
+The CLI modules only parse arguments, call the library and print; every computation and
+every file format lives in the library (:func:`ddff.report.reproduce` here).
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import sys
 import time
 import warnings
 from collections.abc import Sequence
 
-from . import __version__
 from ._cliutil import CLIError, output_dir
+from ._version import __version__
 from .errors import DDFFInputError
 
 __all__ = ["main"]
@@ -23,55 +25,21 @@ _COMMAND_MODULES: tuple[str, ...] = ("cli_axis", "cli_identify")
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from .experiment import ExperimentSettings, run_experiment
-    from .feedback import default_feedback, loop_margins
-    from .plant import ModalPlant
-    from .plots import write_figures
-    from .report import report_html, results_dict, table4_markdown, write_atomic
-    from .twin import GalvoTwin, TwinParams
+    from .experiment import ExperimentSettings
+    from .report import reproduce
 
     out = output_dir(args.out)
     t0 = time.perf_counter()
-    settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
 
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    controller = default_feedback(settings.dt)
-    twin_params = TwinParams(**settings.twin_overrides)
-    twin = GalvoTwin(twin_params, dt=settings.dt)
-    identification: dict = {}
-    if getattr(args, "identified", None):
-        from .cli_identify import identified_design_plant
-
-        plant, identification = identified_design_plant(
-            args.identified, settings=settings, controller=controller, twin=twin, out=out, progress=say
-        )
-    else:
-        plant = ModalPlant()
-    model = plant.discretize(settings.dt, dead_time=settings.model_dead_time)  # type: ignore[arg-type]
-    margins = loop_margins(controller, model)
-    say(f"feedback: {margins}")
-    results = run_experiment(settings, model=model, controller=controller, twin=twin, progress=say)
-    say("figures")
-    figures = write_figures(results, out, model=model, twin=twin)
-    identified_png = out / "fig_identified_frf.png"
-    if identification and identified_png.is_file():
-        figures = {"2 (identified model vs measured FRF)": identified_png, **figures}
-    extra = {
-        "design_model": dataclasses.asdict(plant),
-        "feedback_margins": dataclasses.asdict(margins),
-        "twin": dataclasses.asdict(twin_params),
-        **identification,
-    }
-    doc = results_dict(results, {**settings.to_dict(), **extra}, __version__)
-    table = table4_markdown(results)
-    say("results.json, table4.md, report.html")
-    write_atomic(out / "results.json", json.dumps(doc, indent=2, default=str) + "\n")
-    write_atomic(out / "table4.md", table)
-    write_atomic(out / "report.html", report_html(results, figures, settings.to_dict(), extra, __version__))
-    print(table)
-    say(f"done: {out}/report.html")
+    if args.order < 1:
+        raise CLIError(f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = 7), got {args.order}")
+    settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
+    done = reproduce(out, settings, identified=args.identified, progress=say)
+    print(done.table)
+    say(f"done: {done.files['report']}")
     return 0
 
 
@@ -85,6 +53,14 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--order", type=int, default=7, help="FIR order N of F_a (default: 7)")
     rep.add_argument(
         "--basis", choices=("fir", "difference"), default="fir", help="basis of F_a (default: fir)"
+    )
+    rep.add_argument(
+        "--identified",
+        nargs="?",
+        const="latency",
+        choices=("latency", "estimate"),
+        help="design with the model identified from the twin's measured FRF; the dead time "
+        "is the DSP latency (default) or estimated",
     )
     rep.set_defaults(func=_reproduce)
     import importlib

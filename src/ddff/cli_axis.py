@@ -5,30 +5,35 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import hashlib
-import json
 import math
 import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from . import __version__
-from ._cliutil import CLIError, output_file
+from ._cliutil import CLIError, flag_names, output_file
+from ._io import write_atomic
+from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
-from .errors import DDFFInputError
+from .metrics import SETTLING_BAND_RAD
 
 __all__ = ["add_parser", "twin_from_config"]
 
 
-def _write(path: Path, text: str) -> None:
-    from .report import write_atomic
+def twin_from_config(cfg: AxisConfig) -> tuple[Any, int]:
+    """Deprecated: ``(cfg.twin(), cfg.twin_seed)``; use :meth:`ddff.AxisConfig.twin`."""
+    from ._compat import warn_renamed
 
+    warn_renamed("ddff.cli_axis.twin_from_config(cfg)", "cfg.twin() and cfg.twin_seed")
+    return cfg.twin(), cfg.twin_seed
+
+
+def _save(write: Any, path: Path, *, flag: str = "--out") -> None:
+    """Run a library writer; an OS error becomes one line naming the flag."""
     try:
-        write_atomic(path, text)
+        write()
     except OSError as exc:
-        raise CLIError(f"--out {path}: cannot write ({exc.strerror})") from exc
+        raise CLIError(f"{flag} {path}: cannot write ({exc.strerror})") from exc
 
 
 # ----------------------------------------------------------------------------- init
@@ -37,26 +42,12 @@ def _init(args: argparse.Namespace) -> int:
     if out.exists() and not args.force:
         raise CLIError(f"{out}: exists; use --force to overwrite")
     output_file(str(out), flag="PATH")
-    _write(out, TEMPLATE)
+    _save(lambda: write_atomic(out, TEMPLATE), out, flag="PATH")
     print(f"wrote {out}: the paper's galvano axis (Table II), conditions C1-C3; edit and use with --config")
     return 0
 
 
 # ----------------------------------------------------------------------------- simulate
-def twin_from_config(cfg: AxisConfig) -> tuple[Any, int]:
-    """The digital twin of a config's ``[twin]`` table and its noise seed ("off" -> None)."""
-    from .twin import GalvoTwin, TwinParams
-
-    over = dict(cfg.twin)
-    seed = int(over.pop("seed", 0))
-    over = {k: (None if v == "off" else v) for k, v in over.items()}
-    try:
-        params = TwinParams(**over)
-    except (TypeError, DDFFInputError) as exc:
-        raise CLIError(f"{cfg.source}: [twin]: {exc}") from exc
-    return GalvoTwin(params, dt=cfg.dt), seed
-
-
 def _simulate(args: argparse.Namespace) -> int:
     from .data import save_run
     from .fafile import load_fa
@@ -65,21 +56,21 @@ def _simulate(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     out = output_file(args.out)
     cond = cfg.condition(args.condition)
+    if args.tail < 0:
+        raise CLIError(f"--tail must be an integer >= 0 (samples simulated after M_ed), got {args.tail}")
     model = cfg.model()
     ff = cond.design_ff(model, horizon=cond.window[1] + 1 + args.tail)
-    fa_filter = None
+    fa = None
     label = "model-based FF only"
     if args.fa:
-        fa = load_fa(args.fa)
-        if not math.isclose(fa.dt, cfg.dt, rel_tol=1e-9):
-            raise CLIError(f"--fa {args.fa}: sample time {fa.dt} s differs from the config's {cfg.dt} s")
-        fa_filter = fa.basis.filter(fa.rho, cfg.dt)
+        fa_file = load_fa(args.fa)
+        if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
+            raise CLIError(f"--fa {args.fa}: sample time {fa_file.dt} s differs from the config's {cfg.dt} s")
+        fa = fa_file.tf()
         label = f"with F_a from {args.fa}"
-    twin, seed = twin_from_config(cfg)
-    seed = args.seed if args.seed is not None else seed
-    run = simulate_loop(
-        twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa_filter, rng=seed
-    )
+    twin = cfg.twin()
+    seed = args.seed if args.seed is not None else cfg.twin_seed
+    run = simulate_loop(twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=seed)
     signals = {
         "r": ff.r,
         "r_prime": ff.r_prime,
@@ -92,10 +83,9 @@ def _simulate(args: argparse.Namespace) -> int:
         f"ddff {__version__} simulate: twin, condition {cond.name} (stroke {cond.stroke_rad} rad, "
         f"target {cond.settling_samples} samples), {label}, seed {seed}\nconfig: {args.config}"
     )
-    save_run(out, signals, dt=cfg.dt, comment=comment)
-    m = cond.evaluate(run.y_mot)
+    _save(lambda: save_run(out, signals, dt=cfg.dt, comment=comment), out)
     print(f"wrote {out}: {run.y_mot.size} samples, {label}")
-    print(f"  motor: {m.summary()}")
+    print(f"  motor: {cond.evaluate(run.y_mot).summary()}")
     print(f"  mirror: {cond.evaluate(run.y_mir).summary()}")
     return 0
 
@@ -116,23 +106,20 @@ def _parse_window(text: str | None, cfg: AxisConfig, cond_name: str | None) -> t
         raise CLIError(f"--window must look like 24:124 (inclusive sample indices), got {text!r}") from exc
 
 
-def _sha256(path: str) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _design(args: argparse.Namespace) -> int:
     from .additive import design_additive_ff
     from .data import load_run
-    from .fafile import FORMAT, load_fa
-    from .metrics import SETTLING_BAND_RAD, settling_time
+    from .fafile import load_fa, save_fa
 
     cfg = load_config(args.config)
     out = output_file(args.out)
     run = load_run(args.data, dt=cfg.dt)
     window, cond = _parse_window(args.window, cfg, args.condition)
     order = args.order if args.order is not None else cfg.order
+    if order < 1:
+        raise CLIError(f"--order must be an integer >= 1 (N + 1 taps; F_a(1) = 0 needs two), got {order}")
     basis = args.basis or cfg.basis
-    rho0 = None
+    rho0, fa0 = None, None
     if args.rho0:
         fa0 = load_fa(args.rho0)
         if fa0.doc["basis"] != basis or fa0.doc["order"] != order:
@@ -142,107 +129,71 @@ def _design(args: argparse.Namespace) -> int:
             )
         rho0 = fa0.rho
     model = cfg.model()
-    controller = cfg.controller()
-    d = design_additive_ff(
-        run["r"],
-        run["y_mot"],
-        model=model,
-        controller=controller,
-        window=window,
-        order=order,
-        basis=basis,
-        rho0=rho0,
-    )
+    with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
+        d = design_additive_ff(
+            run["r"], run["y_mot"], model=model, controller=cfg.controller(), window=window, order=order,
+            basis=basis, rho0=rho0,
+        )
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
-    pred_err = stroke - d.predict()
-    st = settling_time(pred_err, dt=cfg.dt, band_rad=SETTLING_BAND_RAD)
     r_prime = run.get("r_prime")
     if r_prime is None and run.get("u_mff") is not None:
         r_prime = model.delay_free.filter(run["u_mff"])
-    u_aff = d.u_aff(r_prime) if r_prime is not None else None
-    doc = {
-        "format": FORMAT,
-        "version": __version__,
-        "dt_s": cfg.dt,
-        "basis": basis,
-        "order": order,
-        "rho": d.rho.tolist(),
-        "fir_taps": (d.fir_coefficients if d.fir_coefficients is not None else d.rho).tolist(),
-        "window": list(d.window),
-        "stroke_rad": stroke,
-        "measured_rms_rad": d.measured_rms,
-        "predicted_rms_rad": d.predicted_rms,
-        "predicted_settling_s": st if math.isfinite(st) else None,
-        "condition_number": d.condition_number,
-        "condition_number_normal": d.condition_number_normal,
-        "peak_u_aff_v": float(np.max(np.abs(u_aff))) if u_aff is not None else None,
-        "r_prime_peak_rad": float(np.max(np.abs(r_prime))) if r_prime is not None else None,
-        "rho0": d.rho0.tolist(),
-        "predicted_error_rad": pred_err.tolist(),
-        "provenance": {
-            "data": str(args.data),
-            "data_sha256": _sha256(args.data),
-            "config": str(args.config),
-            "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "command": "ddff " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-            if sys.argv[1:]
-            else "ddff design",
-        },
+    provenance = {
+        "data": str(args.data),
+        "data_sha256": hashlib.sha256(Path(args.data).read_bytes()).hexdigest(),
+        "config": str(args.config),
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "command": "ddff " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "ddff design",
     }
-    _write(out, json.dumps(doc, indent=2) + "\n")
-    peak = f"{doc['peak_u_aff_v']:.3f} V" if u_aff is not None else "n/a (no r_prime or u_mff column)"
+    _save(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, provenance=provenance), out)
+    doc = load_fa(out).doc
+    st = doc["predicted_settling_s"]
+    peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else "n/a (no r_prime or u_mff column)"
     print(
         f"F_a designed from {args.data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
         f"N = {order}, {basis} basis)"
     )
+    print(f"  window RMS   measured {_urad(d.measured_rms)} -> predicted {_urad(d.predicted_rms)}")
     print(
-        f"  window RMS   measured {d.measured_rms * 1e6:.3f} urad -> predicted {d.predicted_rms * 1e6:.3f} urad"
-    )
-    print(
-        f"  settling     predicted {st * 1e3:.3f} ms into +-13.2 urad"
-        if math.isfinite(st)
+        f"  settling     predicted {st * 1e3:.3f} ms into +-{SETTLING_BAND_RAD * 1e6:g} urad"
+        if st is not None
         else "  settling     predicted: not settled by M_ed"
     )
     print(f"  conditioning {d.condition_number:.3g} (paper's normal matrix {d.condition_number_normal:.3g})")
     print(f"  peak u_aff   {peak}")
     if run.ignored:
         print(f"  note: ignored columns {', '.join(run.ignored)}")
-    if rho0 is not None:
-        _report_iteration(fa0.doc, run["r"], run["y_mot"], d, stroke)
+    if fa0 is not None:
+        miss = fa0.prediction_miss_rms(run["y_mot"], d.window)
+        if miss is not None:
+            gain = d.measured_rms - d.predicted_rms
+            print(
+                f"  iteration    the design this run was made with predicted it to {_urad(miss)} RMS "
+                f"(nonlinearity + noise); predicted gain now {_urad(gain)}"
+            )
+            if gain < miss:
+                print(
+                    "  note: the predicted gain is smaller than that miss: validate rho1 with a run and keep "
+                    "rho0 if it is not better"
+                )
     print(f"wrote {out}")
     return 0
 
 
-def _report_iteration(prev: dict[str, Any], r: np.ndarray, y: np.ndarray, d: Any, stroke: float) -> None:
-    """How well the previous design predicted this run, against the gain now predicted.
-
-    A linear plant makes the previous prediction exact and the new design returns
-    rho0 itself; on a real (nonlinear, noisy) machine the miss of the previous
-    prediction is the yardstick for whether a predicted gain can be trusted.
-    """
-    m_st, m_ed = d.window
-    pe = prev.get("predicted_error_rad")
-    if not isinstance(pe, list) or len(pe) != m_ed + 1 or list(prev.get("window", [])) != [m_st, m_ed]:
-        return
-    measured = stroke - y[: m_ed + 1]
-    miss = float(np.sqrt(np.mean((measured[m_st:] - np.asarray(pe)[m_st:]) ** 2)))
-    gain = d.measured_rms - d.predicted_rms
-    print(f"  iteration    the design this run was made with predicted it to {miss * 1e6:.3f} urad RMS "
-          f"(nonlinearity + noise); predicted gain now {gain * 1e6:.3f} urad")
-    if gain < miss:
-        print("  note: the predicted gain is smaller than that miss: validate rho1 with a run and keep rho0 "
-              "if it is not better")
+def _urad(value_rad: float) -> str:
+    """An angle in urad with 4 significant digits (nm-level results stay readable)."""
+    return f"{value_rad * 1e6:.4g} urad"
 
 
 # ----------------------------------------------------------------------------- export
 def _export(args: argparse.Namespace) -> int:
     from .fafile import fa_to_c_header, fa_to_csv, fa_to_json, load_fa
 
-    fa = load_fa(args.fa)
+    fa_file = load_fa(args.fa)
     out = output_file(args.out)
-    text = {"json": fa_to_json, "csv": fa_to_csv, "c": fa_to_c_header}[args.format](fa)
-    _write(out, text)
-    print(f"wrote {out} ({args.format}, {len(fa.fir_taps)} taps, Ts = {fa.dt} s)")
+    text = {"json": fa_to_json, "csv": fa_to_csv, "c": fa_to_c_header}[args.format](fa_file)
+    _save(lambda: write_atomic(out, text), out)
+    print(f"wrote {out} ({args.format}, {len(fa_file.fir_taps)} taps, Ts = {fa_file.dt} s)")
     return 0
 
 

@@ -11,8 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from . import paper
+from ._checks import as_path
 from .errors import ConfigError, DDFFInputError
 
 try:
@@ -24,78 +26,94 @@ from .plant import ModalPlant, Mode
 from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
 
-__all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml"]
+if TYPE_CHECKING:
+    from .twin import GalvoTwin
 
-TEMPLATE = """\
-# ddff axis configuration: the galvano scanner of the paper (Table II, k1 = 0.40).
-# SI units throughout: s, Hz, rad, V. Every key below is read; unknown keys are errors.
+__all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml", "config_to_dict"]
 
-[axis]
-name = "galvo"
-dt_s = 20e-6                 # control period T_s
+def _readable(x: float) -> str:
+    """``x`` as a TOML float an engineer reads at a glance (``20e-6``), exactly ``x`` when parsed."""
+    if x != 0.0 and abs(x) < 0.1:
+        for e in (-3, -6, -9):
+            text = f"{round(x * 10.0**-e, 9):g}e{e}"
+            if 1.0 <= abs(float(text[: text.index("e")])) < 1000.0 and float(text) == x:
+                return text
+    return repr(float(x))
 
-[plant]                      # design model P~(s), eq. (1)
-ksa_nm_per_v = 3.00e-3       # servo amplifier gain K_sa
-inertia_kgm2 = 1.62e-6       # moment of inertia J
-dead_time_s = 29.49e-6       # equivalent dead time L (1 sample computation + 1/2 ZOH)
 
-[[plant.modes]]              # one table per vibration mode: k / (s^2 + 2 zeta w s + w^2)
-freq_hz = 2925.0
-damping = 6.77e-3
-coefficient = 0.40
+_MODES_COMMENT = "              # one table per vibration mode: k / (s^2 + 2 zeta w s + w^2)"
+_CONDITIONS_COMMENT = "              # stroke and target settling time; window = settling .. settling + window_length"
 
-[[plant.modes]]
-freq_hz = 6053.0
-damping = 8.23e-3
-coefficient = -1.54
 
-[plant.discretization]
-prewarp = "modes"            # "modes" (each mode at its own frequency), "none", or a frequency in Hz
-dead_time = "integer+thiran" # "integer+thiran", "thiran", "pade" or "integer"
-thiran_order = 1
-pade_order = 2
+def _template() -> str:
+    """The ``ddff init`` template: the paper's axis, generated from :mod:`ddff.paper`."""
+    v = _readable
+    tp, (m1, m2) = paper.TABLE2_PLANT, paper.TABLE2_MODES
+    pid, notches = paper.DEFAULT_PID, paper.DEFAULT_NOTCHES
+    lines = [
+        "# ddff axis configuration: the galvano scanner of the paper (Table II, k1 = 0.40).",
+        "# SI units throughout: s, Hz, rad, V. Every key below is read; unknown keys are errors.",
+        "",
+        "[axis]",
+        'name = "galvo"',
+        f"dt_s = {v(paper.SAMPLE_TIME_S):<22}# control period T_s",
+        "",
+        "[plant]                      # design model P~(s), eq. (1)",
+        f"ksa_nm_per_v = {v(tp['ksa_nm_per_v']):<14}# servo amplifier gain K_sa",
+        f"inertia_kgm2 = {v(tp['inertia_kgm2']):<14}# moment of inertia J",
+        f"dead_time_s = {v(tp['dead_time_s']):<15}# equivalent dead time L (1 sample computation + 1/2 ZOH)",
+    ]
+    for i, (f, z, k) in enumerate((m1, m2)):
+        lines += [
+            "",
+            "[[plant.modes]]" + (_MODES_COMMENT if i == 0 else ""),
+            f"freq_hz = {v(f)}",
+            f"damping = {v(z)}",
+            f"coefficient = {v(k)}",
+        ]
+    lines += [
+        "",
+        "[plant.discretization]",
+        'prewarp = "modes"            # "modes" (each mode at its own frequency), "none", or a frequency in Hz',
+        'dead_time = "integer+thiran" # "integer+thiran", "thiran", "pade" or "integer"',
+        "thiran_order = 1",
+        "pade_order = 2",
+        "",
+        "[feedback]                   # C(z): PID in series with second-order notches, Tustin",
+        f'prewarp_hz = {v(paper.DEFAULT_PID_PREWARP_HZ):<16}# prewarp frequency of the PID ("none" for plain Tustin)',
+        "",
+        "[feedback.pid]",
+        f"kp = {v(pid['kp']):<24}# V/rad",
+        f"integral_hz = {v(pid['integral_hz'])}",
+        f"derivative_hz = {v(pid['derivative_hz'])}",
+        f"derivative_filter_hz = {v(pid['derivative_filter_hz'])}",
+    ]
+    for n in notches:
+        lines += ["", "[[feedback.notches]]"] + [f"{key} = {v(n[key])}" for key in ("freq_hz", "depth_db", "width_hz")]
+    lines += [
+        "",
+        "[design]                     # the data-driven additive FF, Sect. III",
+        f"order = {paper.FIR_ORDER:<21}# N: N + 1 FIR taps",
+        'basis = "fir"                # "fir" (eq. (21)) or "difference" (same filters, better conditioned)',
+    ]
+    for i, (name, (stroke, n_s)) in enumerate(paper.CONDITIONS_TABLE1.items()):
+        lines += [
+            "",
+            f"[conditions.{name}]" + (_CONDITIONS_COMMENT if i == 0 else ""),
+            f"stroke_rad = {v(stroke)}",
+            f"settling_samples = {n_s}",
+            f"window_length = {paper.WINDOW_LENGTH_SAMPLES}",
+        ]
+    lines += [
+        "",
+        "[twin]                       # `ddff simulate` only: overrides of ddff.twin.TwinParams defaults",
+        "seed = 0",
+    ]
+    return "\n".join(lines) + "\n"
 
-[feedback]                   # C(z): PID in series with second-order notches, Tustin
-prewarp_hz = 1000.0          # prewarp frequency of the PID ("none" for plain Tustin)
 
-[feedback.pid]
-kp = 5000.0                  # V/rad
-integral_hz = 100.0
-derivative_hz = 250.0
-derivative_filter_hz = 3000.0
-
-[[feedback.notches]]
-freq_hz = 2925.0
-depth_db = 20.0
-width_hz = 800.0
-
-[[feedback.notches]]
-freq_hz = 6053.0
-depth_db = 20.0
-width_hz = 800.0
-
-[design]                     # the data-driven additive FF, Sect. III
-order = 7                    # N: N + 1 FIR taps
-basis = "fir"                # "fir" (eq. (21)) or "difference" (same filters, better conditioned)
-
-[conditions.C1]              # stroke and target settling time; window = settling .. settling + window_length
-stroke_rad = 0.5e-3
-settling_samples = 24
-window_length = 100
-
-[conditions.C2]
-stroke_rad = 1.0e-3
-settling_samples = 32
-window_length = 100
-
-[conditions.C3]
-stroke_rad = 2.0e-3
-settling_samples = 36
-window_length = 100
-
-[twin]                       # `ddff simulate` only: overrides of ddff.twin.TwinParams defaults
-seed = 0
-"""
+#: The ``ddff init`` template (see :func:`_template`).
+TEMPLATE = _template()
 
 
 @dataclass(frozen=True)
@@ -120,8 +138,9 @@ class AxisConfig:
         N of F_a.
     basis : str
         Basis of F_a.
-    twin : dict
-        Overrides for the digital twin (``seed`` plus TwinParams fields).
+    twin_settings : dict
+        The ``[twin]`` table: ``seed`` plus overrides of TwinParams fields (``"off"``
+        for None); :meth:`twin` builds the twin from it.
     source : str
         File the configuration came from.
     """
@@ -134,7 +153,7 @@ class AxisConfig:
     conditions: dict[str, Condition]
     order: int = 7
     basis: str = "fir"
-    twin: dict[str, Any] = field(default_factory=dict)
+    twin_settings: dict[str, Any] = field(default_factory=dict)
     source: str = "<string>"
 
     def model(self) -> DelayedSystem:
@@ -145,8 +164,48 @@ class AxisConfig:
         """The discrete feedback controller C(z)."""
         return self.feedback.discretize(self.dt)
 
+    @property
+    def twin_seed(self) -> int:
+        """Noise seed of the ``[twin]`` table (default 0)."""
+        return int(self.twin_settings.get("seed", 0))
+
+    def twin(self) -> GalvoTwin:
+        """The digital twin of the ``[twin]`` table at the axis' sample time.
+
+        Returns
+        -------
+        GalvoTwin
+
+        Raises
+        ------
+        ConfigError
+            A ``[twin]`` value the twin does not accept (naming the key).
+        """
+        from .twin import GalvoTwin, TwinParams
+
+        over = {k: (None if v == "off" else v) for k, v in self.twin_settings.items() if k != "seed"}
+        for key, value in over.items():
+            try:
+                TwinParams(**{key: value})
+            except DDFFInputError as exc:
+                raise ConfigError(f"{self.source}: twin.{key}: {exc}") from exc
+        try:
+            return GalvoTwin(TwinParams(**over), dt=self.dt)
+        except DDFFInputError as exc:
+            raise ConfigError(f"{self.source}: [twin]: {exc}") from exc
+
     def condition(self, name: str) -> Condition:
-        """A condition by name, with a clear error listing the ones defined."""
+        """A condition by name, with a clear error listing the ones defined.
+
+        Parameters
+        ----------
+        name : str
+            The condition's name (a key of ``[conditions]``).
+
+        Returns
+        -------
+        Condition
+        """
         if name not in self.conditions:
             raise ConfigError(
                 f"condition {name!r} is not defined in {self.source}; defined: {', '.join(self.conditions)}"
@@ -224,7 +283,30 @@ def _prewarp(v: Any) -> Any:
 
 
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
-    """Build an :class:`AxisConfig` from a parsed TOML document."""
+    """Build an :class:`AxisConfig` from a parsed TOML document.
+
+    The document is read strictly, as :func:`load_config` describes; the layout is
+    that of :data:`TEMPLATE`.
+
+    Parameters
+    ----------
+    data : dict
+        The TOML document as nested dicts and lists (what :func:`tomllib.loads` or
+        :func:`config_to_dict` returns). ``[axis]``, ``[plant]`` and ``[feedback]``
+        are required; ``[design]``, ``[conditions]`` and ``[twin]`` are optional.
+    source : str, default "<string>"
+        Where the document came from (a file name): stored as
+        :attr:`AxisConfig.source` and used in error messages.
+
+    Returns
+    -------
+    AxisConfig
+
+    Raises
+    ------
+    ConfigError
+        Unknown key, wrong type, missing or invalid value (naming the key).
+    """
     top = _Table(data, "")
     axis = top.table("axis")
     name = axis.get("name", str, "axis")
@@ -345,12 +427,22 @@ def _twin_overrides(t: _Table) -> dict[str, Any]:
 def load_config(path: str | Path) -> AxisConfig:
     """Read and validate an axis configuration file.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file (UTF-8), laid out as :data:`TEMPLATE`.
+
+    Returns
+    -------
+    AxisConfig
+        The configuration, with ``source`` set to ``path``.
+
     Raises
     ------
     ConfigError
         Missing file, TOML syntax error, unknown key, wrong type or missing value.
     """
-    p = Path(path)
+    p = as_path("path", path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError as exc:
@@ -364,82 +456,78 @@ def load_config(path: str | Path) -> AxisConfig:
     return parse_config(data, str(p))
 
 
-def config_to_toml(cfg: AxisConfig, *, header: str = "") -> str:
-    """Write ``cfg`` back as TOML (round-trips through :func:`load_config`)."""
+_PID_KEYS = ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")
 
-    def num(v: float) -> str:
-        return repr(float(v))
 
-    lines = [f"# {ln}" for ln in header.splitlines()] + [
-        "[axis]",
-        f'name = "{cfg.name}"',
-        f"dt_s = {num(cfg.dt)}",
-        "",
-        "[plant]",
-        f"ksa_nm_per_v = {num(cfg.plant.ksa_nm_per_v)}",
-        f"inertia_kgm2 = {num(cfg.plant.inertia_kgm2)}",
-        f"dead_time_s = {num(cfg.plant.dead_time_s)}",
-        "",
-    ]
-    for m in cfg.plant.modes:
-        lines += [
-            "[[plant.modes]]",
-            f"freq_hz = {num(m.freq_hz)}",
-            f"damping = {num(m.damping)}",
-            f"coefficient = {num(m.coefficient)}",
-            "",
-        ]
+def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
+    """``cfg`` as the TOML document :func:`parse_config` reads (nested dicts and lists).
+
+    Parameters
+    ----------
+    cfg : AxisConfig
+        The configuration.
+
+    Returns
+    -------
+    dict
+    """
     d = cfg.discretization
     pw = d.get("prewarp", "modes")
-    lines += [
-        "[plant.discretization]",
-        f"prewarp = {num(pw) if isinstance(pw, (int, float)) else repr(pw or 'none')}",
-        f'dead_time = "{d.get("dead_time", "integer+thiran")}"',
-        f"thiran_order = {d.get('thiran_order', 1)}",
-        f"pade_order = {d.get('pade_order', 2)}",
-        "",
-    ]
     fb = cfg.feedback
-    lines += (
-        [
-            "[feedback]",
-            f"prewarp_hz = {num(fb.prewarp_hz) if fb.prewarp_hz is not None else repr('none')}",
-            "",
-            "[feedback.pid]",
-        ]
-        + [
-            f"{k} = {num(getattr(fb.pid, k))}"
-            for k in ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")
-        ]
-        + [""]
-    )
-    for n in fb.notches:
-        lines += [
-            "[[feedback.notches]]",
-            f"freq_hz = {num(n.freq_hz)}",
-            f"depth_db = {num(n.depth_db)}",
-            f"width_hz = {num(n.width_hz)}",
-            "",
-        ]
-    lines += ["[design]", f"order = {cfg.order}", f'basis = "{cfg.basis}"', ""]
-    for c in cfg.conditions.values():
-        lines += [
-            f"[conditions.{c.name}]",
-            f"stroke_rad = {num(c.stroke_rad)}",
-            f"settling_samples = {c.settling_samples}",
-            f"window_length = {c.window_length}",
-            "",
-        ]
-    if cfg.twin:
-        lines += ["[twin]"] + [f"{k} = {_toml_value(v)}" for k, v in cfg.twin.items()] + [""]
-    return "\n".join(lines).replace("'", '"')
+    doc: dict[str, Any] = {
+        "axis": {"name": cfg.name, "dt_s": float(cfg.dt)},
+        "plant": {
+            "ksa_nm_per_v": cfg.plant.ksa_nm_per_v,
+            "inertia_kgm2": cfg.plant.inertia_kgm2,
+            "dead_time_s": cfg.plant.dead_time_s,
+            "modes": [
+                {"freq_hz": m.freq_hz, "damping": m.damping, "coefficient": m.coefficient} for m in cfg.plant.modes
+            ],
+            "discretization": {
+                "prewarp": "none" if pw is None else (float(pw) if isinstance(pw, (int, float)) else pw),
+                "dead_time": d.get("dead_time", "integer+thiran"),
+                "thiran_order": int(d.get("thiran_order", 1)),
+                "pade_order": int(d.get("pade_order", 2)),
+            },
+        },
+        "feedback": {
+            "prewarp_hz": "none" if fb.prewarp_hz is None else float(fb.prewarp_hz),
+            "pid": {k: float(getattr(fb.pid, k)) for k in _PID_KEYS},
+            "notches": [{"freq_hz": n.freq_hz, "depth_db": n.depth_db, "width_hz": n.width_hz} for n in fb.notches],
+        },
+        "design": {"order": int(cfg.order), "basis": cfg.basis},
+        "conditions": {
+            c.name: {
+                "stroke_rad": c.stroke_rad,
+                "settling_samples": c.settling_samples,
+                "window_length": c.window_length,
+            }
+            for c in cfg.conditions.values()
+        },
+    }
+    if cfg.twin_settings:
+        doc["twin"] = dict(cfg.twin_settings)
+    return doc
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return f'"{v}"'
-    return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+def config_to_toml(cfg: AxisConfig, *, header: str = "") -> str:
+    """Write ``cfg`` back as TOML (round-trips through :func:`load_config`).
+
+    The document is written by ``tomli-w`` (strings of any content are quoted
+    correctly); ``header`` becomes ``#`` comment lines on top.
+
+    Parameters
+    ----------
+    cfg : AxisConfig
+        The configuration.
+    header : str
+        Text for the leading comment (any number of lines).
+
+    Returns
+    -------
+    str
+    """
+    import tomli_w
+
+    comment = "".join(f"# {line}\n" for line in header.splitlines())
+    return comment + tomli_w.dumps(config_to_dict(cfg))

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._checks import as_path
+from ._io import write_atomic
 from .errors import DataFileError
 
 __all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS"]
@@ -34,8 +36,19 @@ class MeasuredRun:
         ``r`` and ``y_mot`` always; any of ``r_prime, u_mff, u, y_mir, t``.
     dt : float
         Sample time in s.
-    source : str
-        Where the run came from.
+    source : str, default "<memory>"
+        Where the run came from (a file name); used in error messages.
+    meta : dict of str to str, default {}
+        Header metadata: the ``# key: value`` comment lines of a CSV file.
+    ignored : tuple of str, default ()
+        Names of the file's columns that are not ddff signals (kept out of
+        ``signals``).
+
+    Raises
+    ------
+    DataFileError
+        A required column missing, an unknown column, a column that is not a finite
+        1-D float array, unequal lengths, or ``dt`` not finite and > 0.
     """
 
     signals: dict[str, np.ndarray]
@@ -73,7 +86,18 @@ class MeasuredRun:
         return self.signals[name]
 
     def get(self, name: str) -> np.ndarray | None:
-        """A column or None."""
+        """A column or None.
+
+        Parameters
+        ----------
+        name : str
+            Column name, e.g. ``"y_mir"``.
+
+        Returns
+        -------
+        ndarray or None
+            The column, or None when the run does not have it.
+        """
         return self.signals.get(name)
 
     @property
@@ -82,7 +106,20 @@ class MeasuredRun:
         return self.signals["r"].size
 
     def require_length(self, n: int, why: str) -> None:
-        """Raise unless the run has at least ``n`` samples."""
+        """Raise unless the run has at least ``n`` samples.
+
+        Parameters
+        ----------
+        n : int
+            Minimum number of samples needed.
+        why : str
+            What needs them (e.g. ``"the window (0, 499)"``), for the error message.
+
+        Raises
+        ------
+        DataFileError
+            If ``n_samples < n``.
+        """
         if self.n_samples < n:
             raise DataFileError(f"{self.source}: has {self.n_samples} samples, {why} needs at least {n}")
 
@@ -178,7 +215,7 @@ def load_run(path: str | Path, *, dt: float | None = None) -> MeasuredRun:
         lengths, sample time missing or inconsistent. Columns with other names (a
         drive's current, velocity ...) are kept out and listed in ``.ignored``.
     """
-    p = Path(path)
+    p = as_path("path", path)
     if not p.is_file():
         raise DataFileError(f"data file {path}: not found")
     ext = p.suffix.lower()
@@ -208,9 +245,35 @@ def load_run(path: str | Path, *, dt: float | None = None) -> MeasuredRun:
 
 
 def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, comment: str = "") -> Path:
-    """Write a run as CSV with a ``t`` column (atomically: no partial file on error)."""
-    from .report import write_atomic
+    """Write a run as CSV with a ``t`` column (atomically: no partial file on error).
 
+    The file reads back with :func:`load_run`; values are written at full double
+    precision.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target CSV file; its directory must exist. An existing file is replaced.
+    signals : dict of str to ndarray
+        The columns, 1-D float arrays of equal length: ``r`` and ``y_mot`` required,
+        any of ``r_prime, u_mff, u, y_mir`` optional (SI units). A ``t`` entry
+        replaces the generated time column.
+    dt : float
+        Sample time in s, > 0: the ``t`` column is ``k * dt``.
+    comment : str, default ""
+        Text written as leading ``#`` comment lines (one per line); ``key: value``
+        lines come back as :attr:`MeasuredRun.meta`.
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`pathlib.Path`.
+
+    Raises
+    ------
+    DataFileError
+        If the signals do not form a valid :class:`MeasuredRun` (nothing is written).
+    """
     cols = {"t": np.arange(len(signals["r"])) * dt, **signals}
     run = MeasuredRun(dict(cols), dt, str(path))  # validates before anything is written
     names = list(run.signals)

@@ -2,7 +2,8 @@
 
 The paper designs ``F_m`` "in the deadbeat FF control manner" of its ref. [3] and only
 says that the objective shapes the input around the two resonances and minimises jerk.
-ddff uses the formulation of ``NOTES.md``. Write the design model with its dead time as
+ddff uses the formulation of ``docs/paper-notes.md``, "Deadbeat model-based
+feedforward". Write the design model with its dead time as
 ``P~(z) = B(z) / A(z)`` in powers of ``z^-1``, take the command ``r_c`` as a step of
 height ``Y_r`` and a finite sequence ``x = [x_0 ... x_n]`` with ``n = N_s - deg B``:
 
@@ -28,6 +29,7 @@ import scipy.linalg
 from scipy import signal
 
 from ._checks import integer, nonnegative_float, positive_float
+from ._compat import warn_renamed
 from .errors import DDFFInputError, RankDeficientError
 from .systems import DelayedSystem, DiscreteTF
 
@@ -66,7 +68,7 @@ class Band:
     Examples
     --------
     >>> from ddff.deadbeat import Band
-    >>> w = Band(2925.0, 500.0, 30.0).filter(20e-6)
+    >>> w = Band(2925.0, 500.0, 30.0).tf(20e-6)
     >>> round(float(abs(w.freqresp(2925.0))), 6)
     1.0
     """
@@ -81,7 +83,22 @@ class Band:
         object.__setattr__(self, "weight", nonnegative_float("weight", self.weight))
 
     def check_nyquist(self, dt: float, name: str = "band") -> None:
-        """Raise if the band does not fit below the Nyquist frequency ``1 / (2 dt)``."""
+        """Raise if the band does not fit below the Nyquist frequency ``1 / (2 dt)``.
+
+        The band fits when ``center_hz + width_hz / 2 < 1 / (2 dt)``.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds, > 0.
+        name : str, default "band"
+            How the band is named in the error message (e.g. ``"shaping_bands[1]"``).
+
+        Raises
+        ------
+        DDFFInputError
+            If the upper -3 dB edge reaches the Nyquist frequency.
+        """
         nyq = 0.5 / dt
         if self.center_hz + 0.5 * self.width_hz >= nyq:
             raise DDFFInputError(
@@ -89,12 +106,27 @@ class Band:
                 f"(center_hz + width_hz/2); it must stay below Nyquist {nyq:.6g} Hz"
             )
 
-    def filter(self, dt: float) -> DiscreteTF:
-        """The band-pass ``W(z)`` at sample time ``dt`` (s), as a :class:`DiscreteTF`."""
+    def tf(self, dt: float) -> DiscreteTF:
+        """The band-pass ``W(z)`` at sample time ``dt`` (s), as a :class:`DiscreteTF`.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds.
+
+        Returns
+        -------
+        DiscreteTF
+        """
         dt = positive_float("dt", dt)
         self.check_nyquist(dt)
         b, a = signal.iirpeak(self.center_hz, self.center_hz / self.width_hz, fs=1.0 / dt)
         return DiscreteTF(b, a, dt)
+
+    def filter(self, dt: float) -> DiscreteTF:
+        """Deprecated alias of :meth:`tf` (``.filter(x)`` applies a filter; ``.tf`` builds one)."""
+        warn_renamed("Band.filter", "Band.tf")
+        return self.tf(dt)
 
 
 #: Default shaping at the two resonances of Table II: widths about 17 % of the centre,
@@ -107,7 +139,7 @@ DEFAULT_SHAPING_BANDS: tuple[Band, ...] = (Band(2925.0, 500.0, 30.0), Band(6053.
 class DeadbeatFF:
     """Result of :func:`deadbeat_ff`: ``u_mff``, ``r``, ``r'`` and ``F_m`` (Sect. II-D).
 
-    Sample ``t = 0`` is the first sample of ``u_mff`` (NOTES.md, "Evaluation window").
+    Sample ``t = 0`` is the first sample of ``u_mff`` (``docs/paper-notes.md``, "Evaluation window (Table III)").
     All signals have ``horizon`` samples and are padded with their steady state
     (``u_mff = 0``, ``r = r' = Y_r``).
 
@@ -134,7 +166,7 @@ class DeadbeatFF:
         1e-12 relative to its peak, i.e. ``u_mff = F_m r_c`` (Fig. 3).
     u_mff_length : int
         Number of samples of the support of ``u_mff``.
-    cond_h : float
+    condition_number : float
         2-norm condition number of the cost matrix ``H``.
     jerk_weight : float
         Weight of ``||Delta u_mff||^2``.
@@ -151,7 +183,7 @@ class DeadbeatFF:
     r_prime: np.ndarray
     fm: DiscreteTF
     u_mff_length: int
-    cond_h: float
+    condition_number: float
     jerk_weight: float
     shaping_bands: tuple[Band, ...] = field(default=())
 
@@ -175,6 +207,12 @@ class DeadbeatFF:
         return np.arange(self.horizon) * self.dt
 
     @property
+    def cond_h(self) -> float:
+        """Deprecated alias of :attr:`condition_number`."""
+        warn_renamed("DeadbeatFF.cond_h", "DeadbeatFF.condition_number")
+        return self.condition_number
+
+    @property
     def peak_u_mff(self) -> float:
         """``max |u_mff|`` in the model's input unit (V for :class:`ModalPlant`)."""
         return float(np.max(np.abs(self.u_mff)))
@@ -185,7 +223,19 @@ class DeadbeatFF:
         return self.settling_samples * self.dt
 
     def freqresp(self, freq_hz: object) -> np.ndarray:
-        """Complex frequency response of ``F_m`` at ``freq_hz`` (Hz), as in Fig. 4."""
+        """Complex frequency response of ``F_m`` at ``freq_hz`` (Hz), as in Fig. 4.
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz, any shape, finite.
+
+        Returns
+        -------
+        ndarray of complex, same shape as ``freq_hz``
+            ``F_m(e^{j 2 pi f dt})`` in the model's input unit per rad of the command
+            ``r_c`` (V/rad for :class:`ModalPlant`), as ``u_mff = F_m r_c``.
+        """
         return self.fm.freqresp(freq_hz)
 
     def notch_depth_db(self, center_hz: float, width_hz: float) -> float:
@@ -195,6 +245,24 @@ class DeadbeatFF:
         (``c = center_hz``, ``w = width_hz``); each flank's level is its mean power
         gain (400 points, which averages out the lobes of the short FIR). The result is
         the smaller of the two flank levels minus ``|F_m(c)|``, both in dB.
+
+        Parameters
+        ----------
+        center_hz : float
+            Notch frequency ``c`` in Hz, > 0.
+        width_hz : float
+            Flank offset ``w`` in Hz, > 0; the flanks ``[c - 2w, c + 2w]`` must lie
+            inside ``(0, 1 / (2 dt))``.
+
+        Returns
+        -------
+        float
+            Notch depth in dB; positive when ``F_m`` has a notch at ``c``.
+
+        Raises
+        ------
+        DDFFInputError
+            If an argument is not > 0 or the flanks leave ``(0, Nyquist)``.
         """
         c = positive_float("center_hz", center_hz)
         w = positive_float("width_hz", width_hz)
@@ -218,7 +286,7 @@ class DeadbeatFF:
             f"deadbeat FF: stroke {self.stroke_rad * 1e3:.4g} mrad, settling {self.settling_samples} "
             f"samples ({self.target_settling_s * 1e3:.4g} ms), {self.x.size} coefficients",
             f"  peak |u_mff| = {self.peak_u_mff:.4g}, u_mff support {self.u_mff_length} samples, "
-            f"cond(H) = {self.cond_h:.3g}",
+            f"cond(H) = {self.condition_number:.3g}",
         ]
         for b in self.shaping_bands:
             if 2 * b.width_hz < b.center_hz and b.center_hz + 2 * b.width_hz < 0.5 / self.dt:
@@ -233,6 +301,21 @@ def min_settling_samples(model: DelayedSystem) -> int:
     ``deg B`` is the index of the last nonzero coefficient of the numerator of ``P~``
     (leading zeros, i.e. whole samples of delay, count: ``r`` cannot settle before the
     delayed numerator has passed).
+
+    Parameters
+    ----------
+    model : DelayedSystem
+        Design model with its dead time, e.g. ``ModalPlant().discretize(20e-6)``.
+
+    Returns
+    -------
+    int
+        ``deg B``, the smallest ``settling_samples`` :func:`deadbeat_ff` accepts.
+
+    Raises
+    ------
+    DDFFInputError
+        If ``model`` is not a :class:`DelayedSystem`.
 
     Examples
     --------
@@ -380,7 +463,7 @@ def deadbeat_ff(
         r_prime=y_r * _step_response(b_prime, x, horizon),
         fm=fm,
         u_mff_length=u_len,
-        cond_h=cond_h,
+        condition_number=cond_h,
         jerk_weight=jerk_weight,
         shaping_bands=bands,
     )
@@ -482,7 +565,7 @@ def _cost_matrix(
     for band in bands:
         if band.weight == 0.0:
             continue
-        g = scipy.linalg.toeplitz(_autocorrelation(band.filter(dt), t_u.shape[0]))
+        g = scipy.linalg.toeplitz(_autocorrelation(band.tf(dt), t_u.shape[0]))
         h = h + band.weight * (t_u.T @ g @ t_u)
     return 0.5 * (h + h.T)
 

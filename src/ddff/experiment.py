@@ -8,22 +8,39 @@ plain data and gives plain data, so a user with a real machine enters at the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._checks import integer, positive_float
 from .additive import AdditiveFFDesign, design_additive_ff
 from .deadbeat import DeadbeatFF
+from .errors import DDFFInputError
 from .feedback import default_feedback
 from .metrics import PositioningMetrics, error_spectrum
+from .paper import FIR_ORDER, SAMPLE_TIME_S
 from .plant import ModalPlant
 from .scenarios import CONDITIONS, Condition
 from .systems import DelayedSystem, DiscreteTF
 
-__all__ = ["ExperimentSettings", "ConditionResult", "run_condition", "run_experiment"]
+__all__ = [
+    "ExperimentSettings",
+    "ConditionResult",
+    "run_condition",
+    "run_experiment",
+    "identified_design_plant",
+    "IDENTIFY_SEED",
+]
+
+#: Second entropy word of the identification run's noise seed in ``reproduce
+#: --identified``: ``default_rng([seed, IDENTIFY_SEED])``, a stream of its own (the
+#: learning run uses ``seed``, the validation run ``seed + 1``).
+IDENTIFY_SEED = 29
 
 #: Samples simulated after M_ed, so plots show what happens after the window.
 TAIL_SAMPLES = 60
@@ -35,28 +52,54 @@ class ExperimentSettings:
 
     Attributes
     ----------
-    dt : float
-        Sample time, s.
-    order : int
-        N of the FIR additive FF, eq. (21).
-    basis : str
+    dt : float, default ``paper.SAMPLE_TIME_S`` (20e-6)
+        Sample time, s; > 0.
+    order : int, default ``paper.FIR_ORDER`` (7)
+        N of the FIR additive FF, eq. (21): N + 1 taps; integer >= 1.
+    basis : str, default "fir"
         "fir" (the paper) or "difference" (same span, better conditioned).
-    seed : int
-        Seed of the twin's measurement noise; the learning run uses ``seed``, the
-        validation runs ``seed + 1``.
-    conditions : tuple of str
-        Names of the conditions to run.
-    model_dead_time : str
-        Dead-time approximant of the design model.
+    seed : int, default 0
+        Seed of the twin's measurement noise (integer >= 0); the learning run uses
+        ``seed``, the validation runs ``seed + 1``.
+    conditions : tuple of str, default ("C1", "C2", "C3")
+        Names of the conditions to run (keys of :data:`ddff.scenarios.CONDITIONS`); a
+        list is converted to a tuple.
+    model_dead_time : str, default "integer+thiran"
+        Dead-time approximant of the design model: the ``dead_time`` argument of
+        :meth:`ModalPlant.discretize` ("integer+thiran", "thiran", "pade" or
+        "integer").
+    twin_overrides : dict of str to object, default {}
+        Field values of :class:`ddff.twin.TwinParams` that replace its defaults when
+        :func:`run_experiment` builds the twin, e.g. ``{"encoder_noise_rms_rad": 0.0}``
+        (SI units as in TwinParams); unknown fields are rejected there. Ignored when
+        a ``twin`` is passed to :func:`run_experiment`.
+
+    Raises
+    ------
+    DDFFInputError
+        A field of the wrong type or out of range (naming it).
     """
 
-    dt: float = 20e-6
-    order: int = 7
+    dt: float = SAMPLE_TIME_S
+    order: int = FIR_ORDER
     basis: str = "fir"
     seed: int = 0
     conditions: tuple[str, ...] = ("C1", "C2", "C3")
     model_dead_time: str = "integer+thiran"
     twin_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dt", positive_float("dt", self.dt))
+        object.__setattr__(self, "order", integer("order", self.order, minimum=1))
+        object.__setattr__(self, "seed", integer("seed", self.seed, minimum=0))
+        if self.basis not in ("fir", "difference"):
+            raise DDFFInputError(f"basis must be 'fir' or 'difference', got {self.basis!r}")
+        conds = self.conditions
+        if isinstance(conds, str) or not isinstance(conds, (tuple, list)) or not all(isinstance(c, str) for c in conds):
+            raise DDFFInputError(f"conditions must be a sequence of condition names, got {conds!r}")
+        object.__setattr__(self, "conditions", tuple(conds))
+        if not isinstance(self.twin_overrides, dict) or not all(isinstance(k, str) for k in self.twin_overrides):
+            raise DDFFInputError(f"twin_overrides must be a dict of TwinParams fields, got {self.twin_overrides!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict."""
@@ -73,7 +116,26 @@ class ExperimentSettings:
 
 @dataclass(frozen=True, eq=False)
 class ConditionResult:
-    """Everything one condition produced."""
+    """Everything one condition produced.
+
+    Attributes
+    ----------
+    condition : Condition
+        The condition (stroke, target, window).
+    ff : DeadbeatFF
+        The model-based feedforward and its signals.
+    learning, validation : LoopRun
+        The run with the model-based FF only, and the run with F_a added.
+    design : AdditiveFFDesign
+        The data-driven design from the learning run.
+    without_motor, without_mirror, with_motor, with_mirror : PositioningMetrics
+        Table IV metrics of both outputs in both runs.
+    error_peak_hz_without, error_band_share_without : float
+        Peak frequency of the learning run's error spectrum and the share of its energy
+        in 0.5-1.2 kHz (Sect. IV-C); :func:`ddff.metrics.error_spectrum`.
+    error_peak_hz_with : float
+        The same peak frequency in the validation run.
+    """
 
     condition: Condition
     ff: DeadbeatFF
@@ -84,6 +146,9 @@ class ConditionResult:
     without_mirror: PositioningMetrics
     with_motor: PositioningMetrics
     with_mirror: PositioningMetrics
+    error_peak_hz_without: float = math.nan
+    error_band_share_without: float = math.nan
+    error_peak_hz_with: float = math.nan
 
     @property
     def predicted_error(self) -> np.ndarray:
@@ -107,8 +172,6 @@ class ConditionResult:
 
         c, d = self.condition, self.design
         m_st, m_ed = c.window
-        pred = self.predicted_error[m_st : m_ed + 1]
-        peak_without, share_without = error_spectrum(self.learning.e_mot, dt=c.dt)
         return {
             "name": c.name,
             "stroke_rad": c.stroke_rad,
@@ -118,14 +181,14 @@ class ConditionResult:
             "fir_taps": (d.fir_coefficients if d.fir_coefficients is not None else d.rho).tolist(),
             "without": metrics(self.without_motor, self.without_mirror),
             "with": metrics(self.with_motor, self.with_mirror),
-            "predicted_rms_motor_rad": float(math.sqrt(np.mean(pred**2))),
+            "predicted_rms_motor_rad": d.predicted_rms,
             "condition_number": d.condition_number,
             "condition_number_normal": d.condition_number_normal,
             "peak_u_mff_v": self.ff.peak_u_mff,
             "peak_u_aff_v": float(np.max(np.abs(self.validation.u_aff))),
-            "error_peak_hz_without": peak_without,
-            "error_band_share_without": share_without,
-            "error_peak_hz_with": error_spectrum(self.validation.e_mot, dt=c.dt)[0],
+            "error_peak_hz_without": self.error_peak_hz_without,
+            "error_band_share_without": self.error_band_share_without,
+            "error_peak_hz_with": self.error_peak_hz_with,
         }
 
 
@@ -137,7 +200,25 @@ def run_condition(
     twin: Any,
     settings: ExperimentSettings,
 ) -> ConditionResult:
-    """Deadbeat FF, learning run, design, validation run, metrics for one condition."""
+    """Deadbeat FF, learning run, design, validation run, metrics for one condition.
+
+    Parameters
+    ----------
+    condition : Condition
+        Stroke, target settling time and window.
+    model : DelayedSystem
+        The design model ``P~`` (and ``P~'``).
+    controller : DiscreteTF
+        ``C(z)``.
+    twin : GalvoTwin or any plant :func:`ddff.simulate_loop` accepts
+        The "true" plant of both runs.
+    settings : ExperimentSettings
+        Order, basis and noise seed (learning run ``seed``, validation ``seed + 1``).
+
+    Returns
+    -------
+    ConditionResult
+    """
     from .loop import simulate_loop
 
     m_st, m_ed = condition.window
@@ -158,9 +239,10 @@ def run_condition(
         u_mff=ff.u_mff,
         r=ff.r,
         r_prime=ff.r_prime,
-        fa=design.filter,
+        fa=design.tf(),
         rng=settings.seed + 1,
     )
+    peak_without, share_without = error_spectrum(learning.e_mot, dt=condition.dt)
     return ConditionResult(
         condition=condition,
         ff=ff,
@@ -171,6 +253,9 @@ def run_condition(
         without_mirror=condition.evaluate(learning.y_mir),
         with_motor=condition.evaluate(validation.y_mot),
         with_mirror=condition.evaluate(validation.y_mir),
+        error_peak_hz_without=peak_without,
+        error_band_share_without=share_without,
+        error_peak_hz_with=error_spectrum(validation.e_mot, dt=condition.dt)[0],
     )
 
 
@@ -197,6 +282,16 @@ def run_experiment(
         Overrides ``settings.conditions``.
     progress : callable, optional
         Called with a one-line message before each stage.
+
+    Returns
+    -------
+    list of ConditionResult
+        One per condition, in order.
+
+    Raises
+    ------
+    DDFFInputError
+        Unknown condition names or twin overrides, bad settings (all name the field).
     """
     from .twin import GalvoTwin, TwinParams
 
@@ -204,10 +299,87 @@ def run_experiment(
     say = progress or (lambda msg: None)
     model = model or ModalPlant().discretize(s.dt, dead_time=s.model_dead_time)  # type: ignore[arg-type]
     controller = controller or default_feedback(s.dt)
-    twin = twin or GalvoTwin(TwinParams(**s.twin_overrides), dt=s.dt)
-    conds = list(conditions) if conditions is not None else [CONDITIONS[n] for n in s.conditions]
+    if twin is None:
+        known = {f.name for f in dataclasses.fields(TwinParams)}
+        unknown = sorted(set(s.twin_overrides) - known)
+        if unknown:
+            raise DDFFInputError(
+                f"settings.twin_overrides: unknown TwinParams field(s) {unknown}; known: {', '.join(sorted(known))}"
+            )
+        twin = GalvoTwin(TwinParams(**s.twin_overrides), dt=s.dt)
+    if conditions is not None:
+        conds = list(conditions)
+    else:
+        missing = [n for n in s.conditions if n not in CONDITIONS]
+        if missing:
+            raise DDFFInputError(f"settings.conditions: unknown condition(s) {missing}; known: {sorted(CONDITIONS)}")
+        conds = [CONDITIONS[n] for n in s.conditions]
     out = []
     for c in conds:
         say(f"{c.name}: deadbeat FF, learning run, design (N = {s.order}), validation run")
         out.append(run_condition(c, model=model, controller=controller, twin=twin, settings=s))
     return out
+
+
+def identified_design_plant(
+    mode: str,
+    *,
+    settings: Any,
+    controller: Any,
+    twin: Any,
+    out: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[Any, dict[str, Any]]:
+    """The design model of ``ddff reproduce --identified``: identified from the twin's FRF.
+
+    Parameters
+    ----------
+    mode : {"latency", "estimate"}
+        Dead time of the fit: the DSP latency 1.5 dt, as the paper's L (default of the
+        flag), or estimated from the phase slope (absorbs the twin's amplifier lag).
+    settings : ExperimentSettings
+        ``dt`` and ``seed`` (noise of the FRF measurement: ``default_rng([seed,
+        IDENTIFY_SEED])``).
+    controller, twin
+        The loop the FRF is measured in.
+    out : Path, optional
+        Directory for ``frf_mot.csv``, ``frf_mir.csv`` and ``fig_identified_frf.png``.
+    progress : callable, optional
+        One-line progress messages.
+
+    Returns
+    -------
+    tuple of (ModalPlant, dict)
+        The identified plant and an ``{"identification": {...}}`` entry for results.json.
+    """
+    from .frf import write_frf
+    from .identify import identify_twin
+    from .plots import plot_identification
+
+    if mode not in ("latency", "estimate"):
+        raise DDFFInputError(f"mode must be 'latency' or 'estimate', got {mode!r}")
+    say = progress or (lambda msg: None)
+    say(f"identification: closed-loop multisine FRF on the twin, vector fitting (dead time: {mode})")
+    rng = np.random.default_rng([int(settings.seed), IDENTIFY_SEED])
+    res = identify_twin(twin, controller, dt=settings.dt, rng=rng, dead_time_s="latency" if mode == "latency" else None)
+    files: list[str] = []
+    if out is not None:
+        files.append(str(write_frf(Path(out) / "frf_mot.csv", res.measurement.motor)))
+        if res.measurement.mirror is not None:
+            files.append(str(write_frf(Path(out) / "frf_mir.csv", res.measurement.mirror)))
+        files.append(str(plot_identification(res, Path(out) / "fig_identified_frf.png", full=res.measurement.motor)))
+    for line in res.summary().splitlines():
+        say(line)
+    extra = {
+        "identification": {
+            "dead_time_mode": mode,
+            "dead_time_source": res.dead_time_source,
+            "band_hz": list(res.band_hz),
+            "rms_error": res.rms_error,
+            "plant": dataclasses.asdict(res.plant),
+            "dropped_poles": [{"freq_hz": v.freq_hz, "damping": v.damping, "reason": v.reason} for v in res.dropped],
+            "files": files,
+            "report": res.summary(),
+        }
+    }
+    return res.plant, extra

@@ -5,33 +5,42 @@ that stabilise the two vibration modes. Every block is designed in continuous ti
 discretized by Tustin with prewarping at its own characteristic frequency, so a notch
 at 2925 Hz really notches 2925 Hz at 50 kHz sampling, with exactly its design depth.
 
-:func:`loop_margins` reports crossover, phase and gain margins and the sensitivity
-peak of the *discrete* loop ``C(z) P(z)`` with the plant's dead time, for a design
-model (:class:`DelayedSystem`), any discrete LTI plant, or the digital twin.
+The margins of a loop closed with C(z) are :func:`ddff.margins.loop_margins` (also
+importable from here, as in ddff 0.1); its closed-loop poles are
+:func:`ddff.closedloop.closed_loop_poles`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import signal
 
+from . import closedloop
 from ._checks import nonnegative_float, positive_float
+from ._compat import renamed_function, warn_renamed
 from .errors import DDFFInputError
-from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
+from .margins import LoopMargins, loop_margins
+from .margins import _bisect as _bisect  # moved to ddff.margins; importable here as in ddff 0.1
+from .margins import _resolve_loop as _resolve_loop
+from .paper import DEFAULT_NOTCHES, DEFAULT_PID, DEFAULT_PID_PREWARP_HZ, SAMPLE_TIME_S
+from .systems import DiscreteTF, tustin_constant
 
 __all__ = [
     "PID",
     "Notch",
     "FeedbackDesign",
     "LoopMargins",
-    "pid_filter",
-    "notch_filter",
+    "pid_tf",
+    "notch_tf",
     "default_feedback",
     "loop_margins",
+    # deprecated aliases (removed in ddff 0.3)
+    "pid_filter",
+    "notch_filter",
     "closed_loop_poles",
 ]
 
@@ -41,16 +50,11 @@ def _tustin(
 ) -> DiscreteTF:
     """Tustin discretization of a continuous rational function, optionally prewarped.
 
-    With prewarping at ``f0`` the map is ``s = c (1 - z^-1)/(1 + z^-1)``,
-    ``c = w0 / tan(w0 dt / 2)``, so ``H_d(e^{j w0 dt}) = H(j w0)`` exactly.
+    The map is ``s = c (1 - z^-1)/(1 + z^-1)`` with ``c`` of
+    :func:`ddff.systems.tustin_constant` (``2 / dt``, or ``w0 / tan(w0 dt / 2)``
+    prewarped at ``f0``, so that ``H_d(e^{j w0 dt}) = H(j w0)`` exactly).
     """
-    fs = 1.0 / dt
-    if prewarp_hz is not None:
-        f0 = positive_float(name, prewarp_hz)
-        w = 2.0 * math.pi * f0
-        if w * dt / 2.0 >= math.pi / 2.0:
-            raise DDFFInputError(f"{name} must be below Nyquist {fs / 2:.6g} Hz, got {f0!r}")
-        fs = w / math.tan(w * dt / 2.0) / 2.0  # bilinear with fs' = c / 2
+    fs = tustin_constant(prewarp_hz, dt, name=name) / 2.0  # bilinear with fs' = c / 2
     bz, az = signal.bilinear(num_s, den_s, fs=fs)
     return DiscreteTF(bz, az, dt)
 
@@ -70,12 +74,17 @@ class PID:
     derivative_filter_hz : float
         First-order derivative filter corner ``w_f / 2 pi`` in Hz.
 
+    Raises
+    ------
+    DDFFInputError
+        A gain or corner that is not a finite positive number (``integral_hz`` may be 0).
+
     Examples
     --------
-    >>> from ddff.feedback import PID, pid_filter
+    >>> from ddff.feedback import PID, pid_tf
     >>> pid = PID(5000.0, 100.0, 250.0, 3000.0)
-    >>> c = pid_filter(pid, 20e-6, prewarp_hz=1000.0)
-    >>> ratio = c.freqresp(1000.0) / pid.freqresp_continuous(1000.0)  # exact at 1 kHz
+    >>> c = pid_tf(pid, 20e-6, prewarp_hz=1000.0)
+    >>> ratio = c.freqresp(1000.0) / pid.freqresp(1000.0)  # exact at 1 kHz
     >>> c.order, bool(abs(ratio - 1.0) < 1e-12)
     (2, True)
     """
@@ -94,7 +103,12 @@ class PID:
         )
 
     def continuous(self) -> tuple[np.ndarray, np.ndarray]:
-        """Numerator and denominator in s (descending powers)."""
+        """Numerator and denominator in s (descending powers).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+        """
         wi = 2 * math.pi * self.integral_hz
         wd = 2 * math.pi * self.derivative_hz
         wf = 2 * math.pi * self.derivative_filter_hz
@@ -105,11 +119,34 @@ class PID:
             num, den = num[:-1], den[:-1]
         return num, den
 
-    def freqresp_continuous(self, freq_hz: object) -> np.ndarray:
-        """Continuous frequency response ``C(j 2 pi f)``."""
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """Frequency response ``C(j 2 pi f)`` of this (continuous) PID.
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            Frequencies in Hz (finite; 0 is infinite with the integrator).
+
+        Returns
+        -------
+        ndarray of complex
+            Same shape as ``freq_hz``.
+        """
         num, den = self.continuous()
-        s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
-        return np.polyval(num, s) / np.polyval(den, s)
+        s = 2j * np.pi * _frequencies(freq_hz)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.polyval(num, s) / np.polyval(den, s)
+
+    def freqresp_continuous(self, freq_hz: object) -> np.ndarray:
+        """Deprecated alias of :meth:`freqresp` (removed in ddff 0.3).
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            Frequencies in Hz.
+        """
+        warn_renamed("PID.freqresp_continuous()", "PID.freqresp()")
+        return self.freqresp(freq_hz)
 
 
 @dataclass(frozen=True)
@@ -126,10 +163,15 @@ class Notch:
     width_hz : float
         Width ``2 z f`` of the pole pair in Hz (the -3 dB width of a deep notch).
 
+    Raises
+    ------
+    DDFFInputError
+        A value that is not a finite positive number.
+
     Examples
     --------
-    >>> from ddff.feedback import Notch, notch_filter
-    >>> n = notch_filter(Notch(2925.0, 20.0, 800.0), 20e-6)
+    >>> from ddff.feedback import Notch, notch_tf
+    >>> n = notch_tf(Notch(2925.0, 20.0, 800.0), 20e-6)
     >>> round(float(20 * np.log10(abs(n.freqresp(2925.0)))), 9)
     -20.0
     """
@@ -144,58 +186,151 @@ class Notch:
         object.__setattr__(self, "width_hz", positive_float("width_hz", self.width_hz))
 
     def continuous(self) -> tuple[np.ndarray, np.ndarray]:
-        """Numerator and denominator in s (descending powers)."""
+        """Numerator and denominator in s (descending powers).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+        """
         w = 2 * math.pi * self.freq_hz
         zp = self.width_hz / (2 * self.freq_hz)
         zz = zp * 10 ** (-self.depth_db / 20)
         return np.array([1.0, 2 * zz * w, w * w]), np.array([1.0, 2 * zp * w, w * w])
 
 
-def pid_filter(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteTF:
-    """Discretize a :class:`PID` by Tustin (prewarped at ``prewarp_hz`` if given)."""
+def _frequencies(freq_hz: object) -> np.ndarray:
+    try:
+        f = np.asarray(freq_hz, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"freq_hz must be a number or an array of numbers, got {type(freq_hz).__name__}") from exc
+    if not np.all(np.isfinite(f)):
+        raise DDFFInputError("freq_hz must be finite")
+    return f
+
+
+def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteTF:
+    """The discrete PID: Tustin's map of a :class:`PID`, prewarped at ``prewarp_hz`` if given.
+
+    Parameters
+    ----------
+    pid : PID
+        The continuous PID.
+    dt : float
+        Sample time in seconds.
+    prewarp_hz : float, optional
+        Frequency in Hz (below Nyquist) at which the discrete response equals the
+        continuous one exactly; None: plain Tustin.
+
+    Returns
+    -------
+    DiscreteTF
+
+    Raises
+    ------
+    DDFFInputError
+        ``pid`` not a PID, a bad ``dt``, or ``prewarp_hz`` at or above Nyquist.
+    """
     if not isinstance(pid, PID):
         raise DDFFInputError(f"pid must be a PID, got {type(pid).__name__}")
     num, den = pid.continuous()
     return _tustin(num, den, positive_float("dt", dt), prewarp_hz)
 
 
-def notch_filter(notch: Notch, dt: float) -> DiscreteTF:
-    """Discretize a :class:`Notch` by Tustin prewarped at its centre frequency."""
+def notch_tf(notch: Notch, dt: float) -> DiscreteTF:
+    """The discrete notch: Tustin's map of a :class:`Notch`, prewarped at its centre.
+
+    Parameters
+    ----------
+    notch : Notch
+        The continuous notch.
+    dt : float
+        Sample time in seconds; the centre must lie below Nyquist.
+
+    Returns
+    -------
+    DiscreteTF
+        Exactly the design depth at the centre frequency.
+
+    Raises
+    ------
+    DDFFInputError
+        ``notch`` not a Notch, a bad ``dt``, or a centre at or above Nyquist.
+    """
     if not isinstance(notch, Notch):
         raise DDFFInputError(f"notch must be a Notch, got {type(notch).__name__}")
     num, den = notch.continuous()
     return _tustin(num, den, positive_float("dt", dt), notch.freq_hz, name="notch freq_hz")
 
 
+pid_filter = renamed_function("ddff.feedback.pid_filter", pid_tf, "ddff.feedback.pid_tf")
+notch_filter = renamed_function("ddff.feedback.notch_filter", notch_tf, "ddff.feedback.notch_tf")
+
+
+def _default_pid() -> PID:
+    return PID(**DEFAULT_PID)
+
+
+def _default_notches() -> tuple[Notch, ...]:
+    return tuple(Notch(**n) for n in DEFAULT_NOTCHES)
+
+
 @dataclass(frozen=True)
 class FeedbackDesign:
     """PID in series with second-order IIR filters, the paper's C(z) (Sect. II-C).
 
-    The defaults (a random search over the eight parameters maximising the crossover
-    under phase margin >= 35 deg, gain margin >= 7 dB, then rounded) give, on the
-    Table II model ``ModalPlant().discretize(20e-6)`` (dead time ``z^-1`` x Thiran):
-    crossover 958 Hz, phase margin 41.6 deg, gain margin 7.8 dB at 4082 Hz,
-    sensitivity peak 5.1 dB at 1436 Hz; on the digital twin ``GalvoTwin()``: 944 Hz,
-    38.3 deg, 7.5 dB at 3735 Hz, 5.9 dB at 1371 Hz (``docs/feedback.md``).
+    The defaults (:data:`ddff.paper.DEFAULT_PID`, :data:`ddff.paper.DEFAULT_NOTCHES`,
+    :data:`ddff.paper.DEFAULT_PID_PREWARP_HZ`) come from a random search over the eight
+    parameters maximising the crossover under phase margin >= 35 deg and gain margin
+    >= 7 dB, then rounded; ``docs/feedback.md`` has their margins on the design model
+    and on the digital twin, which the examples below compute.
 
     Parameters
     ----------
     pid : PID
-        Default ``PID(5000 V/rad, 100 Hz, 250 Hz, 3000 Hz)``.
+        Default ``PID(**DEFAULT_PID)``: 5000 V/rad, 100 Hz, 250 Hz, 3000 Hz.
     notches : tuple of Notch
-        Default 2925 Hz / 20 dB / 800 Hz and 6053 Hz / 20 dB / 800 Hz.
+        Default one per mode of Table II, ``DEFAULT_NOTCHES``: 2925 Hz / 20 dB /
+        800 Hz and 6053 Hz / 20 dB / 800 Hz.
     prewarp_hz : float or None
-        Prewarping frequency of the PID (default 1000 Hz, near the crossover).
+        Prewarping frequency of the PID (default ``DEFAULT_PID_PREWARP_HZ``, 1000 Hz,
+        near the crossover).
+
+    Raises
+    ------
+    DDFFInputError
+        A ``pid`` that is not a PID, a notch that is not a Notch, a bad ``prewarp_hz``.
+
+    Examples
+    --------
+    The default design on the Table II model (dead time ``z^-1`` x Thiran) and on the
+    digital twin:
+
+    >>> from ddff import ModalPlant
+    >>> from ddff.feedback import FeedbackDesign
+    >>> from ddff.margins import loop_margins
+    >>> from ddff.twin import GalvoTwin
+    >>> c = FeedbackDesign().discretize(20e-6)
+    >>> print(loop_margins(ModalPlant().discretize(20e-6), c))  # doctest: +NORMALIZE_WHITESPACE
+    closed loop stable; crossover 958 Hz, phase margin 41.6 deg, gain margin 7.8 dB at 4082 Hz,
+    sensitivity peak 5.1 dB at 1436 Hz
+    >>> print(loop_margins(GalvoTwin(), c))  # doctest: +NORMALIZE_WHITESPACE
+    closed loop stable; crossover 944 Hz, phase margin 38.3 deg, gain margin 7.5 dB at 3735 Hz,
+    sensitivity peak 5.9 dB at 1371 Hz
     """
 
-    pid: PID = field(default_factory=lambda: PID(5000.0, 100.0, 250.0, 3000.0))
-    notches: tuple[Notch, ...] = field(default_factory=lambda: (Notch(2925.0, 20.0, 800.0), Notch(6053.0, 20.0, 800.0)))
-    prewarp_hz: float | None = 1000.0
+    pid: PID = field(default_factory=_default_pid)
+    notches: tuple[Notch, ...] = field(default_factory=_default_notches)
+    prewarp_hz: float | None = DEFAULT_PID_PREWARP_HZ
 
     def __post_init__(self) -> None:
         if not isinstance(self.pid, PID):
             raise DDFFInputError(f"pid must be a PID, got {type(self.pid).__name__}")
-        notches = tuple(self.notches)
+        if isinstance(self.notches, (str, bytes)):
+            raise DDFFInputError(f"notches must be a sequence of Notch, got {type(self.notches).__name__}")
+        try:
+            notches = tuple(self.notches)
+        except TypeError as exc:
+            raise DDFFInputError(f"notches must be a sequence of Notch, got {type(self.notches).__name__}") from exc
         for i, n in enumerate(notches):
             if not isinstance(n, Notch):
                 raise DDFFInputError(f"notches[{i}] must be a Notch, got {type(n).__name__}")
@@ -204,13 +339,31 @@ class FeedbackDesign:
             object.__setattr__(self, "prewarp_hz", positive_float("prewarp_hz", self.prewarp_hz))
 
     def blocks(self, dt: float) -> tuple[DiscreteTF, ...]:
-        """The discrete blocks in series: the PID, then each notch."""
-        return (pid_filter(self.pid, dt, prewarp_hz=self.prewarp_hz),) + tuple(
-            notch_filter(n, dt) for n in self.notches
-        )
+        """The discrete blocks in series: the PID, then each notch.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds.
+
+        Returns
+        -------
+        tuple of DiscreteTF
+        """
+        return (pid_tf(self.pid, dt, prewarp_hz=self.prewarp_hz),) + tuple(notch_tf(n, dt) for n in self.notches)
 
     def discretize(self, dt: float) -> DiscreteTF:
-        """C(z) at sample time ``dt`` as one transfer function (the blocks' product)."""
+        """C(z) at sample time ``dt`` as one transfer function (the blocks' product).
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds.
+
+        Returns
+        -------
+        DiscreteTF
+        """
         blocks = self.blocks(dt)
         c = blocks[0]
         for b in blocks[1:]:
@@ -218,197 +371,35 @@ class FeedbackDesign:
         return c
 
 
-def default_feedback(dt: float = 20e-6) -> DiscreteTF:
-    """The default C(z) for the Table II galvano scanner at ``dt`` (see FeedbackDesign)."""
-    return FeedbackDesign().discretize(dt)
-
-
-@dataclass(frozen=True)
-class LoopMargins:
-    """Stability margins of the loop ``L = C P`` (all computed on the discrete loop).
-
-    Attributes
-    ----------
-    stable : bool
-        Closed loop stable (all closed-loop poles in |z| < 1).
-    crossover_hz : float
-        Lowest gain-crossover frequency (``|L| = 1``): the feedback bandwidth. Modes
-        that are phase-stabilised add further crossings; the margins cover them all.
-    phase_margin_deg : float
-        Smallest (in magnitude) phase margin over all gain crossovers.
-    gain_margin_db : float
-        Smallest (in magnitude) gain margin over all phase crossovers (``inf`` if none);
-        negative values are *lower* gain margins (the loop is conditionally stable).
-    phase_crossover_hz : float
-        Frequency of that gain margin.
-    sensitivity_peak_db : float
-        ``max |1 / (1 + L)|`` in dB (Ms).
-    sensitivity_peak_hz : float
-        Frequency of Ms.
-    gain_crossovers_hz, phase_margins_deg : tuple of float
-        Every gain crossover above 1 Hz and its phase margin.
-    phase_crossovers_hz, gain_margins_db : tuple of float
-        Every phase crossover (``L`` real negative) above 1 Hz and its gain margin.
-    """
-
-    stable: bool
-    crossover_hz: float
-    phase_margin_deg: float
-    gain_margin_db: float
-    phase_crossover_hz: float
-    sensitivity_peak_db: float
-    sensitivity_peak_hz: float
-    gain_crossovers_hz: tuple[float, ...] = ()
-    phase_margins_deg: tuple[float, ...] = ()
-    phase_crossovers_hz: tuple[float, ...] = ()
-    gain_margins_db: tuple[float, ...] = ()
-
-    def __str__(self) -> str:
-        return (
-            f"closed loop {'stable' if self.stable else 'UNSTABLE'}; crossover {self.crossover_hz:.0f} Hz, "
-            f"phase margin {self.phase_margin_deg:.1f} deg, gain margin {self.gain_margin_db:.1f} dB "
-            f"at {self.phase_crossover_hz:.0f} Hz, sensitivity peak {self.sensitivity_peak_db:.1f} dB "
-            f"at {self.sensitivity_peak_hz:.0f} Hz"
-        )
-
-    def table(self) -> str:
-        """Every crossing, one per line (gain crossovers, then phase crossovers)."""
-        lines = ["gain crossovers (|L| = 1):"]
-        lines += [
-            f"  {f:9.2f} Hz  phase margin {m:7.2f} deg"
-            for f, m in zip(self.gain_crossovers_hz, self.phase_margins_deg, strict=True)
-        ]
-        lines.append("phase crossovers (L real < 0):")
-        lines += [
-            f"  {f:9.2f} Hz  gain margin {m:7.2f} dB"
-            for f, m in zip(self.phase_crossovers_hz, self.gain_margins_db, strict=True)
-        ]
-        return "\n".join(lines)
-
-
-def closed_loop_poles(controller: DiscreteTF, plant: DiscreteTF) -> np.ndarray:
-    """Roots of ``den_C den_P + num_C num_P`` (the characteristic polynomial of 1 + C P)."""
-    a = np.convolve(controller.den, plant.den)
-    b = np.convolve(controller.num, plant.num)
-    n = max(a.size, b.size)
-    chi = np.zeros(n)
-    chi[: a.size] += a
-    chi[: b.size] += b
-    return np.roots(np.trim_zeros(chi, "b"))
-
-
-def _bisect(g: Callable[[float], float], lo: float, hi: float) -> float:
-    """Root of ``g`` in ``[lo, hi]`` (sign change) by geometric bisection to ~1e-15."""
-    glo = g(lo)
-    for _ in range(60):
-        mid = math.sqrt(lo * hi)
-        gm = g(mid)
-        if (gm > 0) == (glo > 0):
-            lo, glo = mid, gm
-        else:
-            hi = mid
-    return math.sqrt(lo * hi)
-
-
-def _resolve_loop(controller: object, plant: object) -> tuple[DiscreteTF, Callable[[np.ndarray], np.ndarray], bool]:
-    c = as_discrete_tf(controller, name="controller")
-    if hasattr(plant, "freqresp_motor") and hasattr(plant, "linear_ss"):  # the digital twin
-        check_same_dt(("controller", c.dt), ("plant", float(plant.dt)))
-        from .loop import closed_loop_ss
-
-        a_cl = closed_loop_ss(plant.linear_ss(), c)[0]
-        stable = bool(np.all(np.abs(np.linalg.eigvals(a_cl)) < 1.0))
-        return c, plant.freqresp_motor, stable
-    if isinstance(plant, DelayedSystem):
-        plant = plant.full
-    p = as_discrete_tf(plant, dt=c.dt, name="plant")
-    stable = bool(np.all(np.abs(closed_loop_poles(c, p)) < 1.0))
-    return c, p.freqresp, stable
-
-
-def loop_margins(controller: object, plant: object, *, n_freq: int = 20000) -> LoopMargins:
-    """Margins of the discrete loop ``L = C P`` (plant with its dead time).
-
-    Crossings are located on a log grid from 1 Hz to Nyquist and refined by bisection
-    on the exact frequency response; the sensitivity peak is refined by a bounded
-    scalar search around the grid maximum.
+def default_feedback(dt: float = SAMPLE_TIME_S) -> DiscreteTF:
+    """The default C(z) for the Table II galvano scanner (see :class:`FeedbackDesign`).
 
     Parameters
     ----------
-    controller : DiscreteTF or discrete python-control system
-        C(z).
-    plant : DiscreteTF, DelayedSystem, discrete python-control system or GalvoTwin
-        P(z); a DelayedSystem contributes its full (delayed) model, a
-        :class:`ddff.twin.GalvoTwin` its exact sampled linear part (stability from
-        the eigenvalues of the closed-loop state space).
-    n_freq : int
-        Grid points for locating crossings (>= 100).
+    dt : float
+        Sample time in seconds (default the paper's 20 us).
 
     Returns
     -------
-    LoopMargins
-
-    Raises
-    ------
-    SampleTimeError
-        Controller and plant have different sample times.
-
-    Examples
-    --------
-    >>> from ddff import ModalPlant
-    >>> from ddff.feedback import default_feedback, loop_margins
-    >>> m = loop_margins(default_feedback(), ModalPlant().discretize(20e-6))
-    >>> m.stable, round(m.crossover_hz), round(m.phase_margin_deg, 1), round(m.gain_margin_db, 1)
-    (True, 958, 41.6, 7.8)
+    DiscreteTF
     """
-    if int(n_freq) < 100:
-        raise DDFFInputError(f"n_freq must be >= 100, got {n_freq!r}")
-    c, p_resp, stable = _resolve_loop(controller, plant)
-    fny = 0.5 / c.dt
-    f = np.geomspace(1.0, fny * (1 - 1e-9), int(n_freq))
+    return FeedbackDesign().discretize(dt)
 
-    def loop(fr: object) -> np.ndarray:
-        return c.freqresp(fr) * p_resp(fr)
 
-    lf = loop(f)
-    mag = np.abs(lf)
-    ph = np.unwrap(np.angle(lf))
-    gc, pms = [], []
-    for k in np.flatnonzero(np.diff(np.sign(np.log(mag))) != 0):
-        fc = _bisect(lambda x: math.log(abs(complex(loop(np.array(x))))), f[k], f[k + 1])
-        margin = (math.degrees(np.angle(complex(loop(np.array(fc))))) + 180.0) % 360.0
-        gc.append(fc)
-        pms.append(margin - 360.0 if margin > 180.0 else margin)
-    pc, gms = [], []
-    s = np.sin(ph)
-    for k in np.flatnonzero(np.diff(np.sign(s)) != 0):
-        if np.cos(ph[k]) > 0:  # L crosses the positive real axis
-            continue
-        fp = _bisect(lambda x: float(np.imag(loop(np.array(x)))), f[k], f[k + 1])
-        pc.append(fp)
-        gms.append(-20 * math.log10(abs(complex(loop(np.array(fp))))))
-    i_pm = int(np.argmin(np.abs(pms))) if pms else -1
-    i_gm = int(np.argmin(np.abs(gms))) if gms else -1
-    sens = 1.0 / np.abs(1.0 + lf)
-    ks = int(np.argmax(sens))
-    lo, hi = f[max(ks - 1, 0)], f[min(ks + 1, f.size - 1)]
-    res = optimize.minimize_scalar(
-        lambda x: -1.0 / abs(1.0 + complex(loop(np.array(x)))),
-        bounds=(lo, hi),
-        method="bounded",
-        options={"xatol": 1e-9 * hi},
+def closed_loop_poles(controller: Any, plant: Any) -> np.ndarray:
+    """Deprecated: :func:`ddff.closedloop.closed_loop_poles` with the plant first (removed in ddff 0.3).
+
+    The characteristic polynomial ``A_c A_p + B_c B_p`` is symmetric in C and P, so the
+    poles are those of ``closed_loop_poles(plant, controller)``.
+
+    Parameters
+    ----------
+    controller : DiscreteTF
+        C(z).
+    plant : DiscreteTF, DelayedSystem, SampledPlant or discrete python-control system
+        P(z).
+    """
+    warn_renamed(
+        "ddff.feedback.closed_loop_poles(controller, plant)", "ddff.closedloop.closed_loop_poles(plant, controller)"
     )
-    fs_pk, ms = (float(res.x), -float(res.fun)) if -res.fun >= sens[ks] else (float(f[ks]), float(sens[ks]))
-    return LoopMargins(
-        stable=stable,
-        crossover_hz=min(gc) if gc else math.nan,
-        phase_margin_deg=pms[i_pm] if pms else math.inf,
-        gain_margin_db=gms[i_gm] if gms else math.inf,
-        phase_crossover_hz=pc[i_gm] if gms else math.nan,
-        sensitivity_peak_db=20 * math.log10(ms),
-        sensitivity_peak_hz=fs_pk,
-        gain_crossovers_hz=tuple(float(x) for x in gc),
-        phase_margins_deg=tuple(float(x) for x in pms),
-        phase_crossovers_hz=tuple(float(x) for x in pc),
-        gain_margins_db=tuple(float(x) for x in gms),
-    )
+    return closedloop.closed_loop_poles(plant, controller)

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, integer, positive_float
+from ._checks import as_array, as_path, as_signal, integer, positive_float
 from .errors import DDFFInputError, FRFFileError
 
 __all__ = [
@@ -92,8 +92,8 @@ class FRFData:
     method: str = ""
 
     def __post_init__(self) -> None:
-        f = np.array(self.freq_hz, dtype=float).ravel()
-        h = np.array(self.response, dtype=complex).ravel()
+        f = np.array(as_array("freq_hz", self.freq_hz)).ravel()
+        h = np.array(as_array("response", self.response, complex)).ravel()
         if f.size < 2:
             raise DDFFInputError(f"freq_hz must have at least 2 frequencies, got {f.size}")
         if not np.all(np.isfinite(f)) or np.any(f <= 0) or np.any(np.diff(f) <= 0):
@@ -124,7 +124,25 @@ class FRFData:
         return float(self.freq_hz[0]), float(self.freq_hz[-1])
 
     def select(self, f_min_hz: float, f_max_hz: float) -> FRFData:
-        """The part with ``f_min_hz <= f <= f_max_hz``."""
+        """The part with ``f_min_hz <= f <= f_max_hz``.
+
+        Parameters
+        ----------
+        f_min_hz, f_max_hz : float
+            Band edges in Hz, both inclusive; the band must keep at least 2 of the
+            FRF's frequencies.
+
+        Returns
+        -------
+        FRFData
+            A copy restricted to the band (coherence too; labels, ``dt_s``,
+            ``n_averages`` and ``method`` kept).
+
+        Raises
+        ------
+        DDFFInputError
+            If fewer than 2 frequencies lie in the band.
+        """
         k = (self.freq_hz >= f_min_hz) & (self.freq_hz <= f_max_hz)
         if k.sum() < 2:
             raise DDFFInputError(
@@ -165,7 +183,18 @@ class Multisine:
         return self.bins / (self.n_period * self.dt)
 
     def signal(self, n_periods: int) -> np.ndarray:
-        """``n_periods`` periods back to back."""
+        """``n_periods`` periods back to back.
+
+        Parameters
+        ----------
+        n_periods : int
+            Number of periods, integer >= 1.
+
+        Returns
+        -------
+        ndarray, shape (n_periods * N,)
+            The excitation in V, one value per sample (sample time ``dt``).
+        """
         return np.tile(self.period, integer("n_periods", n_periods, minimum=1))
 
 
@@ -315,7 +344,20 @@ def estimate_frf(
 
 @dataclass(frozen=True, eq=False)
 class FRFMeasurement:
-    """Result of :func:`measure_frf`: ``u -> y_mot`` and (if the plant has one) ``u -> y_mir``."""
+    """Result of :func:`measure_frf`: ``u -> y_mot`` and (if the plant has one) ``u -> y_mir``.
+
+    Attributes
+    ----------
+    motor : FRFData
+        Plant FRF ``u -> y_mot`` (rad/V) on the excited lines, with coherence.
+    mirror : FRFData or None
+        Plant FRF ``u -> y_mir`` (rad/V); None when the run has no mirror output.
+    excitation : Multisine
+        The excitation added to the controller output.
+    n_samples : int
+        Samples simulated, transient periods included:
+        ``(n_periods + n_transient_periods) * excitation.n_period``.
+    """
 
     motor: FRFData
     mirror: FRFData | None
@@ -361,7 +403,7 @@ def measure_frf(
     >>> from ddff.twin import GalvoTwin, TwinParams
     >>> twin = GalvoTwin(TwinParams().linear())
     >>> m = measure_frf(twin, default_feedback(), n_periods=2)
-    >>> h = m.motor.response / twin.freqresp_motor(m.motor.freq_hz)   # exact sampled FRF
+    >>> h = m.motor.response / twin.freqresp(m.motor.freq_hz)   # exact sampled FRF
     >>> m.motor.freq_hz.size, bool(abs(h - 1).max() < 1e-6)
     (1196, True)
     """
@@ -387,7 +429,25 @@ def measure_frf(
 
 # --------------------------------------------------------------------------- file format
 def format_frf(frf: FRFData) -> str:
-    """The FRF as the text of an FRF file (see the module docstring)."""
+    """The FRF as the text of an FRF file (see the module docstring).
+
+    Parameters
+    ----------
+    frf : FRFData
+        The response to write; stored as ``re,im`` (and ``coherence`` when known)
+        at full double precision, with its labels, ``dt_s``, ``n_averages`` and
+        ``method`` as metadata.
+
+    Returns
+    -------
+    str
+        The file text; :func:`parse_frf` reads it back.
+
+    Raises
+    ------
+    DDFFInputError
+        If ``frf`` is not an :class:`FRFData`.
+    """
     if not isinstance(frf, FRFData):
         raise DDFFInputError(f"frf must be an FRFData, got {type(frf).__name__}")
     meta = {
@@ -411,7 +471,27 @@ def format_frf(frf: FRFData) -> str:
 
 
 def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
-    """Read the text of an FRF file; errors name ``source`` and the line."""
+    """Read the text of an FRF file; errors name ``source`` and the line.
+
+    Parameters
+    ----------
+    text : str
+        The file content (see the module docstring for the format).
+    source : str, default "<string>"
+        Where the text came from (a file name), for error messages.
+
+    Returns
+    -------
+    FRFData
+        Missing metadata take the :class:`FRFData` defaults (``u``, ``y_mot``,
+        ``rad/V``, no ``dt_s``).
+
+    Raises
+    ------
+    FRFFileError
+        Bad header, a row of the wrong length or not numeric, no data, an
+        unsupported ``ddff-frf`` version, or values :class:`FRFData` rejects.
+    """
     meta: dict[str, str] = {}
     header: list[str] | None = None
     rows: list[list[float]] = []
@@ -475,15 +555,44 @@ def _check_header(header: list[str], source: str, no: int) -> None:
 
 
 def write_frf(path: str | Path, frf: FRFData) -> Path:
-    """Write ``frf`` to ``path`` in the FRF file format; returns the path."""
-    p = Path(path)
+    """Write ``frf`` to ``path`` in the FRF file format; returns the path.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file (UTF-8 CSV); its directory must exist. An existing file is
+        replaced.
+    frf : FRFData
+        The response to write (see :func:`format_frf`).
+
+    Returns
+    -------
+    Path
+        ``path`` as a :class:`pathlib.Path`.
+    """
+    p = as_path("path", path)
     p.write_text(format_frf(frf), encoding="utf-8")
     return p
 
 
 def read_frf(path: str | Path) -> FRFData:
-    """Read an FRF file (see the module docstring for the format)."""
-    p = Path(path)
+    """Read an FRF file (see the module docstring for the format).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The FRF file (UTF-8 CSV), as :func:`write_frf` writes it.
+
+    Returns
+    -------
+    FRFData
+
+    Raises
+    ------
+    FRFFileError
+        If the file cannot be read or its content is invalid (see :func:`parse_frf`).
+    """
+    p = as_path("path", path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

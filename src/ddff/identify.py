@@ -36,9 +36,10 @@ import numpy as np
 from scipy import optimize
 
 from ._checks import integer, nonnegative_float, positive_float
+from ._compat import warn_renamed
 from .errors import DDFFInputError, IdentificationWarning
 from .frf import FRFData
-from .plant import ModalPlant, Mode
+from .plant import ModalPlant, Mode, modal_columns
 from .vectfit import PoleVerdict, VectorFit, classify_poles, vector_fit
 
 __all__ = [
@@ -68,6 +69,26 @@ def frf_weights(frf: FRFData, *, floor: float = 1e-3) -> np.ndarray:
     relative accuracy expected of the model itself, so a perfectly coherent point does
     not get an infinite weight. Without coherence every point gets ``1 / (|H| floor)``:
     the fit is then in relative error.
+
+    Parameters
+    ----------
+    frf : FRFData
+        The measured response; its ``coherence`` and ``n_averages`` (1 when unknown)
+        set the random-error term. No response value may be zero.
+    floor : float, default 1e-3
+        Relative model accuracy (dimensionless, > 0): the smallest relative error
+        any point is weighted for.
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        One positive weight per frequency, in ``1 / unit`` of the response (a
+        weighted residual ``weight * (H_model - H)`` is in expected errors).
+
+    Raises
+    ------
+    DDFFInputError
+        If ``floor`` is not > 0 or the response has a zero.
     """
     fl = positive_float("floor", floor)
     mag = np.abs(frf.response)
@@ -82,7 +103,24 @@ def frf_weights(frf: FRFData, *, floor: float = 1e-3) -> np.ndarray:
 
 
 def known_factors(freq_hz: object, *, zoh_dt_s: float | None, known_lag_hz: float | None) -> np.ndarray:
-    """Known factors divided out before fitting: ``sinc(f dt)`` and ``1/(1 + j f/f_a)``."""
+    """Known factors divided out before fitting: ``sinc(f dt)`` and ``1/(1 + j f/f_a)``.
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        Frequencies in Hz, any shape.
+    zoh_dt_s : float or None
+        Sample time in s of a zero-order hold whose amplitude droop ``sinc(f dt)`` is
+        included (> 0; its half-sample delay is not); None: no ZOH factor.
+    known_lag_hz : float or None
+        Bandwidth ``f_a`` in Hz of a known first-order lag ``1 / (1 + j f / f_a)``
+        (> 0); None: no lag factor.
+
+    Returns
+    -------
+    ndarray of complex, same shape as ``freq_hz``
+        The product of the factors (all ones when both are None).
+    """
     f = np.asarray(freq_hz, dtype=float)
     g = np.ones(f.shape, complex)
     if zoh_dt_s is not None:
@@ -106,6 +144,28 @@ def estimate_dead_time(
     delay is real up to its damping, so the minimiser is ``L``; ``sin^2`` has period
     180 degrees, so the sign changes at resonances do not matter. ``weights`` ``v_k``
     default to 1.
+
+    Parameters
+    ----------
+    freq_hz : array_like, shape (K,)
+        Frequencies in Hz (K >= 2; the grid step is ``1 / (40 max(freq_hz))``).
+    response : array_like of complex, shape (K,)
+        The response whose phase is fitted (known factors already divided out).
+    weights : array_like, shape (K,), optional
+        Nonnegative weights ``v_k`` of the phase misfit; default all 1.
+    max_dead_time_s : float, default 500e-6
+        Upper bound of the search in s (> 0).
+
+    Returns
+    -------
+    float
+        The dead time ``L`` in s, in ``[0, max_dead_time_s]``.
+
+    Raises
+    ------
+    DDFFInputError
+        If ``freq_hz`` and ``response`` are not 1-D of equal length >= 2, or
+        ``max_dead_time_s`` is not > 0.
     """
     f = np.asarray(freq_hz, dtype=float)
     h = np.asarray(response, dtype=complex)
@@ -129,15 +189,9 @@ def estimate_dead_time(
 
 
 # --------------------------------------------------------------------------- modal LS
-def _modal_columns(s: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """Columns ``1/s^2`` and ``1/(s^2 + 2 zeta w s + w^2)`` per (w, zeta) row of ``modes``."""
-    cols = [1.0 / s**2] + [1.0 / (s**2 + 2 * z * w * s + w**2) for w, z in modes]
-    return np.column_stack(cols)
-
-
 def _project(s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Real LS ``[K, K k_1, ...]`` of eq. (1) on fixed modes; returns (coefs, weighted residual)."""
-    a = _modal_columns(s, modes) * wt[:, None]
+    a = modal_columns(s, modes) * wt[:, None]
     ar = np.vstack([a.real, a.imag])
     br = np.concatenate([(wt * h).real, (wt * h).imag])
     scale = np.linalg.norm(ar, axis=0)
@@ -205,12 +259,35 @@ class IdentificationResult:
         """The poles not taken as modes."""
         return tuple(v for v in self.verdicts if not v.is_mode)
 
-    def response(self, freq_hz: object) -> np.ndarray:
-        """The model as the measurement sees it: ``plant.freqresp`` times the known factors."""
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """The model as the measurement sees it: ``plant.freqresp`` times the known factors.
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz (> 0).
+
+        Returns
+        -------
+        ndarray of complex
+        """
         g = known_factors(freq_hz, zoh_dt_s=self.zoh_dt_s, known_lag_hz=self.known_lag_hz)
         return self.plant.freqresp(freq_hz) * g
 
+    def response(self, freq_hz: object) -> np.ndarray:
+        """Deprecated alias of :meth:`freqresp`."""
+        warn_renamed("IdentificationResult.response", "IdentificationResult.freqresp")
+        return self.freqresp(freq_hz)
+
     def report(self) -> str:
+        """Deprecated alias of :meth:`summary`."""
+        warn_renamed("IdentificationResult.report", "IdentificationResult.summary")
+        return self.summary()
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def summary(self) -> str:
         """A readable summary (parameters, dead time, dropped poles, misfit)."""
         p = self.plant
         lines = [
@@ -271,6 +348,18 @@ def _vf_modes(s, f, h, w, n_pairs, band, n_modes, max_damping, min_contribution)
     verdicts = classify_poles(fit, band_hz=band, max_damping=max_damping, min_contribution=min_contribution)
     mask, verdicts = _keep_modes(verdicts, n_modes, s, h, w)
     return fit, tuple(verdicts), _pole_modes(verdicts, np.flatnonzero(mask))
+
+
+def _band(name: str, band: object) -> tuple[float, float]:
+    """``(f_lo, f_hi)`` in Hz with ``0 < f_lo < f_hi``, or a DDFFInputError naming ``name``."""
+    try:
+        lo, hi = band  # type: ignore[misc]
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be a pair (f_lo_hz, f_hi_hz), got {band!r}") from exc
+    lo, hi = positive_float(f"{name}[0]", lo), positive_float(f"{name}[1]", hi)
+    if not lo < hi:
+        raise DDFFInputError(f"{name} must have f_lo_hz < f_hi_hz, got {band!r}")
+    return lo, hi
 
 
 def fit_modal(
@@ -351,7 +440,7 @@ def fit_modal(
         raise DDFFInputError(f"frf must be an FRFData, got {type(frf).__name__}")
     if n_modes is not None:
         n_modes = integer("n_modes", n_modes, minimum=1)
-    data = frf if band_hz is None else frf.select(*band_hz)
+    data = frf if band_hz is None else frf.select(*_band("band_hz", band_hz))
     band = data.band_hz
     f = data.freq_hz
     use_zoh = frf.dt_s is not None if zoh is None else bool(zoh)
@@ -451,23 +540,30 @@ def _to_plant(coefs: np.ndarray, modes: np.ndarray, lag: float, inertia_kgm2: fl
 
 
 def relative_errors(identified: ModalPlant, reference: Any) -> dict[str, float]:
-    """``identified / reference - 1`` per parameter (gain, dead time, per-mode f, zeta, k).
+    """Deprecated: :func:`ddff.twin.relative_deviations` without the K_sa / J split.
 
-    ``reference`` is a :class:`ModalPlant` or a :class:`ddff.twin.TwinParams` (its modes
-    and gain; its dead time is not comparable and is left out).
+    A frequency response determines ``K_sa / J`` but not ``K_sa`` and ``J`` apart, so
+    this kept only the gain, the dead time (against a ModalPlant) and the modes.
+
+    Parameters
+    ----------
+    identified : ModalPlant
+        The identified model.
+    reference : ModalPlant or TwinParams
+        What it should recover.
+
+    Returns
+    -------
+    dict of str to float
     """
-    modes = tuple(reference.modes)
-    if len(modes) != len(identified.modes):
-        raise DDFFInputError(
-            f"identified has {len(identified.modes)} modes but reference has {len(modes)}; cannot compare"
-        )
-    out = {"gain": identified.gain / reference.gain - 1.0}
-    if isinstance(reference, ModalPlant) and reference.dead_time_s > 0:
-        out["dead_time_s"] = identified.dead_time_s / reference.dead_time_s - 1.0
-    for i, (a, b) in enumerate(zip(identified.modes, modes, strict=True), start=1):
-        out[f"mode{i}.freq_hz"] = a.freq_hz / b.freq_hz - 1.0
-        out[f"mode{i}.damping"] = a.damping / b.damping - 1.0 if b.damping else math.inf
-        out[f"mode{i}.coefficient"] = a.coefficient / b.coefficient - 1.0 if b.coefficient else math.inf
+    from .twin import relative_deviations
+
+    warn_renamed("ddff.identify.relative_errors", "ddff.relative_deviations")
+    out = relative_deviations(identified, reference)
+    for key in ("ksa_nm_per_v", "inertia_kgm2"):
+        out.pop(key, None)
+    if "equivalent_delay_s" in out:
+        out["dead_time_s"] = out.pop("equivalent_delay_s")
     return out
 
 
@@ -476,6 +572,18 @@ def latency_dead_time(dt: float, *, computation_samples: float = 1.0) -> float:
 
     This is what the paper's equivalent dead time stands for (Table II: L = 29.49 us,
     about 1.47 samples, "one sample of computation, half a sample of ZOH").
+
+    Parameters
+    ----------
+    dt : float
+        Sample time in s, > 0.
+    computation_samples : float, default 1.0
+        Computation delay in samples (>= 0, need not be an integer).
+
+    Returns
+    -------
+    float
+        The latency in s (30 us at ``dt = 20e-6`` with the default).
     """
     return (nonnegative_float("computation_samples", computation_samples) + 0.5) * positive_float("dt", dt)
 

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, finite_float, integer, positive_float
+from ._checks import as_signal, check_window, finite_float, integer, positive_float
 from .errors import DDFFInputError
+from .paper import SETTLING_BAND_RAD as PAPER_SETTLING_BAND_RAD
 
 __all__ = [
     "SETTLING_BAND_RAD",
@@ -30,26 +31,9 @@ __all__ = [
     "evaluate",
 ]
 
-#: Settling band of the target specification (Sect. II-B, Table I): +-13.2 urad.
-SETTLING_BAND_RAD = 13.2e-6
-
-
-def _check_window(window: object, n_samples: int, name: str = "window") -> tuple[int, int]:
-    """Return ``(start, end)`` as ints with ``0 <= start <= end < n_samples``."""
-    try:
-        start, end = window  # type: ignore[misc]
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"{name} must be a pair (M_st, M_ed) of sample indices, got {window!r}") from exc
-    start = integer(f"{name}[0] (M_st)", start, minimum=0)
-    end = integer(f"{name}[1] (M_ed)", end, minimum=0)
-    if end < start:
-        raise DDFFInputError(f"{name}=({start}, {end}) must have M_st <= M_ed")
-    if end >= n_samples:
-        raise DDFFInputError(
-            f"{name}=({start}, {end}) reaches sample {end} but the signal has only "
-            f"{n_samples} samples (0..{n_samples - 1})"
-        )
-    return start, end
+#: Settling band of the target specification (Sect. II-B, Table I): +-13.2 urad
+#: (:data:`ddff.paper.SETTLING_BAND_RAD`).
+SETTLING_BAND_RAD = PAPER_SETTLING_BAND_RAD
 
 
 def window_rms(error: object, window: tuple[int, int]) -> float:
@@ -74,7 +58,7 @@ def window_rms(error: object, window: tuple[int, int]) -> float:
     3.0
     """
     e = as_signal("error", error)
-    start, end = _check_window(window, e.size)
+    start, end = check_window(window, e.size, data="error")
     seg = e[start : end + 1]
     return float(math.sqrt(float(np.mean(seg**2))))
 
@@ -147,7 +131,7 @@ def peak_error_after(error: object, start_sample: int, *, end_sample: int | None
     """
     e = as_signal("error", error)
     end = e.size - 1 if end_sample is None else end_sample
-    start, end = _check_window((start_sample, end), e.size, name="(start_sample, end_sample)")
+    start, end = check_window((start_sample, end), e.size, name="(start_sample, end_sample)", data="error")
     return float(np.max(np.abs(e[start : end + 1])))
 
 
@@ -240,7 +224,7 @@ def evaluate(
     """
     y_arr = as_signal("y", y)
     y_r = finite_float("stroke_rad", stroke_rad)
-    start, end = _check_window(window, y_arr.size)
+    start, end = check_window(window, y_arr.size, data="y")
     n_s = integer("target_settling_samples", target_settling_samples, minimum=0)
     if n_s > end:
         raise DDFFInputError(f"target_settling_samples={n_s} must not exceed the window end M_ed={end}")

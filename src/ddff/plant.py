@@ -2,8 +2,10 @@
 
 ``P(s) = (K_sa / J) e^{-L s} (1/s^2 + sum_i k_i / (s^2 + 2 zeta_i w_i s + w_i^2))``
 
-Defaults are Table II of the paper with ``k_1 = 0.40`` (see ``NOTES.md``: the printed
-6.40 puts an anti-resonance inside the feedback bandwidth).
+Defaults are Table II of the paper (:data:`ddff.paper.TABLE2_PLANT`,
+:data:`ddff.paper.TABLE2_MODES`) with ``k_1 = 0.40``: the 6.40 the extracted text also
+shows puts an anti-resonance inside the feedback bandwidth (``docs/paper-notes.md``,
+"Table II and k1").
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from typing import Literal
 import numpy as np
 from scipy import signal
 
-from ._checks import finite_float, integer, nonnegative_float, positive_float
+from . import paper
+from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._compat import renamed_function
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, tustin_constant
 
@@ -23,9 +27,11 @@ __all__ = [
     "Mode",
     "ModalPlant",
     "thiran",
+    "dead_time_tf",
     "dead_time_filter",
     "DeadTimeMethod",
     "TABLE2_MODES",
+    "modal_columns",
 ]
 
 DeadTimeMethod = Literal["thiran", "integer+thiran", "pade", "integer"]
@@ -60,7 +66,7 @@ class Mode:
         return 2.0 * math.pi * self.freq_hz
 
 
-TABLE2_MODES = (Mode(2925.0, 6.77e-3, 0.40), Mode(6053.0, 8.23e-3, -1.54))
+TABLE2_MODES = tuple(Mode(*values) for values in paper.TABLE2_MODES)
 
 
 @dataclass(frozen=True)
@@ -89,15 +95,17 @@ class ModalPlant:
     (6, 2)
     """
 
-    ksa_nm_per_v: float = 3.00e-3
-    inertia_kgm2: float = 1.62e-6
-    dead_time_s: float = 29.49e-6
+    ksa_nm_per_v: float = paper.TABLE2_PLANT["ksa_nm_per_v"]
+    inertia_kgm2: float = paper.TABLE2_PLANT["inertia_kgm2"]
+    dead_time_s: float = paper.TABLE2_PLANT["dead_time_s"]
     modes: tuple[Mode, ...] = field(default=TABLE2_MODES)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ksa_nm_per_v", finite_float("ksa_nm_per_v", self.ksa_nm_per_v))
         object.__setattr__(self, "inertia_kgm2", positive_float("inertia_kgm2", self.inertia_kgm2))
         object.__setattr__(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
+        if isinstance(self.modes, (str, bytes)) or not hasattr(self.modes, "__iter__"):
+            raise DDFFInputError(f"modes must be a sequence of Mode, got {type(self.modes).__name__}")
         modes = tuple(self.modes)
         for i, m in enumerate(modes):
             if not isinstance(m, Mode):
@@ -112,7 +120,18 @@ class ModalPlant:
         return self.ksa_nm_per_v / self.inertia_kgm2
 
     def with_modes(self, modes: tuple[Mode, ...]) -> ModalPlant:
-        """Return a copy with other modes."""
+        """Return a copy with other modes.
+
+        Parameters
+        ----------
+        modes : sequence of Mode
+            The vibration modes of the copy, replacing all of this plant's (an empty
+            sequence leaves only the rigid body). Gain, inertia and dead time are kept.
+
+        Returns
+        -------
+        ModalPlant
+        """
         return replace(self, modes=tuple(modes))
 
     # ------------------------------------------------------------ continuous time
@@ -126,14 +145,12 @@ class ModalPlant:
         with_dead_time : bool
             Include ``e^{-j w L}``.
         """
-        f = np.asarray(freq_hz, dtype=float)
+        f = as_frequencies("freq_hz", freq_hz)
         s = 2j * np.pi * f
-        with np.errstate(divide="ignore"):
-            h = 1.0 / s**2
-        for m in self.modes:
-            w = m.omega_rad_s
-            h = h + m.coefficient / (s**2 + 2.0 * m.damping * w * s + w**2)
-        h = self.gain * h
+        modes = np.array([[m.omega_rad_s, m.damping] for m in self.modes]).reshape(-1, 2)
+        coefs = np.array([1.0] + [m.coefficient for m in self.modes])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = self.gain * (modal_columns(s.ravel(), modes) @ coefs).reshape(s.shape)
         if with_dead_time:
             h = h * np.exp(-s * self.dead_time_s)
         return h
@@ -172,16 +189,17 @@ class ModalPlant:
             about -4.5 % at 50 kHz). A float prewarps all terms at that frequency in
             Hz; ``None`` is plain Tustin, as in the paper.
         dead_time : {"integer+thiran", "thiran", "pade", "integer"}
-            ``"integer+thiran"`` (default): ``z^-floor(L/dt)`` times a first-order
-            Thiran all-pass for the fraction; strictly proper like the sampled loop it
-            models, and the smallest phase error of the four at the resonances (-0.9 deg
-            at 6053 Hz vs +3.1 deg for one Thiran, first order, for all 1.47 samples).
-            ``"thiran"``: one Thiran all-pass of ``thiran_order`` for the whole
-            ``L / dt`` samples. ``"integer+thiran"``: ``z^-floor(L/dt)`` times a
-            first-order Thiran for the fraction. ``"pade"``: Padé of ``pade_order``
-            in s, then Tustin. ``"integer"``: ``z^-round(L/dt)``.
+            ``"integer+thiran"`` (default): whole samples of delay times a Thiran
+            all-pass of ``thiran_order`` for the rest (order 1: ``z^-floor(L/dt)`` times
+            a first-order Thiran for the fraction); strictly proper like the sampled
+            loop it models, and the smallest phase error of the four at the resonances
+            (-0.9 deg at 6053 Hz vs +3.1 deg for one first-order Thiran for all 1.47
+            samples). ``"thiran"``: one Thiran all-pass of ``thiran_order`` for the
+            whole ``L / dt`` samples. ``"pade"``: Padé of ``pade_order`` in s, then
+            Tustin. ``"integer"``: ``z^-round(L/dt)``. See :func:`dead_time_tf`.
         thiran_order, pade_order : int
-            Orders of the approximants.
+            Orders of the approximants (``thiran_order`` applies to both Thiran
+            methods).
 
         Returns
         -------
@@ -199,7 +217,7 @@ class ModalPlant:
             c = tustin_constant(m.freq_hz, dt, name=f"mode at {m.freq_hz:.6g} Hz") if prewarp == "modes" else c_plain
             total = total + _tustin_mode(m, c, dt)
         delay_free = total * self.gain
-        dead = dead_time_filter(
+        dead = dead_time_tf(
             self.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order
         )
         return DelayedSystem(delay_free, dead, self.dead_time_s)
@@ -211,6 +229,29 @@ def _tustin_mode(m: Mode, c: float, dt: float) -> DiscreteTF:
     b = np.array([1.0, 0.0, -1.0]) * (2.0 * z * w * c)  # 2 zeta w c (1 - z^-2)
     d = np.array([1.0, 2.0, 1.0]) * w**2  # w^2 (1 + z^-1)^2
     return DiscreteTF(m.coefficient * np.array([1.0, 2.0, 1.0]), a + b + d, dt)
+
+
+def modal_columns(s: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """The terms of eq. (1): columns ``1/s^2`` and ``1/(s^2 + 2 zeta w s + w^2)`` per mode.
+
+    The one evaluation of eq. (1) in ddff: :meth:`ModalPlant.freqresp` is
+    ``K_sa/J (columns @ [1, k_1, ..., k_n]) e^{-sL}``, and the identification fits the
+    weights of the same columns (:func:`ddff.identify.fit_modal`).
+
+    Parameters
+    ----------
+    s : ndarray, shape (K,)
+        Complex frequencies ``j w`` in rad/s.
+    modes : ndarray, shape (n, 2)
+        Rows ``(w_i in rad/s, zeta_i)``.
+
+    Returns
+    -------
+    ndarray, shape (K, n + 1)
+    """
+    s = np.asarray(s, dtype=complex)
+    cols = [1.0 / s**2] + [1.0 / (s**2 + 2.0 * z * w * s + w**2) for w, z in np.asarray(modes).reshape(-1, 2)]
+    return np.column_stack(cols)
 
 
 def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
@@ -242,7 +283,7 @@ def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
     return DiscreteTF(a[::-1], a, dt)
 
 
-def dead_time_filter(
+def dead_time_tf(
     dead_time_s: float,
     dt: float,
     *,
@@ -250,7 +291,36 @@ def dead_time_filter(
     thiran_order: int = 1,
     pade_order: int = 2,
 ) -> DiscreteTF:
-    """Discrete approximant of ``e^{-L s}`` with unit DC gain (see ModalPlant.discretize)."""
+    """Discrete approximant of ``e^{-L s}`` with unit DC gain (see ModalPlant.discretize).
+
+    Parameters
+    ----------
+    dead_time_s : float
+        The dead time L in seconds (>= 0).
+    dt : float
+        Sample time in seconds.
+    method : {"thiran", "integer+thiran", "pade", "integer"}
+        ``"thiran"``: one Thiran all-pass of ``thiran_order`` for all ``L / dt``
+        samples. ``"integer+thiran"``: whole samples of delay times a Thiran all-pass of
+        ``thiran_order`` for the rest; a Thiran filter of order n is stable for a delay
+        above n - 1 samples, so n - 1 of the whole samples go into it (order 1: the
+        fraction alone). ``"pade"``: Padé of ``pade_order`` in s, then Tustin.
+        ``"integer"``: ``z^-round(L/dt)``.
+    thiran_order, pade_order : int
+        Orders of the approximants (>= 1).
+
+    Returns
+    -------
+    DiscreteTF
+
+    Examples
+    --------
+    >>> from ddff.plant import dead_time_tf
+    >>> g1 = dead_time_tf(29.49e-6, 20e-6, method="integer+thiran")
+    >>> g2 = dead_time_tf(29.49e-6, 20e-6, method="integer+thiran", thiran_order=2)
+    >>> g1.delay_samples, g1.order, g2.delay_samples, g2.order
+    (1, 2, 0, 2)
+    """
     L = nonnegative_float("dead_time_s", dead_time_s)
     dt = positive_float("dt", dt)
     d = L / dt
@@ -262,10 +332,18 @@ def dead_time_filter(
     if method == "thiran":
         return thiran(d, thiran_order, dt)
     if method == "integer+thiran":
+        n = integer("thiran_order", thiran_order, minimum=1)
         k = int(math.floor(d))
         frac = d - k
-        pure = DiscreteTF(np.r_[np.zeros(k), 1.0], [1.0], dt)
-        return pure if frac < 1e-12 else pure * thiran(frac, 1, dt)
+        if frac < 1e-12:
+            return DiscreteTF(np.r_[np.zeros(k), 1.0], [1.0], dt)
+        if k < n - 1:
+            raise DDFFInputError(
+                f"thiran_order={n} needs a dead time above {n - 1} samples for a stable Thiran filter, "
+                f"got {d:.6g} samples; lower thiran_order"
+            )
+        pure = DiscreteTF(np.r_[np.zeros(k - (n - 1)), 1.0], [1.0], dt)
+        return pure * thiran(frac + n - 1, n, dt)
     if method == "pade":
         import control
 
@@ -277,3 +355,6 @@ def dead_time_filter(
     raise DDFFInputError(
         f"dead_time method must be one of 'thiran', 'integer+thiran', 'pade', 'integer', got {method!r}"
     )
+
+
+dead_time_filter = renamed_function("ddff.plant.dead_time_filter", dead_time_tf, "ddff.dead_time_tf")

@@ -1,5 +1,6 @@
-"""The paper's figures (2, 4-11) from an experiment's results. matplotlib is imported
-inside the functions so the core imports fast. Angles are shown in urad or mrad."""
+"""Every figure of ddff: the paper's figures (2, 4-11) from an experiment's results and
+the identification plot (measured vs fitted FRF). matplotlib is imported inside the
+functions so the core imports fast. Angles are shown in urad or mrad."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 from .experiment import ConditionResult
 from .metrics import SETTLING_BAND_RAD
 
-__all__ = ["write_figures"]
+__all__ = ["write_figures", "plot_identification"]
 
 URAD = 1e6
 MS = 1e3
@@ -48,8 +49,8 @@ def fig2_frf(model: Any, twin: Any, path: Path) -> Path:
     f = np.geomspace(50, 20000, 1500)
     fig, ax = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     curves = [
-        (twin.freqresp_motor(f), "twin u→y_mot", "tab:blue", "-"),
-        (twin.freqresp_mirror(f), "twin u→y_mir", "tab:purple", "-"),
+        (twin.freqresp(f, output="y_mot"), "twin u→y_mot", "tab:blue", "-"),
+        (twin.freqresp(f, output="y_mir"), "twin u→y_mir", "tab:purple", "-"),
         (model.freqresp(f), "model P~ (Tustin)", "k", "--"),
     ]
     for h, label, col, ls in curves:
@@ -138,7 +139,7 @@ def fig7_fa(results: Sequence[ConditionResult], path: Path) -> Path:
     f = np.geomspace(50, 24000, 2000)
     fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     for res in results:
-        h = res.design.filter.freqresp(f)
+        h = res.design.tf().freqresp(f)
         c = _color(res.condition.name)
         ax[0].semilogx(f, 20 * np.log10(np.abs(h)), color=c, label=res.condition.name)
         ax[1].semilogx(f, np.degrees(np.angle(h)), color=c)
@@ -224,10 +225,92 @@ def fig11_prediction(results: Sequence[ConditionResult], path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_identification(result: Any, path: str | Path, *, full: Any = None, title: str = "") -> Path:
+    """Measured vs fitted FRF: magnitude, phase and coherence, PNG at ``path``.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+        The fit to draw (its ``frf``, ``band_hz``, ``plant`` and ``freqresp``).
+    path : str or Path
+        PNG file to write.
+    full : FRFData, optional
+        The whole measured FRF (``result.frf`` is only the fitted band); drawn in grey
+        outside the band.
+    title : str
+        Figure title (default: the identified parameters).
+
+    Returns
+    -------
+    Path
+        ``path``, written.
+    """
+    plt = _plt()
+    fit_band = result.frf
+    data = fit_band if full is None else full
+    f = data.freq_hz
+    h = data.response
+    model = result.freqresp(f)
+    ph_model = np.degrees(np.unwrap(np.angle(model)))
+    ph_data = ph_model + np.degrees(np.angle(h / model))  # same branch as the model
+    inside = (f >= result.band_hz[0]) & (f <= result.band_hz[1])
+    fig, ax = plt.subplots(3, 1, figsize=(7.5, 7.5), sharex=True, gridspec_kw={"height_ratios": [3, 3, 1.4]})
+    for k, col, lab in ((inside, "tab:blue", "measured"), (~inside, "0.65", "measured, not fitted")):
+        if k.any():
+            ax[0].semilogx(f[k], 20 * np.log10(np.abs(h[k])), ".", ms=2.5, color=col, label=lab)
+            ax[1].semilogx(f[k], ph_data[k], ".", ms=2.5, color=col)
+    ax[0].semilogx(f, 20 * np.log10(np.abs(model)), "k-", lw=1, label="fitted eq. (1)")
+    ax[1].semilogx(f, ph_model, "k-", lw=1)
+    if data.coherence is not None:
+        ax[2].semilogx(f, data.coherence, "-", color="tab:blue", lw=0.8)
+    ax[2].set_ylim(max(0.0, float(np.min(data.coherence)) - 0.02) if data.coherence is not None else 0, 1.005)
+    for a in ax:
+        for m in result.plant.modes:
+            a.axvline(m.freq_hz, color="tab:red", ls=":", lw=0.8)
+        a.grid(True, which="both", alpha=0.3)
+    ax[0].set_ylabel(f"gain [dB {data.unit}]")
+    ax[1].set_ylabel("phase [deg]")
+    ax[2].set_ylabel("coherence")
+    ax[2].set_xlabel("frequency [Hz]")
+    ax[0].legend(loc="lower left", fontsize=8)
+    p = result.plant
+    ax[0].set_title(
+        title
+        or (
+            f"{data.input_name} → {data.output_name}: K/J = {p.gain:.5g}, L = {p.dead_time_s * 1e6:.2f} µs, "
+            + ", ".join(f"{m.freq_hz:.1f} Hz ζ={m.damping:.3g} k={m.coefficient:.3g}" for m in p.modes)
+        ),
+        fontsize=8,
+    )
+    return _save(fig, Path(path))
+
+
 def write_figures(
     results: Sequence[ConditionResult], out_dir: Path, *, model: Any, twin: Any
 ) -> dict[str, Path]:
-    """Write every figure as PNG into ``out_dir``; returns {figure number: path}."""
+    """Write every figure as PNG into ``out_dir``; returns {figure number: path}.
+
+    Figures 2 and 4-11 of the paper, as ``fig2_frf.png`` ... ``fig11_prediction.png``;
+    existing files are overwritten.
+
+    Parameters
+    ----------
+    results : sequence of ConditionResult
+        The conditions of an experiment (:func:`ddff.experiment.run_experiment`); one
+        curve or panel per condition.
+    out_dir : str or os.PathLike
+        Existing directory the PNG files are written to.
+    model : DelayedSystem
+        The design model ``P~`` drawn in Fig. 2 (anything with ``freqresp(freq_hz)``
+        returning rad/V).
+    twin : GalvoTwin
+        The plant drawn in Fig. 2 (needs ``freqresp(freq_hz, output="y_mot"|"y_mir")``).
+
+    Returns
+    -------
+    dict of str to Path
+        Figure number (``"2"``, ``"4"`` ... ``"11"``) to the file written.
+    """
     out_dir = Path(out_dir)
     return {
         "2": fig2_frf(model, twin, out_dir / "fig2_frf.png"),

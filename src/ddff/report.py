@@ -1,37 +1,23 @@
-"""results.json, table4.md and a self-contained report.html for an experiment."""
+"""The paper reproduced end to end (:func:`reproduce`): results.json, table4.md, the
+figures and a self-contained report.html."""
 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import json
 import math
-import os
-import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .experiment import ConditionResult
+from ._io import write_atomic
+from .experiment import ConditionResult, ExperimentSettings
 from .scenarios import PAPER_TABLE4
 
-__all__ = ["results_dict", "table4_markdown", "report_html", "write_atomic"]
-
-
-def write_atomic(path: Path, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file and a rename (no partial files)."""
-    path = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+__all__ = ["reproduce", "Reproduction", "results_dict", "table4_markdown", "report_html", "write_atomic"]
 
 
 def _finite(v: Any) -> Any:
@@ -48,7 +34,26 @@ def _finite(v: Any) -> Any:
 def results_dict(
     results: Sequence[ConditionResult], settings: dict[str, Any], version: str
 ) -> dict[str, Any]:
-    """The results.json document (SI units)."""
+    """The results.json document (SI units).
+
+    Non-finite floats (a run that never settles has settling time ``inf``) become
+    None, JSON null.
+
+    Parameters
+    ----------
+    results : sequence of ConditionResult
+        One per condition; each becomes its :meth:`ConditionResult.to_dict` entry.
+    settings : dict
+        Every setting of the run (:meth:`ExperimentSettings.to_dict` plus extra
+        entries such as the design model), stored under ``"settings"``.
+    version : str
+        The ddff version that produced the results.
+
+    Returns
+    -------
+    dict
+        ``{"version": ..., "settings": ..., "conditions": [...]}``, JSON-able.
+    """
     return _finite({"version": version, "settings": settings, "conditions": [r.to_dict() for r in results]})
 
 
@@ -63,7 +68,19 @@ def _ms(v: float) -> str:
 
 
 def table4_markdown(results: Sequence[ConditionResult]) -> str:
-    """Table IV layout: twin without/with F_a, percentage change, paper beside it."""
+    """Table IV layout: twin without/with F_a, percentage change, paper beside it.
+
+    Parameters
+    ----------
+    results : sequence of ConditionResult
+        One per condition, two rows each (without and with F_a); the paper's values
+        are shown for the conditions :data:`~ddff.scenarios.PAPER_TABLE4` has.
+
+    Returns
+    -------
+    str
+        A markdown table (RMS in urad, settling times in ms) and a note line.
+    """
     lines = [
         "| Condition | Additive FF | RMS motor [µrad] | RMS mirror [µrad] | settling motor [ms] | "
         "settling mirror [ms] | paper RMS motor / mirror [µrad] | paper settling motor / mirror [ms] |",
@@ -115,7 +132,29 @@ def report_html(
     extra_settings: dict[str, Any],
     version: str,
 ) -> str:
-    """One self-contained page: the table, every figure embedded as PNG, all settings."""
+    """One self-contained page: the table, every figure embedded as PNG, all settings.
+
+    Parameters
+    ----------
+    results : sequence of ConditionResult
+        The conditions, shown as Table IV (:func:`table4_markdown`).
+    figures : dict of str to Path
+        Figure label (e.g. ``"9"``) to an existing PNG file, embedded base64 in this
+        order (as :func:`ddff.plots.write_figures` returns them).
+    settings : dict
+        Experiment settings (:meth:`ExperimentSettings.to_dict`), shown under
+        ``"experiment"``.
+    extra_settings : dict
+        Further settings shown beside them (design model, margins, twin ...); values
+        that are not JSON-able are shown as ``str``.
+    version : str
+        The ddff version, in the title.
+
+    Returns
+    -------
+    str
+        The HTML document.
+    """
     table = table4_markdown(results)
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
@@ -139,3 +178,104 @@ def report_html(
     )
     parts.append("</body></html>")
     return "\n".join(parts)
+
+
+@dataclass(frozen=True, eq=False)
+class Reproduction:
+    """What :func:`reproduce` produced.
+
+    Attributes
+    ----------
+    results : list of ConditionResult
+        One per condition.
+    document : dict
+        The results.json document.
+    table : str
+        Table IV as markdown (table4.md).
+    files : dict of str to Path
+        Every file written, by role (``"results"``, ``"table"``, ``"report"``, ``"fig 9"``...).
+    """
+
+    results: list[ConditionResult]
+    document: dict[str, Any]
+    table: str
+    files: dict[str, Path]
+
+
+def reproduce(
+    out_dir: str | Path,
+    settings: ExperimentSettings | None = None,
+    *,
+    identified: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Reproduction:
+    """The paper end to end on the digital twin, every result written into ``out_dir``.
+
+    Designs the deadbeat FF on the Table II model (or on a model identified from the
+    twin's measured FRF), runs C1-C3 on the twin, designs F_a from each learning run,
+    validates it, and writes ``results.json``, ``table4.md``, the figures 2 and 4-11 as
+    PNG and a self-contained ``report.html``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Existing, writable directory.
+    settings : ExperimentSettings, optional
+        Seed, order, basis... (default: the paper's).
+    identified : {"latency", "estimate"} or None
+        Design with the model identified from the twin's closed-loop FRF, its dead time
+        the DSP latency or estimated (:func:`ddff.experiment.identified_design_plant`);
+        None: the Table II model.
+    progress : callable, optional
+        Called with one-line progress messages.
+
+    Returns
+    -------
+    Reproduction
+    """
+    from ._version import __version__
+    from .experiment import identified_design_plant, run_experiment
+    from .feedback import default_feedback
+    from .margins import loop_margins
+    from .plant import ModalPlant
+    from .plots import write_figures
+    from .twin import GalvoTwin, TwinParams
+
+    out = Path(out_dir)
+    settings = settings or ExperimentSettings()
+    say = progress or (lambda msg: None)
+    controller = default_feedback(settings.dt)
+    twin_params = TwinParams(**settings.twin_overrides)
+    twin = GalvoTwin(twin_params, dt=settings.dt)
+    identification: dict[str, Any] = {}
+    if identified is not None:
+        plant, identification = identified_design_plant(
+            identified, settings=settings, controller=controller, twin=twin, out=out, progress=say
+        )
+    else:
+        plant = ModalPlant()
+    model = plant.discretize(settings.dt, dead_time=settings.model_dead_time)  # type: ignore[arg-type]
+    margins = loop_margins(model, controller)
+    say(f"feedback: {margins}")
+    results = run_experiment(settings, model=model, controller=controller, twin=twin, progress=say)
+    say("figures")
+    figures = write_figures(results, out, model=model, twin=twin)
+    identified_png = out / "fig_identified_frf.png"
+    if identification and identified_png.is_file():
+        figures = {"2 (identified model vs measured FRF)": identified_png, **figures}
+    extra = {
+        "design_model": dataclasses.asdict(plant),
+        "feedback_margins": dataclasses.asdict(margins),
+        "twin": dataclasses.asdict(twin_params),
+        **identification,
+    }
+    doc = results_dict(results, {**settings.to_dict(), **extra}, __version__)
+    table = table4_markdown(results)
+    say("results.json, table4.md, report.html")
+    files = {f"fig {k}": Path(v) for k, v in figures.items()}
+    files["results"] = write_atomic(out / "results.json", json.dumps(doc, indent=2, default=str) + "\n")
+    files["table"] = write_atomic(out / "table4.md", table)
+    files["report"] = write_atomic(
+        out / "report.html", report_html(results, figures, settings.to_dict(), extra, __version__)
+    )
+    return Reproduction(results=results, document=doc, table=table, files=files)

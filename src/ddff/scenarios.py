@@ -1,7 +1,8 @@
 """The paper's operating conditions C1-C3 (Table I), windows (Table III), results (Table IV).
 
 Table I (target specifications) and Table III (evaluation windows) are missing from the
-extracted paper; the values here follow ``NOTES.md``. The target settling times bound
+extracted paper; the values (in :mod:`ddff.paper`) are derived in ``docs/paper-notes.md``,
+"Conditions (Table I)" and "Evaluation window (Table III)". The target settling times bound
 Table IV's measured times and give the quoted response frequencies 1.39-2.08 kHz; the
 strokes are **estimates** (not recoverable from the text) and can be overridden with
 :func:`get_condition`. In a linear loop the stroke only scales every signal, so it
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from ._checks import integer, positive_float
 from .errors import DDFFInputError
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, evaluate
+from .paper import CONDITIONS_TABLE1, SAMPLE_TIME_S, TABLE4, WINDOW_LENGTH_SAMPLES
 from .systems import DelayedSystem, check_same_dt
 
 if TYPE_CHECKING:
@@ -61,8 +63,8 @@ class Condition:
     name: str
     stroke_rad: float
     settling_samples: int
-    window_length: int = 100
-    dt: float = 20e-6
+    window_length: int = WINDOW_LENGTH_SAMPLES
+    dt: float = SAMPLE_TIME_S
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -100,6 +102,28 @@ class Condition:
         ``kwargs`` go to :func:`~ddff.deadbeat.deadbeat_ff` (weights, bands,
         ``horizon``; the default horizon is :attr:`n_samples`). The model's sample time
         must equal :attr:`dt`.
+
+        Parameters
+        ----------
+        model : DelayedSystem
+            Design model ``P~`` with and without its dead time, at sample time
+            :attr:`dt` (e.g. ``ModalPlant().discretize(20e-6)``).
+        **kwargs
+            Keyword arguments of :func:`~ddff.deadbeat.deadbeat_ff`: ``jerk_weight``,
+            ``shaping_bands``, ``horizon`` (samples; default :attr:`n_samples`).
+
+        Returns
+        -------
+        DeadbeatFF
+            The FF of stroke :attr:`stroke_rad` settling at :attr:`settling_samples`.
+
+        Raises
+        ------
+        DDFFInputError
+            If ``model`` is not a :class:`~ddff.systems.DelayedSystem`, or
+            :func:`~ddff.deadbeat.deadbeat_ff` rejects an argument.
+        SampleTimeError
+            If ``model.dt`` differs from :attr:`dt`.
         """
         from .deadbeat import deadbeat_ff
 
@@ -113,18 +137,27 @@ class Condition:
         """Table IV metrics of an output ``y`` (rad) under this condition.
 
         See :func:`ddff.metrics.evaluate`; ``y`` needs at least :attr:`n_samples` samples.
+
+        Parameters
+        ----------
+        y : array_like, shape (n,)
+            Output position in rad (motor or mirror), sample 0 at ``t = 0``;
+            ``n >= n_samples`` (samples after ``M_ed`` are ignored).
+        band_rad : float, default ``SETTLING_BAND_RAD`` (13.2e-6)
+            Half-width of the settling band in rad.
+
+        Returns
+        -------
+        PositioningMetrics
+            RMS error over :attr:`window`, settling time and the spec check.
         """
         return evaluate(y, self.stroke_rad, self.window, self.settling_samples, self.dt, band_rad=band_rad)
 
 
-#: C1-C3 of Table I (NOTES.md): target settling 24/32/36 samples at 20 us; strokes are
-#: estimates (0.5, 1.0, 2.0 mrad).
+#: C1-C3 of Table I (:data:`ddff.paper.CONDITIONS_TABLE1`): target settling 24/32/36
+#: samples at 20 us; strokes are estimates (0.5, 1.0, 2.0 mrad).
 CONDITIONS: MappingProxyType[str, Condition] = MappingProxyType(
-    {
-        "C1": Condition("C1", 0.5e-3, 24),
-        "C2": Condition("C2", 1.0e-3, 32),
-        "C3": Condition("C3", 2.0e-3, 36),
-    }
+    {name: Condition(name, stroke, n_s) for name, (stroke, n_s) in CONDITIONS_TABLE1.items()}
 )
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(Condition))
@@ -151,7 +184,7 @@ def get_condition(name: str, **overrides: Any) -> Condition:
     >>> get_condition("C2", stroke_rad=0.2e-3).stroke_rad
     0.0002
     """
-    if name not in CONDITIONS:
+    if not isinstance(name, str) or name not in CONDITIONS:
         raise DDFFInputError(f"name must be one of {sorted(CONDITIONS)}, got {name!r}")
     unknown = sorted(set(overrides) - set(_FIELDS))
     if unknown:
@@ -183,24 +216,10 @@ class PaperResult:
     settling_mirror_s: float
 
 
-def _row(
-    cond: str, with_fa: bool, rms_mot: float, rms_mir: float, st_mot: float, st_mir: float
-) -> PaperResult:
-    # Table IV is printed in urad and ms
-    return PaperResult(cond, with_fa, rms_mot * 1e-6, rms_mir * 1e-6, st_mot * 1e-3, st_mir * 1e-3)
-
-
 #: Table IV, keyed by ``(condition, additive_ff)``.
 PAPER_TABLE4: MappingProxyType[tuple[str, bool], PaperResult] = MappingProxyType(
     {
         (r.condition, r.additive_ff): r
-        for r in (
-            _row("C1", False, 8.84, 8.65, 0.98, 0.90),
-            _row("C1", True, 3.49, 3.92, 0.42, 0.44),
-            _row("C2", False, 5.27, 6.06, 0.90, 0.94),
-            _row("C2", True, 2.24, 3.08, 0.60, 0.62),
-            _row("C3", False, 10.20, 11.20, 1.14, 1.14),
-            _row("C3", True, 2.60, 3.13, 0.70, 0.70),
-        )
+        for r in (PaperResult(cond, with_fa, *values) for (cond, with_fa), values in TABLE4.items())
     }
 )

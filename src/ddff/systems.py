@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
-from ._checks import as_coefficients, as_signal, positive_float
+from ._checks import as_coefficients, as_frequencies, as_signals, positive_float
 from ._exact import exact_poly, roots_z, to_float
 from .errors import DDFFInputError, SampleTimeError
 
@@ -123,7 +123,19 @@ class DiscreteTF:
         return np.roots(b) if b.size > 1 else np.zeros(0, complex)
 
     def is_stable(self, *, margin: float = 0.0) -> bool:
-        """True when every pole lies strictly inside ``|z| < 1 - margin``."""
+        """True when every pole lies strictly inside ``|z| < 1 - margin``.
+
+        Parameters
+        ----------
+        margin : float, default 0.0
+            Stability margin on the pole radius (dimensionless): 0 tests plain
+            stability, a positive value demands poles at least ``margin`` inside the
+            unit circle. A system without poles (FIR) is always stable.
+
+        Returns
+        -------
+        bool
+        """
         p = self.poles()
         return bool(np.all(np.abs(p) < 1.0 - margin)) if p.size else True
 
@@ -163,31 +175,56 @@ class DiscreteTF:
 
     # ----------------------------------------------------------------- evaluation
     def freqresp(self, freq_hz: object) -> np.ndarray:
-        """Complex frequency response ``H(e^{j 2 pi f dt})`` at ``freq_hz`` (Hz)."""
-        f = np.asarray(freq_hz, dtype=float)
+        """Complex frequency response ``H(e^{j 2 pi f dt})`` at ``freq_hz`` (Hz).
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz, any shape, finite (above Nyquist ``0.5 / dt`` the
+            response repeats periodically).
+
+        Returns
+        -------
+        ndarray of complex, same shape as ``freq_hz``
+        """
+        f = as_frequencies("freq_hz", freq_hz)
         w = np.exp(-2j * np.pi * f * self.dt)  # z^-1 on the unit circle
         return np.polyval(self.num[::-1], w) / np.polyval(self.den[::-1], w)
 
     def filter(self, x: object, *, name: str = "x") -> np.ndarray:
         """Filter the signal ``x`` (zero initial state) through the system.
 
+        ``x`` is one signal (1-D) or a stack of signals, filtered along the last axis.
         Stable systems are run as second-order sections (:func:`scipy.signal.sosfilt`),
         which keeps high-order closed loops accurate; systems with poles on or outside
         the unit circle (integrators, rigid body) are run on their exact coefficients
         with :func:`scipy.signal.lfilter`, so a double pole at z = 1 stays exactly there.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., n)
+            Signal(s), one value per sample; finite.
+        name : str
+            Argument name used in error messages.
+
+        Returns
+        -------
+        ndarray, shape (..., n)
         """
-        u = as_signal(name, x)
+        u = as_signals(name, x)
         return self._filter_unchecked(u)
 
     def _filter_unchecked(self, u: np.ndarray) -> np.ndarray:
+        if u.ndim > 1 and (self.is_fir or self.order <= 2 or not self.is_stable()):
+            rows = u.reshape(-1, u.shape[-1])
+            return np.stack([self._filter_unchecked(row) for row in rows]).reshape(u.shape)
         if self.is_fir:
             return np.convolve(u, self.num)[: u.size]
         if self.order <= 2 or not self.is_stable():
             return signal.lfilter(self.num, self.den, u)
         d = self.delay_samples
-        sos = self._sos()
-        y = signal.sosfilt(sos, u[: u.size - d] if d else u)
-        return np.concatenate([np.zeros(d), y]) if d else y
+        y = signal.sosfilt(self._sos(), u[..., : u.shape[-1] - d] if d else u, axis=-1)
+        return np.concatenate([np.zeros(u.shape[:-1] + (d,)), y], axis=-1) if d else y
 
     def _sos(self) -> np.ndarray:
         cached = self.__dict__.get("_sos_cache")
@@ -198,7 +235,18 @@ class DiscreteTF:
         return cached
 
     def impulse(self, n_samples: int) -> np.ndarray:
-        """First ``n_samples`` samples of the impulse response."""
+        """First ``n_samples`` samples of the impulse response.
+
+        Parameters
+        ----------
+        n_samples : int
+            Number of samples wanted (>= 1); the impulse is a unit sample at t = 0.
+
+        Returns
+        -------
+        ndarray, shape (n_samples,)
+            ``h[k]``, the response at time ``k * dt`` s.
+        """
         e = np.zeros(int(n_samples))
         e[0] = 1.0
         return self._filter_unchecked(e)
@@ -236,6 +284,27 @@ def exact_rational(
     products are expanded in exact rational arithmetic and the poles and zeros found
     to 40 digits (see ``ddff._exact``), so the second-order sections used by
     :meth:`DiscreteTF.filter` are as accurate as the blocks' own coefficients allow.
+
+    Parameters
+    ----------
+    num_products, den_products : sequence of sequence of array_like
+        Numerator and denominator, each a sum of terms, each term a product of
+        polynomials in z^-1 (ascending coefficients, ``c[k]`` multiplies ``z^-k``):
+        ``[[a, b], [c]]`` stands for ``a*b + c``. The expanded denominator must have a
+        nonzero constant coefficient (a causal system, no algebraic loop).
+    dt : float
+        Sample time in seconds, > 0.
+
+    Returns
+    -------
+    DiscreteTF
+        The expanded transfer function, with its high-precision poles, zeros and
+        second-order sections cached.
+
+    Raises
+    ------
+    DDFFInputError
+        If the expanded denominator has ``den[0] == 0``.
     """
     num_exact = exact_poly(num_products)
     den_exact = exact_poly(den_products)
@@ -438,11 +507,38 @@ class DelayedSystem:
         return cached
 
     def freqresp(self, freq_hz: object) -> np.ndarray:
-        """Frequency response of the full (delayed) model."""
+        """Frequency response of the full (delayed) model.
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz, any shape, finite.
+
+        Returns
+        -------
+        ndarray of complex, same shape as ``freq_hz``
+            ``delay_free(f) * dead_time(f)``.
+        """
         return self.delay_free.freqresp(freq_hz) * self.dead_time.freqresp(freq_hz)
 
     def filter(self, x: object, *, name: str = "x") -> np.ndarray:
-        """Filter through the full (delayed) model."""
+        """Filter through the full (delayed) model, zero initial state.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., n)
+            Signal(s), one value per sample along the last axis; finite.
+        name : str, default "x"
+            Argument name used in error messages.
+
+        Returns
+        -------
+        ndarray, shape (..., n)
+
+        See Also
+        --------
+        DiscreteTF.filter
+        """
         return self.full.filter(x, name=name)
 
     def to_control(self) -> Any:
@@ -456,7 +552,33 @@ def split_dead_time(model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: fl
     The design needs the factor exactly (a double pole at z = 1 must cancel exactly,
     not numerically), so it is obtained by polynomial division, and a remainder larger
     than ``rtol`` means the two models do not share their rational part.
+
+    Parameters
+    ----------
+    model : DiscreteTF or discrete python-control system
+        The model with dead time, ``P~(z)``.
+    model_delay_free : DiscreteTF or discrete python-control system
+        The same model without dead time, ``P~'(z)``; same sample time as ``model``.
+    rtol : float, default 1e-8
+        Largest remainder of each polynomial division accepted, relative to the
+        largest coefficient of the dividend (dimensionless).
+
+    Returns
+    -------
+    DelayedSystem
+        ``DelayedSystem(model_delay_free, dead)`` with ``dead = model / model_delay_free``
+        rescaled to unit DC gain exactly; its ``dead_time_s`` is left NaN.
+
+    Raises
+    ------
+    DDFFInputError
+        If the division leaves a remainder (the models do not match) or the quotient
+        is not a pure dead time (DC gain off 1 by more than 1e-6 relative).
+    SampleTimeError
+        If the two models have different sample times.
     """
+    model = as_discrete_tf(model, name="model")
+    model_delay_free = as_discrete_tf(model_delay_free, name="model_delay_free")
     check_same_dt(("model", model.dt), ("model_delay_free", model_delay_free.dt))
     den_d = _exact_divide(model.den, model_delay_free.den, rtol)
     num_d = _exact_divide(model.num, model_delay_free.num, rtol)

@@ -13,46 +13,68 @@ is what the DSP actually drives. It keeps the structure of eq. (1) but
   coefficients (and PSD noise); the command can saturate.
 
 Every effect is a field of :class:`TwinParams`; zero (or ``None``) switches it off.
-:class:`GalvoTwin` turns the parameters into exact sampled matrices: the linear part is
-integrated with matrix exponentials over the sub-intervals that the fractional delay
-cuts out of each sample, so a linear twin is *exactly* a discrete LTI system
-(:meth:`GalvoTwin.linear_ss`). Friction is integrated inside each sample on a grid of
-``friction_substeps`` sub-steps by the per-sample engine of :mod:`ddff.loop`, from the
-matrices built here; see ``docs/twin.md`` for the scheme and for why each default was
-chosen.
+:class:`GalvoTwin` turns the parameters into exact sampled matrices
+(:class:`ddff._twin_step.SampledTwin`): the linear part is integrated with matrix
+exponentials over the sub-intervals that the fractional delay cuts out of each sample,
+so a linear twin is *exactly* a discrete LTI system (:meth:`GalvoTwin.linear_ss`).
+Friction is integrated inside each sample on a grid of ``friction_substeps`` sub-steps
+by the twin's own per-sample integrator (:meth:`GalvoTwin.stepper`), which the loop
+engine of :mod:`ddff.loop` drives through the :class:`ddff.closedloop.SampledPlant`
+protocol; see ``docs/twin.md`` for the scheme and for why each default was chosen.
+
+:func:`relative_deviations` compares any two parameter sets (a twin's, a model's, an
+identified model's) parameter by parameter.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
+from scipy import signal
 
 from ._checks import finite_float, integer, nonnegative_float, positive_float
+from ._compat import warn_renamed
+from ._twin_step import SampledTwin, TwinStepper, quantize, sample_twin
 from .errors import DDFFInputError
+from .paper import SAMPLE_TIME_S, TABLE2_MODES, TABLE2_PLANT
 from .plant import ModalPlant, Mode
 from .systems import DiscreteTF
 
 __all__ = [
     "TWIN_MODES",
     "TWIN_MIRROR_COEFFICIENTS",
+    "MAX_FRICTION_SUBSTEPS",
     "TwinParams",
     "GalvoTwin",
+    "TwinStepper",
+    "Output",
+    "relative_deviations",
     "twin_deviations",
+    "measurement_noise",
+    "quantize",
 ]
 
 #: Twin modes against Table II (freq, damping, motor coefficient): mode 1 +1.0 %,
 #: +30 %, -5 %; mode 2 -1.5 %, +20 %, -3 %. Why: docs/twin.md.
 TWIN_MODES: tuple[Mode, ...] = (
-    Mode(2925.0 * 1.010, 6.77e-3 * 1.30, 0.40 * 0.95),
-    Mode(6053.0 * 0.985, 8.23e-3 * 1.20, -1.54 * 0.97),
+    Mode(TABLE2_MODES[0][0] * 1.010, TABLE2_MODES[0][1] * 1.30, TABLE2_MODES[0][2] * 0.95),
+    Mode(TABLE2_MODES[1][0] * 0.985, TABLE2_MODES[1][1] * 1.20, TABLE2_MODES[1][2] * 0.97),
 )
 #: Mirror (PSD) mode coefficients: the first torsional mode in anti-phase (-0.5), the
 #: second mode in phase (+0.5). Why: docs/twin.md.
 TWIN_MIRROR_COEFFICIENTS: tuple[float, ...] = (-0.5, 0.5)
+
+#: Most friction sub-steps per sample a twin may have (the sub-step matrices grow with
+#: the square of the number).
+MAX_FRICTION_SUBSTEPS = 100
+
+#: The twin's two outputs: the motor encoder and the mirror (PSD).
+Output = Literal["y_mot", "y_mir"]
+_OUTPUT_ROWS = {"y_mot": 0, "y_mir": 1}
 
 
 def _optional_positive(name: str, value: object) -> float | None:
@@ -61,6 +83,38 @@ def _optional_positive(name: str, value: object) -> float | None:
     return positive_float(name, value)
 
 
+def _as_tuple(name: str, value: object) -> tuple[Any, ...]:
+    """``tuple(value)`` for a sequence (not a string), else a DDFFInputError naming ``name``."""
+    if isinstance(value, (str, bytes)):
+        raise DDFFInputError(f"{name} must be a sequence, got {type(value).__name__} {value!r}")
+    try:
+        return tuple(value)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise DDFFInputError(f"{name} must be a sequence, got {type(value).__name__}") from exc
+
+
+def _init_signature(cls: type) -> type:
+    """Give ``cls`` the signature of its ``__init__`` (its ``__new__(*args, **kwargs)`` hides it)."""
+    sig = inspect.signature(cls.__init__)  # type: ignore[misc]
+    params = list(sig.parameters.values())[1:]
+    cls.__signature__ = sig.replace(parameters=params, return_annotation=inspect.Signature.empty)  # type: ignore[attr-defined]
+    return cls
+
+
+def _check_arguments(cls: type, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+    """Raise a DDFFInputError (not Python's TypeError) for arguments the dataclass lacks."""
+    names = [f.name for f in fields(cls) if f.init]
+    if len(args) > len(names):
+        raise DDFFInputError(f"{cls.__name__} takes at most {len(names)} positional arguments, got {len(args)}")
+    positional = set(names[: len(args)])
+    for key in kwargs:
+        if key not in names:
+            raise DDFFInputError(f"{cls.__name__} has no parameter {key!r}; the parameters are {', '.join(names)}")
+        if key in positional:
+            raise DDFFInputError(f"{cls.__name__} got {key!r} twice (by position and by keyword)")
+
+
+@_init_signature
 @dataclass(frozen=True)
 class TwinParams:
     """Physical parameters of the galvano-scanner twin; each effect has its own field.
@@ -116,7 +170,14 @@ class TwinParams:
         Symmetric command saturation ``|u| <= u_limit_v`` in V; ``None`` (default) is off
         so that the mismatch stays linear (peak commands are 7.5-11.5 V for C1-C3).
     friction_substeps : int
-        Sub-steps per sample on which friction is resolved (>= 1). Default 8 (2.5 us).
+        Sub-steps per sample on which friction is resolved (1 to
+        :data:`MAX_FRICTION_SUBSTEPS`). Default 8 (2.5 us).
+
+    Raises
+    ------
+    DDFFInputError
+        For any invalid field (the message names it), and for an unknown or repeated
+        argument (``TwinParams(**overrides)`` with a misspelt key).
 
     Examples
     --------
@@ -128,8 +189,8 @@ class TwinParams:
     (0.0, 0.0)
     """
 
-    ksa_nm_per_v: float = 3.00e-3 * 0.99
-    inertia_kgm2: float = 1.62e-6 * 1.01
+    ksa_nm_per_v: float = TABLE2_PLANT["ksa_nm_per_v"] * 0.99
+    inertia_kgm2: float = TABLE2_PLANT["inertia_kgm2"] * 1.01
     modes: tuple[Mode, ...] = field(default=TWIN_MODES)
     mirror_coefficients: tuple[float, ...] = field(default=TWIN_MIRROR_COEFFICIENTS)
     dead_time_s: float = 19e-6
@@ -142,18 +203,26 @@ class TwinParams:
     u_limit_v: float | None = None
     friction_substeps: int = 8
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> TwinParams:
+        # unknown or repeated arguments are user input errors, not Python TypeErrors
+        _check_arguments(cls, args, kwargs)
+        return super().__new__(cls)
+
     def __post_init__(self) -> None:
         s = object.__setattr__
         s(self, "ksa_nm_per_v", finite_float("ksa_nm_per_v", self.ksa_nm_per_v))
         if self.ksa_nm_per_v == 0.0:
             raise DDFFInputError("ksa_nm_per_v must be nonzero, got 0.0")
         s(self, "inertia_kgm2", positive_float("inertia_kgm2", self.inertia_kgm2))
-        modes = tuple(self.modes)
+        modes = _as_tuple("modes", self.modes)
         for i, m in enumerate(modes):
             if not isinstance(m, Mode):
                 raise DDFFInputError(f"modes[{i}] must be a ddff.Mode, got {type(m).__name__}")
         s(self, "modes", modes)
-        mir = tuple(finite_float(f"mirror_coefficients[{i}]", c) for i, c in enumerate(self.mirror_coefficients))
+        mir = tuple(
+            finite_float(f"mirror_coefficients[{i}]", c)
+            for i, c in enumerate(_as_tuple("mirror_coefficients", self.mirror_coefficients))
+        )
         if len(mir) != len(modes):
             raise DDFFInputError(f"mirror_coefficients must have one value per mode ({len(modes)}), got {len(mir)}")
         s(self, "mirror_coefficients", mir)
@@ -169,6 +238,10 @@ class TwinParams:
             s(self, name, nonnegative_float(name, getattr(self, name)))
         s(self, "u_limit_v", _optional_positive("u_limit_v", self.u_limit_v))
         s(self, "friction_substeps", integer("friction_substeps", self.friction_substeps, minimum=1))
+        if self.friction_substeps > MAX_FRICTION_SUBSTEPS:
+            raise DDFFInputError(
+                f"friction_substeps must be at most {MAX_FRICTION_SUBSTEPS}, got {self.friction_substeps}"
+            )
 
     @property
     def gain(self) -> float:
@@ -189,8 +262,16 @@ class TwinParams:
         """A copy with Coulomb friction, quantization and saturation off.
 
         Viscous friction, the amplifier lag and the dead time are linear and stay.
-        ``noise=False`` (default) also removes the measurement noise, which makes the
-        twin a deterministic discrete LTI system (:meth:`GalvoTwin.linear_ss`).
+
+        Parameters
+        ----------
+        noise : bool
+            Keep the measurement noise. ``False`` (default) removes it too, which makes
+            the twin a deterministic discrete LTI system (:meth:`GalvoTwin.linear_ss`).
+
+        Returns
+        -------
+        TwinParams
         """
         out = replace(self, coulomb_friction_nm=0.0, encoder_resolution_rad=0.0, u_limit_v=None)
         if not noise:
@@ -205,6 +286,25 @@ class TwinParams:
 
         The ZOH contributes half a sample of delay, so the twin's dead time is
         ``plant.dead_time_s - dt / 2`` (which must be >= 0).
+
+        Parameters
+        ----------
+        plant : ModalPlant
+            The model whose parameters the twin takes.
+        dt : float
+            Sample time in seconds the twin will be sampled at.
+        mirror_coefficients : tuple of float, optional
+            Mirror mode coefficients, one per mode. Default
+            :data:`TWIN_MIRROR_COEFFICIENTS` for two modes, else -1 for every mode.
+
+        Returns
+        -------
+        TwinParams
+
+        Raises
+        ------
+        DDFFInputError
+            If ``plant`` is not a ModalPlant or its dead time is shorter than ``dt / 2``.
         """
         if not isinstance(plant, ModalPlant):
             raise DDFFInputError(f"plant must be a ddff.ModalPlant, got {type(plant).__name__}")
@@ -221,7 +321,7 @@ class TwinParams:
             ksa_nm_per_v=plant.ksa_nm_per_v,
             inertia_kgm2=plant.inertia_kgm2,
             modes=plant.modes,
-            mirror_coefficients=tuple(mir),
+            mirror_coefficients=_as_tuple("mirror_coefficients", mir),
             dead_time_s=dead,
             amp_bandwidth_hz=None,
             coulomb_friction_nm=0.0,
@@ -232,120 +332,165 @@ class TwinParams:
         )
 
     def equivalent_delay_s(self, dt: float) -> float:
-        """Low-frequency equivalent delay: dead time + ``dt/2`` (ZOH) + ``1/w_a`` (lag)."""
+        """Low-frequency equivalent delay: dead time + ``dt/2`` (ZOH) + ``1/w_a`` (lag).
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds (the ZOH's half sample depends on it).
+
+        Returns
+        -------
+        float
+            Seconds.
+        """
         lag = 0.0 if self.amp_bandwidth_hz is None else 1.0 / (2.0 * math.pi * self.amp_bandwidth_hz)
         return self.dead_time_s + positive_float("dt", dt) / 2.0 + lag
 
 
-def twin_deviations(params: TwinParams, design: ModalPlant | None = None) -> dict[str, float]:
-    """Relative deviation of each twin parameter from the design model (Table II).
+# --------------------------------------------------------------------------- deviations
+def _ratio_minus_one(actual: float, reference: float) -> float:
+    """``actual / reference - 1``; for a zero reference 0.0 (both zero) or a signed inf."""
+    if reference == 0.0:
+        return 0.0 if actual == 0.0 else math.copysign(math.inf, actual)
+    return actual / reference - 1.0
 
-    Returns a dict ``name -> (twin / design - 1)``, e.g. ``"mode1.freq_hz": 0.01``,
-    plus ``"equivalent_delay_s"`` against the model's ``L`` at 20 us sampling.
+
+def _equivalent_delay(params: ModalPlant | TwinParams, dt: float | None) -> float | None:
+    if isinstance(params, ModalPlant):
+        return params.dead_time_s
+    return None if dt is None else params.equivalent_delay_s(dt)
+
+
+def relative_deviations(
+    actual: ModalPlant | TwinParams, reference: ModalPlant | TwinParams, *, dt: float | None = None
+) -> dict[str, float]:
+    """Relative deviation ``actual / reference - 1`` of every parameter eq. (1) has.
+
+    The one comparison of parameter sets in ddff: a twin against the design model, an
+    identified model against the twin or the model it should recover, two models
+    against each other.
+
+    Parameters
+    ----------
+    actual : ModalPlant or TwinParams
+        The parameters to compare.
+    reference : ModalPlant or TwinParams
+        What they are compared with; it must have as many modes as ``actual``.
+    dt : float, optional
+        Sample time in seconds. The equivalent delay of a :class:`TwinParams` (dead time
+        + half a sample of ZOH + the amplifier lag, :meth:`TwinParams.equivalent_delay_s`)
+        depends on it; that of a :class:`ModalPlant` is its ``dead_time_s`` (eq. (1)'s L
+        stands for the whole loop latency). Without ``dt``, the ``"equivalent_delay_s"``
+        entry is left out whenever either argument is a TwinParams.
+
+    Returns
+    -------
+    dict of str to float
+        ``"ksa_nm_per_v"``, ``"inertia_kgm2"``, ``"gain"`` (``K_sa / J``), per mode ``i``
+        (1-based, in the given order) ``"mode{i}.freq_hz"``, ``"mode{i}.damping"``,
+        ``"mode{i}.coefficient"`` (the motor coefficient), and
+        ``"equivalent_delay_s"``. A zero reference value gives 0.0 if the actual value
+        is zero too, else an infinity with the sign of the actual value.
+
+    Raises
+    ------
+    DDFFInputError
+        An argument of another type, different numbers of modes, or a bad ``dt``.
+
+    Examples
+    --------
+    >>> from ddff import ModalPlant
+    >>> from ddff.twin import TwinParams, relative_deviations
+    >>> dev = relative_deviations(TwinParams(), ModalPlant(), dt=20e-6)
+    >>> round(dev["gain"], 4), round(dev["mode1.freq_hz"], 4), round(dev["equivalent_delay_s"], 3)
+    (-0.0198, 0.01, 0.369)
     """
-    design = ModalPlant() if design is None else design
-    if len(design.modes) != len(params.modes):
-        raise DDFFInputError(f"design has {len(design.modes)} modes but params has {len(params.modes)}; cannot compare")
+    for name, value in (("actual", actual), ("reference", reference)):
+        if not isinstance(value, (ModalPlant, TwinParams)):
+            raise DDFFInputError(
+                f"{name} must be a ddff.ModalPlant or a ddff.twin.TwinParams, got {type(value).__name__}"
+            )
+    if dt is not None:
+        dt = positive_float("dt", dt)
+    if len(actual.modes) != len(reference.modes):
+        raise DDFFInputError(
+            f"actual has {len(actual.modes)} modes but reference has {len(reference.modes)}; cannot compare"
+        )
     out = {
-        "ksa_nm_per_v": params.ksa_nm_per_v / design.ksa_nm_per_v - 1.0,
-        "inertia_kgm2": params.inertia_kgm2 / design.inertia_kgm2 - 1.0,
-        "gain": params.gain / design.gain - 1.0,
+        "ksa_nm_per_v": _ratio_minus_one(actual.ksa_nm_per_v, reference.ksa_nm_per_v),
+        "inertia_kgm2": _ratio_minus_one(actual.inertia_kgm2, reference.inertia_kgm2),
+        "gain": _ratio_minus_one(actual.gain, reference.gain),
     }
-    for i, (mt, md) in enumerate(zip(params.modes, design.modes, strict=True), start=1):
-        out[f"mode{i}.freq_hz"] = mt.freq_hz / md.freq_hz - 1.0
-        out[f"mode{i}.damping"] = mt.damping / md.damping - 1.0 if md.damping else math.inf
-        out[f"mode{i}.coefficient"] = mt.coefficient / md.coefficient - 1.0 if md.coefficient else math.inf
-    if design.dead_time_s > 0:
-        out["equivalent_delay_s"] = params.equivalent_delay_s(20e-6) / design.dead_time_s - 1.0
+    for i, (ma, mr) in enumerate(zip(actual.modes, reference.modes, strict=True), start=1):
+        out[f"mode{i}.freq_hz"] = _ratio_minus_one(ma.freq_hz, mr.freq_hz)
+        out[f"mode{i}.damping"] = _ratio_minus_one(ma.damping, mr.damping)
+        out[f"mode{i}.coefficient"] = _ratio_minus_one(ma.coefficient, mr.coefficient)
+    la, lr = _equivalent_delay(actual, dt), _equivalent_delay(reference, dt)
+    if la is not None and lr is not None:
+        out["equivalent_delay_s"] = _ratio_minus_one(la, lr)
     return out
 
 
-# --------------------------------------------------------------------------- matrices
-def _continuous(p: TwinParams) -> dict[str, Any]:
-    """Continuous state space of the twin.
+def twin_deviations(
+    params: TwinParams, design: ModalPlant | None = None, *, dt: float | None = None
+) -> dict[str, float]:
+    """Deprecated: :func:`relative_deviations` of the twin against the design model (removed in ddff 0.3).
 
-    States ``[theta_0, omega_0, q_1, q_1', ..., q_n, q_n', (i_amp)]``: rigid body, modal
-    coordinates driven by ``torque / J``, amplifier current (in V of command). Inputs:
-    the (delayed) command ``u`` in V and a friction torque ``f`` in N m.
+    ``relative_deviations(params, design, dt=dt)``; ``design`` defaults to
+    ``ModalPlant()`` (Table II) and ``dt`` to :data:`ddff.paper.SAMPLE_TIME_S` (ddff 0.1
+    always used 20 us, whatever the twin's sample time).
+
+    Parameters
+    ----------
+    params : TwinParams
+        The twin's parameters.
+    design : ModalPlant, optional
+        The design model (default ``ModalPlant()``).
+    dt : float, optional
+        Sample time in seconds of the twin's equivalent delay (default 20 us).
+
+    Returns
+    -------
+    dict of str to float
+        ``name -> (twin / design - 1)``, e.g. ``"mode1.freq_hz": 0.01``, including
+        ``"equivalent_delay_s"`` (the twin's at ``dt`` against the model's ``L``).
     """
-    nm = len(p.modes)
-    amp = p.amp_bandwidth_hz is not None
-    n = 2 + 2 * nm + (1 if amp else 0)
-    a = np.zeros((n, n))
-    bu = np.zeros(n)
-    bf = np.zeros(n)
-    torque_rows = [1] + [3 + 2 * i for i in range(nm)]  # rows that receive torque / J
-    a[0, 1] = 1.0
-    for i, m in enumerate(p.modes):
-        w = m.omega_rad_s
-        a[2 + 2 * i, 3 + 2 * i] = 1.0
-        a[3 + 2 * i, 2 + 2 * i] = -(w**2)
-        a[3 + 2 * i, 3 + 2 * i] = -2.0 * m.damping * w
-    inv_j = 1.0 / p.inertia_kgm2
-    for row in torque_rows:
-        a[row, 1] -= p.viscous_friction_nms_per_rad * inv_j  # viscous torque -b omega_0
-        bf[row] = inv_j
-        if amp:
-            a[row, n - 1] = p.ksa_nm_per_v * inv_j
-        else:
-            bu[row] = p.ksa_nm_per_v * inv_j
-    if amp:
-        wa = 2.0 * math.pi * p.amp_bandwidth_hz
-        a[n - 1, n - 1] = -wa
-        bu[n - 1] = wa
-    # stuck shaft: omega_0 == 0 and zero net torque (friction balances the drive)
-    a_stk = a.copy()
-    bu_stk = bu.copy()
-    a_stk[torque_rows, 1] = 0.0  # no viscous torque at rest
-    if amp:
-        a_stk[torque_rows, n - 1] = 0.0  # drive torque cancelled by static friction
-    a_stk[1, :] = 0.0
-    bu_stk[torque_rows] = 0.0
-    c_mot = np.zeros(n)
-    c_mir = np.zeros(n)
-    c_mot[0] = c_mir[0] = 1.0
-    for i, m in enumerate(p.modes):
-        c_mot[2 + 2 * i] = m.coefficient
-        c_mir[2 + 2 * i] = p.mirror_coefficients[i]
-    return dict(n=n, a=a, bu=bu, bf=bf, a_stk=a_stk, bu_stk=bu_stk, c_mot=c_mot, c_mir=c_mir, amp=amp)
+    warn_renamed("ddff.twin.twin_deviations(params, design)", "ddff.twin.relative_deviations(params, design, dt=dt)")
+    if not isinstance(params, TwinParams):
+        raise DDFFInputError(f"params must be a ddff.twin.TwinParams, got {type(params).__name__}")
+    design = ModalPlant() if design is None else design
+    if not isinstance(design, ModalPlant):
+        raise DDFFInputError(f"design must be a ddff.ModalPlant or None, got {type(design).__name__}")
+    return relative_deviations(params, design, dt=SAMPLE_TIME_S if dt is None else dt)
 
 
-def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """``Phi = e^{A h}`` and ``Gamma = int_0^h e^{A s} ds B`` (columns of ``b``)."""
-    n = a.shape[0]
-    b2 = b.reshape(n, -1)
-    m = np.zeros((n + b2.shape[1], n + b2.shape[1]))
-    m[:n, :n] = a * h
-    m[:n, n:] = b2 * h
-    e = scipy.linalg.expm(m)
-    return e[:n, :n], e[:n, n:]
+# --------------------------------------------------------------------------- the twin
+def _frequencies(freq_hz: object) -> np.ndarray:
+    try:
+        f = np.asarray(freq_hz, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"freq_hz must be a number or an array of numbers, got {type(freq_hz).__name__}") from exc
+    if not np.all(np.isfinite(f)):
+        raise DDFFInputError("freq_hz must be finite")
+    return f
 
 
-def _delay_split(dead_time_s: float, dt: float) -> tuple[int, float]:
-    """``dead_time = (m + frac) dt`` with integer ``m`` and ``0 <= frac < 1``."""
-    d = dead_time_s / dt
-    m = math.floor(d + 1e-12)
-    frac = d - m
-    if frac < 1e-12:
-        frac = 0.0
-    return int(m), float(frac)
+def _output_row(output: object) -> int:
+    row = _OUTPUT_ROWS.get(output) if isinstance(output, str) else None
+    if row is None:
+        raise DDFFInputError(f"output must be 'y_mot' or 'y_mir', got {output!r}")
+    return row
 
 
-def _input_columns(a, b, t0: float, t1: float, tb: float) -> tuple[np.ndarray, np.ndarray]:
-    """Input columns over ``[t0, t1]`` for the old input before ``tb`` and the new one after."""
-    n = a.shape[0]
-    if t1 <= tb:
-        return _zoh(a, b, t1 - t0)[1][:, 0], np.zeros(n)
-    if t0 >= tb:
-        return np.zeros(n), _zoh(a, b, t1 - t0)[1][:, 0]
-    phi_after, g_after = _zoh(a, b, t1 - tb)
-    g_before = _zoh(a, b, tb - t0)[1][:, 0]
-    return phi_after @ g_before, g_after[:, 0]
-
-
+@_init_signature
 @dataclass(frozen=True, eq=False)
 class GalvoTwin:
     """The sampled twin: exact ZOH + fractional dead time + friction sub-steps.
+
+    A :class:`ddff.closedloop.SampledPlant`: :func:`ddff.loop.simulate_loop`,
+    :func:`ddff.margins.loop_margins` and :func:`ddff.closedloop.closed_loop_poles`
+    take it as their plant.
 
     Parameters
     ----------
@@ -353,6 +498,12 @@ class GalvoTwin:
         Physical parameters (default :class:`TwinParams`).
     dt : float
         Sample time ``T_s`` of the DSP in seconds (default 20e-6).
+
+    Raises
+    ------
+    DDFFInputError
+        ``params`` not a TwinParams, a bad ``dt``, a dead time longer than 1000
+        samples, or an unknown argument.
 
     Notes
     -----
@@ -377,159 +528,235 @@ class GalvoTwin:
     """
 
     params: TwinParams = field(default_factory=TwinParams)
-    dt: float = 20e-6
+    dt: float = SAMPLE_TIME_S
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> GalvoTwin:
+        _check_arguments(cls, args, kwargs)
+        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, TwinParams):
             raise DDFFInputError(f"params must be a TwinParams, got {type(self.params).__name__}")
         dt = positive_float("dt", self.dt)
         object.__setattr__(self, "dt", dt)
-        object.__setattr__(self, "_sampled", _build(self.params, dt))
+        object.__setattr__(self, "_sampled", sample_twin(self.params, dt))
 
-    # ------------------------------------------------------------------ linear part
+    # ------------------------------------------------------------------ structure
+    @property
+    def sampled(self) -> SampledTwin:
+        """The exact sampled matrices (read-only), computed once at construction."""
+        return self._sampled  # type: ignore[attr-defined, no-any-return]
+
     @property
     def delay(self) -> tuple[int, float]:
         """``(m, f)``: the dead time is ``(m + f) dt``."""
-        return self._sampled["delay"]
+        return self.sampled.delay
 
+    @property
+    def is_linear(self) -> bool:
+        """True when the twin is a discrete LTI system plus noise (:attr:`TwinParams.is_linear`)."""
+        return self.params.is_linear
+
+    # ------------------------------------------------------------------ linear part
     def linear_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Exact discrete state space ``(A, B, C, D)`` of the linear part, u -> [y_mot, y_mir].
 
         The state is the twin's continuous state at the sample instant followed by the
         ``m + 1`` past commands ``u[k-1], ..., u[k-m-1]`` (delay line). Coulomb
         friction, quantization, saturation and noise are not part of it.
+
+        Returns
+        -------
+        (A, B, C, D) : tuple of ndarray
+            Shapes (n + m + 1, n + m + 1), (n + m + 1, 1), (2, n + m + 1), (2, 1).
         """
-        mm = self._sampled
-        n, (m, _) = mm["n"], mm["delay"]
+        mm = self.sampled
+        n, (m, _) = mm.n_states, mm.delay
         nd = m + 1
         a = np.zeros((n + nd, n + nd))
         b = np.zeros((n + nd, 1))
-        a[:n, :n] = mm["phi_slip"]
+        a[:n, :n] = mm.phi
         # u[k-m-1] is delay-line entry m (0-based), u[k-m] is entry m-1 or u[k] if m == 0
-        a[:n, n + m] += mm["ga_slip"]
+        a[:n, n + m] += mm.gamma_old
         if m == 0:
-            b[:n, 0] += mm["gb_slip"]
+            b[:n, 0] += mm.gamma_new
         else:
-            a[:n, n + m - 1] += mm["gb_slip"]
+            a[:n, n + m - 1] += mm.gamma_new
         b[n, 0] = 1.0
         for i in range(1, nd):
             a[n + i, n + i - 1] = 1.0
         c = np.zeros((2, n + nd))
-        c[0, :n] = mm["c_mot"]
-        c[1, :n] = mm["c_mir"]
+        c[0, :n] = mm.c_mot
+        c[1, :n] = mm.c_mir
         return a, b, c, np.zeros((2, 1))
 
     def to_control(self) -> Any:
-        """:meth:`linear_ss` as a :class:`control.StateSpace` (outputs y_mot, y_mir)."""
+        """:meth:`linear_ss` as a :class:`control.StateSpace` (outputs y_mot, y_mir).
+
+        Returns
+        -------
+        control.StateSpace
+        """
         import control
 
         a, b, c, d = self.linear_ss()
         return control.ss(a, b, c, d, self.dt, inputs=["u"], outputs=["y_mot", "y_mir"])
 
-    def _tf(self, row: int) -> DiscreteTF:
-        from scipy import signal
+    def tf(self, output: Output = "y_mot") -> DiscreteTF:
+        """Linear part ``u -> output`` as a :class:`DiscreteTF` (for FRFs and plots).
 
+        Obtained from :meth:`linear_ss` by ``ss2tf``: the rigid-body poles sit at
+        ``z = 1`` only to rounding, so simulate with the twin itself, not with this.
+
+        Parameters
+        ----------
+        output : {"y_mot", "y_mir"}
+            The motor (encoder) or the mirror (PSD) output.
+
+        Returns
+        -------
+        DiscreteTF
+        """
+        row = _output_row(output)
         a, b, c, d = self.linear_ss()
         num, den = signal.ss2tf(a, b, c[row : row + 1], d[row : row + 1])
         num = np.asarray(num[0], dtype=float)
         # positive powers of z of equal degree -> coefficients of z^-k directly
         return DiscreteTF(num, den, self.dt)
 
-    def linear_motor(self) -> DiscreteTF:
-        """Linear part ``u -> y_mot`` as a :class:`DiscreteTF` (for FRFs and plots).
+    def freqresp(self, freq_hz: object, *, output: Output = "y_mot", discrete: bool = True) -> np.ndarray:
+        """Frequency response ``u -> output`` in rad/V at ``freq_hz``.
 
-        Obtained from :meth:`linear_ss` by ``ss2tf``: the rigid-body poles sit at
-        ``z = 1`` only to rounding, so simulate with the twin itself, not with this.
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            Frequencies in Hz (finite). At 0 Hz (and, sampled, at multiples of the
+            sample rate) the rigid body's response is infinite.
+        output : {"y_mot", "y_mir"}
+            The motor (encoder) or the mirror (PSD) output.
+        discrete : bool
+            ``True`` (default): the sampled system the DSP sees (ZOH, exact delay), from
+            :meth:`linear_ss`. ``False``: the continuous ``C (sI - A)^-1 B e^{-s L_d}``
+            with amplifier lag and viscous friction but without the ZOH.
+
+        Returns
+        -------
+        ndarray of complex
+            Same shape as ``freq_hz``.
         """
-        return self._tf(0)
-
-    def linear_mirror(self) -> DiscreteTF:
-        """Linear part ``u -> y_mir`` as a :class:`DiscreteTF` (see :meth:`linear_motor`)."""
-        return self._tf(1)
-
-    def _freqresp(self, freq_hz: object, row: int, discrete: bool) -> np.ndarray:
-        f = np.asarray(freq_hz, dtype=float)
+        row = _output_row(output)
+        f = _frequencies(freq_hz)
         fl = np.atleast_1d(f).ravel()
         if discrete:
             a, b, c, _ = self.linear_ss()
             lam = np.exp(2j * np.pi * fl * self.dt)
         else:
-            mm = self._sampled
-            a, b, c = mm["a"], mm["bu"][:, None], np.vstack([mm["c_mot"], mm["c_mir"]])
+            mm = self.sampled
+            a, b, c = mm.a_cont, mm.bu_cont[:, None], np.vstack([mm.c_mot, mm.c_mir])
             lam = 2j * np.pi * fl
         eye = np.eye(a.shape[0])
         with np.errstate(divide="ignore", invalid="ignore"):
-            h = np.array([c[row] @ np.linalg.solve(lk * eye - a, b[:, 0]) if lk != 0 else np.inf for lk in lam])
+            h = np.array([_response(c[row], lk * eye - a, b[:, 0]) if lk != 0 else np.inf for lk in lam], complex)
         if not discrete:
-            h = h * np.exp(-lam * self.params.dead_time_s)
+            finite = np.isfinite(h)  # the delay does not change an infinite response
+            h[finite] = h[finite] * np.exp(-lam[finite] * self.params.dead_time_s)
         return h.reshape(f.shape)
 
-    def freqresp_motor(self, freq_hz: object, *, discrete: bool = True) -> np.ndarray:
-        """Frequency response ``u -> y_mot`` (rad/V) at ``freq_hz`` (Hz, > 0).
+    # ------------------------------------------------------------------ simulation
+    def measurement_noise(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """White encoder and mirror noise for ``n`` samples (:func:`measurement_noise`).
 
-        ``discrete=True``: the sampled system the DSP sees (ZOH, exact delay), from
-        :meth:`linear_ss`. ``discrete=False``: the continuous ``C (sI - A)^-1 B e^{-s L_d}``
-        with amplifier lag and viscous friction but without the ZOH.
+        Parameters
+        ----------
+        n : int
+            Number of samples (>= 0).
+        rng : numpy.random.Generator
+            Source of the noise.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            Noise on ``y_mot`` (before quantization) and on ``y_mir``, rad.
         """
-        return self._freqresp(freq_hz, 0, discrete)
+        return measurement_noise(self.params, n, rng)
+
+    def stepper(self) -> TwinStepper:
+        """A fresh per-sample integrator at rest (friction, saturation, encoder).
+
+        Returns
+        -------
+        TwinStepper
+        """
+        return TwinStepper(self.sampled)
+
+    # ------------------------------------------------------------------ deprecated
+    def linear_motor(self) -> DiscreteTF:
+        """Deprecated alias of ``tf(output="y_mot")`` (removed in ddff 0.3)."""
+        warn_renamed("GalvoTwin.linear_motor()", "GalvoTwin.tf(output='y_mot')")
+        return self.tf("y_mot")
+
+    def linear_mirror(self) -> DiscreteTF:
+        """Deprecated alias of ``tf(output="y_mir")`` (removed in ddff 0.3)."""
+        warn_renamed("GalvoTwin.linear_mirror()", "GalvoTwin.tf(output='y_mir')")
+        return self.tf("y_mir")
+
+    def freqresp_motor(self, freq_hz: object, *, discrete: bool = True) -> np.ndarray:
+        """Deprecated alias of ``freqresp(freq_hz, output="y_mot")`` (removed in ddff 0.3).
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            Frequencies in Hz.
+        discrete : bool
+            Sampled (default) or continuous response; see :meth:`freqresp`.
+        """
+        warn_renamed("GalvoTwin.freqresp_motor()", "GalvoTwin.freqresp(freq_hz, output='y_mot')")
+        return self.freqresp(freq_hz, output="y_mot", discrete=discrete)
 
     def freqresp_mirror(self, freq_hz: object, *, discrete: bool = True) -> np.ndarray:
-        """Frequency response ``u -> y_mir`` (rad/V); see :meth:`freqresp_motor`."""
-        return self._freqresp(freq_hz, 1, discrete)
+        """Deprecated alias of ``freqresp(freq_hz, output="y_mir")`` (removed in ddff 0.3).
+
+        Parameters
+        ----------
+        freq_hz : float or array_like
+            Frequencies in Hz.
+        discrete : bool
+            Sampled (default) or continuous response; see :meth:`freqresp`.
+        """
+        warn_renamed("GalvoTwin.freqresp_mirror()", "GalvoTwin.freqresp(freq_hz, output='y_mir')")
+        return self.freqresp(freq_hz, output="y_mir", discrete=discrete)
+
+
+def _response(c_row: np.ndarray, m: np.ndarray, b: np.ndarray) -> complex:
+    """``c_row m^-1 b``; infinite where ``m`` is exactly singular (a pole on the axis)."""
+    try:
+        return complex(c_row @ np.linalg.solve(m, b))
+    except np.linalg.LinAlgError:
+        return complex(math.inf, 0.0)
 
 
 def measurement_noise(params: TwinParams, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """White encoder and mirror noise for ``n`` samples (zeros where switched off)."""
+    """White encoder and mirror noise for ``n`` samples (zeros where switched off).
+
+    Parameters
+    ----------
+    params : TwinParams
+        Its ``encoder_noise_rms_rad`` and ``mirror_noise_rms_rad`` set the RMS.
+    n : int
+        Number of samples (>= 0).
+    rng : numpy.random.Generator
+        Source of the noise: the encoder noise is drawn first, then the mirror noise.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Noise on ``y_mot`` and on ``y_mir``, rad, shape (n,) each.
+    """
+    if not isinstance(params, TwinParams):
+        raise DDFFInputError(f"params must be a TwinParams, got {type(params).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise DDFFInputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    n = integer("n", n, minimum=0)
     nmot = rng.standard_normal(n) * params.encoder_noise_rms_rad if params.encoder_noise_rms_rad else np.zeros(n)
     nmir = rng.standard_normal(n) * params.mirror_noise_rms_rad if params.mirror_noise_rms_rad else np.zeros(n)
     return nmot, nmir
-
-
-def quantize(y: np.ndarray, step_rad: float) -> np.ndarray:
-    """Round to the nearest multiple of ``step_rad`` (identity for 0)."""
-    return np.floor(y / step_rad + 0.5) * step_rad if step_rad else y
-
-
-def _build(p: TwinParams, dt: float) -> dict[str, Any]:
-    cm = _continuous(p)
-    n = cm["n"]
-    m, frac = _delay_split(p.dead_time_s, dt)
-    tb = frac * dt
-    ns = p.friction_substeps
-    h = dt / ns
-    out: dict[str, Any] = dict(cm, delay=(m, frac), dt=dt, h=h, tb=tb)
-    gfh = _zoh(cm["a"], cm["bf"], h)[1][:, 0]
-    gf_dt = _zoh(cm["a"], cm["bf"], dt)[1][:, 0]
-    for tag, a, bu, gf in (("slip", cm["a"], cm["bu"], gfh), ("stk", cm["a_stk"], cm["bu_stk"], 0.0 * gfh)):
-        # whole sample (constant friction), acting on [x, u_old, u_new, f]
-        phi = _zoh(a, bu, dt)[0]
-        ga, gb = _input_columns(a, bu, 0.0, dt, tb)
-        cols = np.column_stack([phi, ga, gb, gf_dt if tag == "slip" else np.zeros(n)])
-        out["phi_" + tag], out["ga_" + tag], out["gb_" + tag] = phi, ga, gb
-        out["m_" + tag] = np.vstack([cols, cm["c_mot"] @ cols, cm["c_mir"] @ cols])
-        # from the start of sub-step j: the states at the ends of sub-steps j .. ns-1
-        phih = _zoh(a, bu, h)[0]
-        subs = [_input_columns(a, bu, jj * h, (jj + 1) * h, tb) for jj in range(ns)]
-        stacks = []
-        for j in range(ns):
-            chain = np.hstack([np.eye(n), np.zeros((n, 3))])
-            rows = []
-            for jj in range(j, ns):
-                chain = phih @ chain
-                chain[:, n] += subs[jj][0]
-                chain[:, n + 1] += subs[jj][1]
-                chain[:, n + 2] += gf
-                rows.append(chain)
-            stacks.append(np.vstack(rows))
-        out["stack_" + tag] = stacks
-    out["gfh"] = gfh
-    # rows: next state, next y_mot, next y_mir, omega_0 at every sub-step end (sign check)
-    out["m_slip"] = np.vstack([out["m_slip"], out["stack_slip"][0][1::n]])
-    # which command drives (amplifier off) just before the end / from the start of sub-step jj
-    out["end_uses_old"] = [(jj + 1) * h <= tb for jj in range(ns)]
-    out["start_uses_old"] = [jj * h < tb for jj in range(ns)]
-    out["after_end_uses_old"] = np.array([(jj + 1) * h < tb for jj in range(ns)])
-    if cm["amp"]:  # amplifier current decay over [0, tb) and [tb, dt): stuck-sample check
-        wa = 2.0 * math.pi * p.amp_bandwidth_hz
-        out["amp_decay"] = (math.exp(-wa * tb), math.exp(-wa * (dt - tb)))
-    return out

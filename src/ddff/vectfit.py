@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import integer, positive_float
+from ._checks import as_array, integer, positive_float
+from ._compat import warn_renamed
 from .errors import DDFFInputError
 
 __all__ = [
@@ -88,7 +89,22 @@ class VectorFit:
         object.__setattr__(self, "direct", float(self.direct))
 
     def evaluate(self, freq_hz: object) -> np.ndarray:
-        """The fitted ``H(j 2 pi f)`` at ``freq_hz`` (Hz, > 0)."""
+        """Deprecated alias of :meth:`freqresp`."""
+        warn_renamed("VectorFit.evaluate", "VectorFit.freqresp")
+        return self.freqresp(freq_hz)
+
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """The fitted ``H(j 2 pi f)`` at ``freq_hz`` (Hz, > 0).
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz (> 0).
+
+        Returns
+        -------
+        ndarray of complex
+        """
         s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
         h = self.rigid[0] / s + self.rigid[1] / s**2 + self.direct
         for a, r in zip(self.poles, self.residues, strict=True):
@@ -127,7 +143,23 @@ class PoleVerdict:
 
 
 def relative_weights(response: object) -> np.ndarray:
-    """``1 / |H|``: every frequency fitted to the same *relative* accuracy."""
+    """``1 / |H|``: every frequency fitted to the same *relative* accuracy.
+
+    Parameters
+    ----------
+    response : array_like of complex
+        The response ``H`` to be fitted, any shape; nonzero everywhere.
+
+    Returns
+    -------
+    ndarray of float, same shape as ``response``
+        ``1 / |H|``, in ``1 / unit`` of the response.
+
+    Raises
+    ------
+    DDFFInputError
+        If the response has a zero.
+    """
     h = np.abs(np.asarray(response, dtype=complex))
     if np.any(h == 0.0):
         raise DDFFInputError("response must be nonzero everywhere for relative weights, got a zero")
@@ -138,6 +170,27 @@ def initial_poles(freq_hz: object, n_pairs: int, *, spacing: str = "linear") -> 
     """Gustavsen's starting poles: ``n_pairs`` lightly damped pairs ``-b/100 + j b``.
 
     ``b`` is spread linearly (default; resonances) or logarithmically over the band.
+
+    Parameters
+    ----------
+    freq_hz : array_like
+        The fitted frequencies in Hz (> 0); only their minimum and maximum are used.
+    n_pairs : int
+        Number of complex pole pairs, integer >= 1.
+    spacing : {"linear", "log"}, default "linear"
+        How the imaginary parts ``b`` are spread over ``[min f, max f]``: ``n_pairs``
+        points strictly inside the band, evenly in frequency or in log frequency (a
+        single linear pair sits at the band's centre).
+
+    Returns
+    -------
+    ndarray of complex, shape (n_pairs,)
+        One pole per pair (``Im > 0``) in rad/s, damping ratio about 0.01.
+
+    Raises
+    ------
+    DDFFInputError
+        If ``n_pairs`` is not an integer >= 1 or ``spacing`` is unknown.
     """
     f = np.asarray(freq_hz, dtype=float)
     n = integer("n_pairs", n_pairs, minimum=1)
@@ -266,8 +319,8 @@ def _residues(
 
 
 def _checked_data(freq_hz: object, response: object, weights: object) -> tuple[np.ndarray, ...]:
-    f = np.asarray(freq_hz, dtype=float)
-    h = np.asarray(response, dtype=complex)
+    f = as_array("freq_hz", freq_hz)
+    h = as_array("response", response, complex)
     if f.ndim != 1 or f.size < 4:
         raise DDFFInputError(f"freq_hz must be 1-D with at least 4 frequencies, got shape {f.shape}")
     if h.shape != f.shape:
@@ -276,7 +329,7 @@ def _checked_data(freq_hz: object, response: object, weights: object) -> tuple[n
         raise DDFFInputError("freq_hz must be finite and > 0 (the rigid body is infinite at 0 Hz)")
     if not np.all(np.isfinite(h)):
         raise DDFFInputError("response must be finite")
-    w = relative_weights(h) if weights is None else np.asarray(weights, dtype=float)
+    w = relative_weights(h) if weights is None else as_array("weights", weights)
     if w.shape != f.shape or not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.any(w > 0)):
         raise DDFFInputError(f"weights must be finite, >= 0, not all zero, with the shape of freq_hz {f.shape}")
     return f, h, w
@@ -430,6 +483,36 @@ def refit_residues(
 
     Use it after dropping spurious poles: the remaining residues then absorb what the
     dropped poles were fitting, in the least-squares sense.
+
+    Parameters
+    ----------
+    fit : VectorFit
+        The fit whose poles (rad/s) are kept fixed.
+    freq_hz : array_like, shape (K,)
+        Frequencies in Hz (> 0, K >= 4), normally the ones ``fit`` was made on.
+    response : array_like of complex, shape (K,)
+        ``H(j 2 pi f)`` to fit (dead time removed, as for :func:`vector_fit`).
+    keep : array_like of bool, shape (n,), optional
+        Which of ``fit.poles`` to keep (e.g. ``[v.is_mode for v in verdicts]``);
+        default all.
+    weights : array_like, shape (K,), optional
+        Per-frequency weights, finite, >= 0, not all zero; default
+        :func:`relative_weights`.
+    rigid_body : bool, default True
+        Include the fixed rigid-body terms ``g_1/s + g_2/s^2``.
+    direct : bool, default True
+        Include a constant term ``d``.
+
+    Returns
+    -------
+    VectorFit
+        The kept poles with their new residues, rigid and direct terms and RMS
+        misfit; ``iterations`` and ``converged`` are copied from ``fit``.
+
+    Raises
+    ------
+    DDFFInputError
+        Bad shapes or values of the data, or ``keep`` not of one value per pole.
     """
     f, h, w = _checked_data(freq_hz, response, weights)
     mask = np.ones(fit.poles.size, bool) if keep is None else np.asarray(keep, dtype=bool)
@@ -470,6 +553,7 @@ def classify_poles(
     Parameters
     ----------
     fit : VectorFit
+        The fit whose poles are classified.
     band_hz : (float, float)
         The measured band ``(f_min, f_max)`` in Hz.
     max_damping : float
@@ -492,7 +576,7 @@ def classify_poles(
         if a.imag == 0.0:
             contrib, reason = math.nan, "real pole"
         else:
-            total = abs(complex(fit.evaluate(a.imag / (2 * math.pi))))
+            total = abs(complex(fit.freqresp(a.imag / (2 * math.pi))))
             contrib = abs(r) / abs(a.real) / total if total > 0 else math.inf
             if not lo <= fn <= hi:
                 reason = f"outside the band {lo:g}-{hi:g} Hz"
