@@ -107,8 +107,10 @@ def test_matches_dense_lifted_oracle(run0, order):
     rho_ls = hi @ w.T @ v @ e0
     rho = rho_ls - hi @ sig.T @ np.linalg.solve(sig @ hi @ sig.T, sig @ rho_ls)  # eq. (20), corrected
     d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW, order=order)
-    np.testing.assert_allclose(d.rho, rho.ravel(), rtol=1e-6, atol=1e-6 * np.max(np.abs(rho)))
-    np.testing.assert_allclose(d.y_s, y_s, rtol=0, atol=1e-6 * np.max(np.abs(y_s)))
+    # measured: rho 1.3e-10 / 5.1e-11 / 1.5e-9 of its peak (N = 1/2/3: the oracle's normal
+    # equations lose cond(W^T W) eps), y_S 2.2e-10 (its dense solve); bounds 10x those
+    np.testing.assert_allclose(d.rho, rho.ravel(), rtol=0, atol=2e-8 * np.max(np.abs(rho)))
+    np.testing.assert_allclose(d.y_s, y_s, rtol=0, atol=3e-9 * np.max(np.abs(y_s)))
 
 
 def test_python_control_objects_give_the_same_design(run0):
@@ -122,7 +124,7 @@ def test_python_control_objects_give_the_same_design(run0):
         controller=control.ss(C.to_control()),
         window=WINDOW,
     )
-    np.testing.assert_allclose(theirs.rho, ours.rho, rtol=1e-5)
+    np.testing.assert_allclose(theirs.rho, ours.rho, rtol=3e-10)  # measured 3.4e-11: tf<->ss rounding
     assert isinstance(ours.to_control(), control.TransferFunction)
 
 

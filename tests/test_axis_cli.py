@@ -169,7 +169,7 @@ def test_simulated_run_with_fa_meets_the_prediction(work):
     after = cond.evaluate(load_run(work / "run1.csv", dt=cfg.dt)["y_mot"])
     predicted = json.loads((work / "fa.json").read_text())["predicted_rms_rad"]
     assert after.rms_rad < 0.5 * before.rms_rad and after.meets_spec
-    assert abs(after.rms_rad - predicted) < 0.5 * predicted
+    assert abs(after.rms_rad - predicted) < 0.2 * predicted  # twin nonlinearity: ~6 % measured in C3
 
 
 @pytest.mark.parametrize("fmt", ["json", "csv", "c"])
@@ -301,3 +301,32 @@ def test_iteration_with_rho0_lowers_rms_in_c1(work, capsys):
     cond = load_config(cfg).condition("C1")
     rms = [cond.evaluate(load_run(w(f), dt=20e-6)["y_mot"]).rms_rad for f in ("c1r0.csv", "c1r1.csv", "c1r2.csv")]
     assert rms[2] < rms[1] < 0.5 * rms[0]
+
+
+SIM = ["simulate", "--config", "{w}/axis.toml", "--condition", "C1"]
+DESIGN = ["design", "--config", "{w}/axis.toml", "--data", "{w}/run0.csv"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["measure-frf", "--out", "{d}/m", "--periods", "1"], "--periods"),
+        (["measure-frf", "--out", "{d}/m", "--rms-v", "-1"], "--rms-v"),
+        (["measure-frf", "--out", "{d}/m", "--f-max-hz", "40000"], "--f-max-hz"),
+        ([*SIM, "--out", "{d}/r.csv", "--tail", "-5"], "--tail"),
+        ([*DESIGN, "--window", "30:32", "--out", "{d}/f"], "--window"),
+        ([*DESIGN, "--condition", "C3", "--order", "0", "--out", "{d}/f"], "--order"),
+        (["design", "--config", "{w}/axis.toml", "--data", "{d}/none.csv", "--out", "{d}/f"], "--data"),
+        (["design", "--config", "{d}/none.toml", "--data", "{w}/run0.csv", "--out", "{d}/f"], "--config"),
+        ([*DESIGN, "--condition", "C3", "--rho0", "{w}/axis.toml", "--out", "{d}/f"], "--rho0"),
+        ([*SIM, "--fa", "{w}/run0.csv", "--out", "{d}/r.csv"], "--fa"),
+        (["reproduce", "--order", "0", "--out", "{d}/o"], "--order"),
+    ],
+)
+def test_cli_errors_name_the_flag_typed(work, tmp_path, capsys, argv, flag):
+    """Issue 11: every error a user causes from the CLI is one line naming the flag."""
+    args = [a.format(d=tmp_path, w=work) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and flag in err[0], err
+    assert not (tmp_path / "f").exists()

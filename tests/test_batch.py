@@ -99,7 +99,7 @@ def test_python_control_models_per_run(runs):
     full, free = MODEL.full.to_control(), MODEL.delay_free.to_control()
     out = design_additive_ff_batch(r, ys[:2], model=[full, full], model_delay_free=free, controller=C, window=WINDOW)
     ref = design_additive_ff_batch(r, ys[:2], model=MODEL, controller=C, window=WINDOW)
-    np.testing.assert_allclose(out.rho, ref.rho, rtol=1e-5)  # as test_additive: rounding of the split
+    np.testing.assert_allclose(out.rho, ref.rho, rtol=3e-10)  # as test_additive: rounding of the split
 
 
 def test_rho0_per_run_including_non_minimum_phase(runs):

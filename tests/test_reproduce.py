@@ -60,12 +60,22 @@ def _check_result(out):
         # Sect. IV-C: without F_a the tracking error sits at 0.5-1.2 kHz
         assert 500.0 <= c["error_peak_hz_without"] <= 1200.0, c["name"]
         # the prediction of eq. (11) is close to what the validation run measured
-        assert math.isclose(c["predicted_rms_motor_rad"], w["rms_motor_rad"], rel_tol=0.5)
+        # on the nonlinear twin (friction, quantization, noise) the prediction misses the
+        # validation RMS by 3.6-11 % (seed 0); 20 % leaves room for other seeds
+        assert math.isclose(c["predicted_rms_motor_rad"], w["rms_motor_rad"], rel_tol=0.2)
 
 
 def test_files_table_and_figures(out):
     table = (out / "table4.md").read_text()
-    assert "| C1 | w/o |" in table and "| C3 | w/ |" in table and "8.84 / 8.65" in table
+    doc = json.loads((out / "results.json").read_text())
+    # every twin cell is what results.json holds (the paper's columns are constants)
+    for c in doc["conditions"]:
+        for label, key in (("w/o", "without"), ("w/", "with")):
+            row = next(ln for ln in table.splitlines() if ln.startswith(f"| {c['name']} | {label} |"))
+            cells = [x.strip() for x in row.strip("|").split("|")]
+            assert cells[2].split(" ")[0] == f"{c[key]['rms_motor_rad'] * 1e6:.2f}"
+            assert cells[3].split(" ")[0] == f"{c[key]['rms_mirror_rad'] * 1e6:.2f}"
+            assert cells[4].split(" ")[0] == f"{c[key]['settling_motor_s'] * 1e3:.2f}"
     for f in FIGS:
         png = out / f"fig{f}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

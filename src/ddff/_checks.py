@@ -153,7 +153,8 @@ def check_window(
         raise DDFFInputError(f"{name}=({start}, {end}) must have M_st <= M_ed")
     if end >= n_samples:
         raise DDFFInputError(
-            f"{name}=({start}, {end}) is outside the data: M_ed={end} but {data} has {n_samples} "
+            f"{name}=({start}, {end}) is outside the data: M_ed={end} but {data} "
+            f"{'have' if ' and ' in data else 'has'} {n_samples} "
             f"samples (t = 0..{n_samples - 1})"
         )
     if end - start + 1 < min_samples:

@@ -4,12 +4,27 @@ from __future__ import annotations
 
 import contextlib
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any, TypeVar
 
 from .errors import CLIError, DDFFInputError
 
-__all__ = ["CLIError", "flag_names", "output_dir", "output_file"]
+T = TypeVar("T")
+
+__all__ = ["CLIError", "flag_names", "from_flag", "output_dir", "output_file"]
+
+
+def from_flag(flag: str, read: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+    """``read(*args, **kwargs)``; an input error becomes one line that starts with ``flag``.
+
+    ``from_flag("--data", load_run, path, dt=dt)``: "--data: data file run.csv: missing
+    required column 'y_mot' ..." -- the user sees which of their arguments to fix.
+    """
+    try:
+        return read(*args, **kwargs)
+    except DDFFInputError as exc:
+        raise CLIError(f"{flag}: {exc}") from exc
 
 
 @contextlib.contextmanager
@@ -38,12 +53,7 @@ def output_dir(path: str, *, flag: str = "--out") -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CLIError(f"{flag} {path}: cannot create directory ({exc.strerror})") from exc
-    probe = out / ".ddff-write-test"
-    try:
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise CLIError(f"{flag} {path}: directory is not writable ({exc.strerror})") from exc
+    _check_writable(out / ".ddff-write-test", f"{flag} {path}: directory is not writable")
     return out
 
 
@@ -55,10 +65,14 @@ def output_file(path: str, *, flag: str = "--out") -> Path:
         raise CLIError(f"{flag} {path}: directory {parent} does not exist")
     if out.is_dir():
         raise CLIError(f"{flag} {path}: is a directory, expected a file name")
-    probe = parent / f".{out.name}.ddff-write-test"
+    _check_writable(parent / f".{out.name}.ddff-write-test", f"{flag} {path}: cannot write in {parent}")
+    return out
+
+
+def _check_writable(probe: Path, message: str) -> None:
+    """Create and remove the empty file ``probe``; an OS error becomes ``message (reason)``."""
     try:
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise CLIError(f"{flag} {path}: cannot write in {parent} ({exc.strerror})") from exc
-    return out
+        raise CLIError(f"{message} ({exc.strerror})") from exc

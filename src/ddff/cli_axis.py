@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ._cliutil import CLIError, flag_names, output_file
+from ._cliutil import CLIError, flag_names, from_flag, output_file
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
@@ -53,7 +53,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from .fafile import load_fa
     from .loop import simulate_loop
 
-    cfg = load_config(args.config)
+    cfg = from_flag("--config", load_config, args.config)
     out = output_file(args.out)
     cond = cfg.condition(args.condition)
     if args.tail < 0:
@@ -63,7 +63,7 @@ def _simulate(args: argparse.Namespace) -> int:
     fa = None
     label = "model-based FF only"
     if args.fa:
-        fa_file = load_fa(args.fa)
+        fa_file = from_flag("--fa", load_fa, args.fa)
         if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
             raise CLIError(f"--fa {args.fa}: sample time {fa_file.dt} s differs from the config's {cfg.dt} s")
         fa = fa_file.tf()
@@ -111,9 +111,9 @@ def _design(args: argparse.Namespace) -> int:
     from .data import load_run
     from .fafile import load_fa, save_fa
 
-    cfg = load_config(args.config)
+    cfg = from_flag("--config", load_config, args.config)
     out = output_file(args.out)
-    run = load_run(args.data, dt=cfg.dt)
+    run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     window, cond = _parse_window(args.window, cfg, args.condition)
     order = args.order if args.order is not None else cfg.order
     if order < 1:
@@ -121,7 +121,7 @@ def _design(args: argparse.Namespace) -> int:
     basis = args.basis or cfg.basis
     rho0, fa0 = None, None
     if args.rho0:
-        fa0 = load_fa(args.rho0)
+        fa0 = from_flag("--rho0", load_fa, args.rho0)
         if fa0.doc["basis"] != basis or fa0.doc["order"] != order:
             raise CLIError(
                 f"--rho0 {args.rho0}: designed with basis {fa0.doc['basis']!r}, N = {fa0.doc['order']}; "
@@ -189,7 +189,7 @@ def _urad(value_rad: float) -> str:
 def _export(args: argparse.Namespace) -> int:
     from .fafile import fa_to_c_header, fa_to_csv, fa_to_json, load_fa
 
-    fa_file = load_fa(args.fa)
+    fa_file = from_flag("FA", load_fa, args.fa)
     out = output_file(args.out)
     text = {"json": fa_to_json, "csv": fa_to_csv, "c": fa_to_c_header}[args.format](fa_file)
     _save(lambda: write_atomic(out, text), out)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ._cliutil import CLIError, flag_names, output_dir, output_file
+from ._cliutil import CLIError, flag_names, from_flag, output_dir, output_file
 from ._io import write_atomic
 
 try:
@@ -63,10 +63,10 @@ def _identify(args: argparse.Namespace) -> int:
     from .identify import fit_modal
     from .plots import plot_identification
 
-    cfg = load_config(args.config)
+    cfg = from_flag("--config", load_config, args.config)
     out = output_file(args.out)
     plot = output_file(args.plot, flag="--plot") if args.plot else out.with_name(out.stem + "_fit.png")
-    frf = read_frf(args.frf)
+    frf = from_flag("--frf", read_frf, args.frf)
     if args.zoh == "yes" and frf.dt_s is None:
         frf = dataclasses.replace(frf, dt_s=cfg.dt)  # measured through the DSP at the axis' rate
     n_modes = args.n_modes if args.n_modes is not None else (len(cfg.plant.modes) or None)
@@ -102,7 +102,10 @@ def _measure(args: argparse.Namespace) -> int:
     out = output_dir(args.out)
     from .config import TEMPLATE, load_config, parse_config
 
-    cfg = load_config(args.config) if args.config else parse_config(tomllib.loads(TEMPLATE), "the paper's axis")
+    if args.config:
+        cfg = from_flag("--config", load_config, args.config)
+    else:
+        cfg = parse_config(tomllib.loads(TEMPLATE), "the paper's axis")
     dt, controller, twin = cfg.dt, cfg.controller(), cfg.twin()
     seed = args.seed if args.seed is not None else cfg.twin_seed
     flags = {

@@ -17,7 +17,6 @@ One builder for the loop ``u = C(z) (r - y_mot) + u_ff`` closed around a plant:
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -25,7 +24,7 @@ import numpy as np
 
 from ._exact import exact_poly, roots_z
 from .errors import DDFFInputError
-from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
+from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
 
 __all__ = [
     "PlantStepper",
@@ -181,27 +180,6 @@ def is_sampled_plant(obj: object) -> bool:
 
 
 # --------------------------------------------------------------------------- state space
-def _tf_to_ss(tf: DiscreteTF) -> StateSpace:
-    """Controllable canonical state space of a DiscreteTF (its coefficients as given).
-
-    ``H = (b_0 + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)``: ``D = b_0``, first
-    row of ``A`` is ``-a``, ``B = e_1``, ``C = b[1:] - a[1:] b_0`` (as scipy's tf2ss,
-    without its rescaling of tiny leading coefficients).
-    """
-    n = tf.order
-    b = np.concatenate([tf.num, np.zeros(n + 1 - tf.num.size)])
-    a = np.concatenate([tf.den, np.zeros(n + 1 - tf.den.size)])
-    am = np.zeros((n, n))
-    if n:
-        am[0, :] = -a[1:]
-        am[1:, :-1] = np.eye(n - 1)
-    bm = np.zeros((n, 1))
-    if n:
-        bm[0, 0] = 1.0
-    cm = (b[1:] - a[1:] * b[0]).reshape(1, n)
-    return am, bm, cm, np.array([[b[0]]])
-
-
 def _check_plant_ss(plant_ss: object) -> StateSpace:
     """``plant_ss`` as four finite float matrices of consistent shapes, one input."""
     if not isinstance(plant_ss, (tuple, list)) or len(plant_ss) != 4:
@@ -267,7 +245,7 @@ def closed_loop_ss(plant_ss: StateSpace, controller: DiscreteTF) -> StateSpace:
     ((14, 14), (14, 3), (3, 14))
     """
     ap, bp, cp, dp = _check_plant_ss(plant_ss)
-    ac, bc, cc, dc = _tf_to_ss(_controller(controller))
+    ac, bc, cc, dc = _controller(controller).ss()
     npl, nc = ap.shape[0], ac.shape[0]
     dcs, dps = float(dc[0, 0]), float(dp[0, 0])
     den = 1.0 + dcs * dps
@@ -345,12 +323,6 @@ def loop_denominator(plant_factors: Sequence[DiscreteTF], controller: DiscreteTF
     return [[controller.den] + [f.den for f in factors], [controller.num] + [f.num for f in factors]]
 
 
-def _is_control_system(obj: object) -> bool:
-    """True for a python-control TransferFunction/StateSpace (without importing control)."""
-    control = sys.modules.get("control")
-    return control is not None and isinstance(obj, (control.TransferFunction, control.StateSpace))
-
-
 def _plant_factors(plant: object) -> tuple[DiscreteTF, ...]:
     """The LTI ``plant`` as a product of factors (see :func:`loop_denominator`).
 
@@ -370,7 +342,7 @@ def _plant_factors(plant: object) -> tuple[DiscreteTF, ...]:
     """
     if isinstance(plant, DelayedSystem):
         return (plant.delay_free, plant.dead_time)
-    if isinstance(plant, DiscreteTF) or _is_control_system(plant):
+    if isinstance(plant, DiscreteTF) or is_control_system(plant):
         return (as_discrete_tf(plant, name="plant"),)
     raise DDFFInputError(
         "plant must be a SampledPlant (such as ddff.twin.GalvoTwin), a DiscreteTF, a DelayedSystem or a "

@@ -20,12 +20,10 @@ import numpy as np
 from scipy import signal
 
 from . import closedloop
-from ._checks import nonnegative_float, positive_float
+from ._checks import as_frequencies, nonnegative_float, positive_float
 from ._compat import renamed_function, warn_renamed
 from .errors import DDFFInputError
 from .margins import LoopMargins, loop_margins
-from .margins import _bisect as _bisect  # moved to ddff.margins; importable here as in ddff 0.1
-from .margins import _resolve_loop as _resolve_loop
 from .paper import DEFAULT_NOTCHES, DEFAULT_PID, DEFAULT_PID_PREWARP_HZ, SAMPLE_TIME_S
 from .systems import DiscreteTF, tustin_constant
 
@@ -133,7 +131,7 @@ class PID:
             Same shape as ``freq_hz``.
         """
         num, den = self.continuous()
-        s = 2j * np.pi * _frequencies(freq_hz)
+        s = 2j * np.pi * as_frequencies("freq_hz", freq_hz)
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.polyval(num, s) / np.polyval(den, s)
 
@@ -196,16 +194,6 @@ class Notch:
         zp = self.width_hz / (2 * self.freq_hz)
         zz = zp * 10 ** (-self.depth_db / 20)
         return np.array([1.0, 2 * zz * w, w * w]), np.array([1.0, 2 * zp * w, w * w])
-
-
-def _frequencies(freq_hz: object) -> np.ndarray:
-    try:
-        f = np.asarray(freq_hz, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"freq_hz must be a number or an array of numbers, got {type(freq_hz).__name__}") from exc
-    if not np.all(np.isfinite(f)):
-        raise DDFFInputError("freq_hz must be finite")
-    return f
 
 
 def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteTF:

@@ -43,9 +43,9 @@ import numpy as np
 from ._checks import as_signal, finite_float, positive_float
 from ._compat import warn_renamed
 from ._lsim import iterate_states, lsim_rows
-from .closedloop import PlantStepper, SampledPlant, _is_control_system, _tf_to_ss, closed_loop_ss, is_sampled_plant
+from .closedloop import PlantStepper, SampledPlant, closed_loop_ss, is_sampled_plant
 from .errors import DDFFInputError, UnstableLoopError
-from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
+from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
 
 __all__ = ["LoopRun", "simulate_loop", "closed_loop_ss", "SampledPlant", "PlantStepper", "STABILITY_TOLERANCE"]
 
@@ -187,10 +187,10 @@ def _plant_ss(plant: SampledPlant | DiscreteTF, mirror: DiscreteTF | None) -> tu
     """(A, B, C, D) of the plant with outputs [y_mot] or [y_mot, y_mir]."""
     if not isinstance(plant, DiscreteTF):
         return plant.linear_ss()
-    a, b, c, d = _tf_to_ss(plant)
+    a, b, c, d = plant.ss()
     if mirror is None:
         return a, b, c, d
-    am, bm, cm, dm = _tf_to_ss(mirror)
+    am, bm, cm, dm = mirror.ss()
     na, nm = a.shape[0], am.shape[0]
     aa = np.zeros((na + nm, na + nm))
     aa[:na, :na], aa[na:, na:] = a, am
@@ -247,7 +247,7 @@ def _resolve_plant(plant: object, mirror: object) -> tuple[SampledPlant | Discre
         if mirror is not None:
             raise DDFFInputError("mirror must be None when plant is a SampledPlant (it has its own mirror output)")
         return plant, None, float(plant.dt)
-    if not (isinstance(plant, (DiscreteTF, DelayedSystem)) or _is_control_system(plant)):
+    if not (isinstance(plant, (DiscreteTF, DelayedSystem)) or is_control_system(plant)):
         raise DDFFInputError(
             "plant must be a SampledPlant (such as ddff.twin.GalvoTwin), a DiscreteTF, a DelayedSystem or a "
             f"discrete python-control system, got {type(plant).__name__}"

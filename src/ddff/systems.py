@@ -18,6 +18,7 @@ Conversion to and from python-control happens only here (:func:`as_discrete_tf`,
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -37,6 +38,7 @@ __all__ = [
     "split_dead_time",
     "exact_rational",
     "tustin_constant",
+    "is_control_system",
 ]
 
 _DT_RTOL = 1e-9
@@ -251,6 +253,32 @@ class DiscreteTF:
         e[0] = 1.0
         return self._filter_unchecked(e)
 
+    def ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Controllable canonical state space ``(A, B, C, D)`` on the coefficients as given.
+
+        ``H = (b_0 + ... + b_n z^-n) / (1 + a_1 z^-1 + ... + a_n z^-n)``: ``D = b_0``, the
+        first row of ``A`` is ``-a``, ``B = e_1``, ``C = b[1:] - a[1:] b_0`` (as
+        :func:`scipy.signal.tf2ss`, without its rescaling of tiny leading coefficients,
+        so structural zeros such as a double pole at z = 1 stay exact).
+
+        Returns
+        -------
+        tuple of ndarray
+            ``A`` (n, n), ``B`` (n, 1), ``C`` (1, n), ``D`` (1, 1) with ``n = order``.
+        """
+        n = self.order
+        b = np.concatenate([self.num, np.zeros(n + 1 - self.num.size)])
+        a = np.concatenate([self.den, np.zeros(n + 1 - self.den.size)])
+        am = np.zeros((n, n))
+        if n:
+            am[0, :] = -a[1:]
+            am[1:, :-1] = np.eye(n - 1)
+        bm = np.zeros((n, 1))
+        if n:
+            bm[0, 0] = 1.0
+        cm = (b[1:] - a[1:] * b[0]).reshape(1, n)
+        return am, bm, cm, np.array([[b[0]]])
+
     # ----------------------------------------------------------------- interop
     def to_control(self) -> Any:
         """Return the equivalent :class:`control.TransferFunction` (``dt`` kept)."""
@@ -390,6 +418,22 @@ def check_same_dt(*named: tuple[str, float]) -> float:
                 "all systems must share one sample time"
             )
     return ref
+
+
+def is_control_system(obj: object) -> bool:
+    """True for a python-control ``TransferFunction``/``StateSpace`` (without importing control).
+
+    Parameters
+    ----------
+    obj : object
+        Anything.
+
+    Returns
+    -------
+    bool
+    """
+    control = sys.modules.get("control")
+    return control is not None and isinstance(obj, (control.TransferFunction, control.StateSpace))
 
 
 def as_discrete_tf(sys: Any, *, dt: float | None = None, name: str = "sys") -> DiscreteTF:

@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy import signal
 
-from ._checks import finite_float, integer, nonnegative_float, positive_float
+from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
 from ._twin_step import SampledTwin, TwinStepper, quantize, sample_twin
 from .errors import DDFFInputError
@@ -466,16 +466,6 @@ def twin_deviations(
 
 
 # --------------------------------------------------------------------------- the twin
-def _frequencies(freq_hz: object) -> np.ndarray:
-    try:
-        f = np.asarray(freq_hz, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DDFFInputError(f"freq_hz must be a number or an array of numbers, got {type(freq_hz).__name__}") from exc
-    if not np.all(np.isfinite(f)):
-        raise DDFFInputError("freq_hz must be finite")
-    return f
-
-
 def _output_row(output: object) -> int:
     row = _OUTPUT_ROWS.get(output) if isinstance(output, str) else None
     if row is None:
@@ -645,7 +635,7 @@ class GalvoTwin:
             Same shape as ``freq_hz``.
         """
         row = _output_row(output)
-        f = _frequencies(freq_hz)
+        f = as_frequencies("freq_hz", freq_hz)
         fl = np.atleast_1d(f).ravel()
         if discrete:
             a, b, c, _ = self.linear_ss()
