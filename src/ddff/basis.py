@@ -24,6 +24,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from ._checks import as_signal, integer
 from ._compat import warn_renamed
 from .errors import DDFFInputError
+from .paper import FIR_ORDER
 from .systems import DiscreteTF, as_discrete_tf, check_same_dt
 
 __all__ = ["Basis", "fir_basis", "difference_basis", "custom_basis", "as_basis"]
@@ -227,7 +228,7 @@ class Basis:
                 check_same_dt(("model", dt), (f"basis[{i}]", f.dt))
 
 
-def fir_basis(order: int = 7) -> Basis:
+def fir_basis(order: int = FIR_ORDER) -> Basis:
     """FIR basis ``[1, z^-1, ..., z^-N]`` of eq. (21).
 
     Parameters
@@ -243,7 +244,7 @@ def fir_basis(order: int = 7) -> Basis:
     return Basis("fir", integer("order", order, minimum=0))
 
 
-def difference_basis(order: int = 7) -> Basis:
+def difference_basis(order: int = FIR_ORDER) -> Basis:
     """Difference basis ``[(1 - z^-1)^0, ..., (1 - z^-1)^N]``: FIR span, better conditioned.
 
     Parameters

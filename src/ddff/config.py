@@ -151,7 +151,7 @@ class AxisConfig:
     discretization: dict[str, Any]
     feedback: FeedbackDesign
     conditions: dict[str, Condition]
-    order: int = 7
+    order: int = paper.FIR_ORDER
     basis: str = "fir"
     twin_settings: dict[str, Any] = field(default_factory=dict)
     source: str = "<string>"

@@ -31,6 +31,7 @@ from scipy import signal
 from ._checks import integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
 from .errors import DDFFInputError, RankDeficientError
+from .paper import TABLE2_MODES
 from .systems import DelayedSystem, DiscreteTF
 
 __all__ = [
@@ -132,7 +133,9 @@ class Band:
 #: Default shaping at the two resonances of Table II: widths about 17 % of the centre,
 #: weight 30. Chosen so that ``F_m`` has a >= 20 dB notch (see
 #: :meth:`DeadbeatFF.notch_depth_db`) at both resonances for C1-C3; see docs/deadbeat.md.
-DEFAULT_SHAPING_BANDS: tuple[Band, ...] = (Band(2925.0, 500.0, 30.0), Band(6053.0, 1000.0, 30.0))
+DEFAULT_SHAPING_BANDS: tuple[Band, ...] = tuple(
+    Band(f_hz, width_hz, 30.0) for (f_hz, _, _), width_hz in zip(TABLE2_MODES, (500.0, 1000.0), strict=True)
+)
 
 
 @dataclass(frozen=True, eq=False)

@@ -40,6 +40,7 @@ import numpy as np
 
 from ._checks import as_array, as_path, as_signal, integer, positive_float
 from .errors import DDFFInputError, FRFFileError
+from .paper import SAMPLE_TIME_S
 
 __all__ = [
     "FRFData",
@@ -199,7 +200,7 @@ class Multisine:
 
 
 def multisine(
-    dt: float = 20e-6,
+    dt: float = SAMPLE_TIME_S,
     *,
     resolution_hz: float = 10.0,
     f_min_hz: float = 50.0,

@@ -12,6 +12,7 @@ import numpy as np
 
 from .experiment import ConditionResult
 from .metrics import SETTLING_BAND_RAD
+from .paper import TABLE2_MODES
 
 __all__ = ["write_figures", "plot_identification"]
 
@@ -77,7 +78,7 @@ def fig4_fm(results: Sequence[ConditionResult], path: Path) -> Path:
             color=_color(res.condition.name),
             label=res.condition.name,
         )
-    for fr in (2925, 6053):
+    for fr, _, _ in TABLE2_MODES:
         ax.axvline(fr, color="grey", ls=":", lw=1)
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("gain re. 50 Hz [dB]")
@@ -119,7 +120,7 @@ def _positions(results: Sequence[ConditionResult], path: Path, *, with_fa: bool,
         ax[1, j].plot(t, (c.stroke_rad - run.y_mot) * URAD, label="Y_r − y_mot")
         ax[1, j].plot(t, (c.stroke_rad - run.y_mir) * URAD, label="Y_r − y_mir", color="tab:purple", ls="--")
         band = SETTLING_BAND_RAD * URAD
-        ax[1, j].axhspan(-band, band, color="tab:green", alpha=0.12, label="±13.2 µrad")
+        ax[1, j].axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{SETTLING_BAND_RAD * 1e6:.3g} µrad")
         for a in ax[:, j]:
             a.axvline(c.target_settling_s * MS, color="red", ls=":", lw=1.2)
         ax[1, j].set_ylim(-6 * band, 6 * band)

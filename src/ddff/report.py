@@ -15,6 +15,7 @@ from typing import Any
 
 from ._io import write_atomic
 from .experiment import ConditionResult, ExperimentSettings
+from .metrics import SETTLING_BAND_RAD
 from .scenarios import PAPER_TABLE4
 
 __all__ = ["reproduce", "Reproduction", "results_dict", "table4_markdown", "report_html", "write_atomic"]
@@ -106,10 +107,13 @@ def table4_markdown(results: Sequence[ConditionResult]) -> str:
             ]
             lines.append(f"| {name} | {label} | " + " | ".join(cells) + f" | {p_rms} | {p_st} |")
     targets = ", ".join(f"{r.condition.name} {r.condition.target_settling_s * 1e3:.2f} ms" for r in results)
+    lengths = sorted({r.condition.window_length * r.condition.dt * 1e3 for r in results})
+    band = results[0].with_motor.band_rad if results else SETTLING_BAND_RAD
     lines.append("")
     lines.append(
         f"Twin (left) vs the paper's real galvano scanner (right). Target settling times: {targets}; "
-        "settling band ±13.2 µrad; RMS over the window M_st..M_ed (target + 2.00 ms)."
+        f"settling band ±{band * 1e6:.3g} µrad; RMS over the window M_st..M_ed "
+        f"(target + {' / '.join(f'{x:.2f}' for x in lengths)} ms)."
     )
     return "\n".join(lines) + "\n"
 
