@@ -10,6 +10,11 @@ from _truth import DT, MODEL, TRUE, U_MFF, WINDOW, C, lifted, simulate_loop_mp
 from ddff import DDFFInputError, DiscreteTF, RankDeficientError, SampleTimeError, UnstableLoopError
 from ddff.additive import PredictionAccuracyWarning, design_additive_ff, prediction_filter
 
+# The exactness bench's reference r = P~ u_mff rings at the model's lightly damped modes
+# to the end of the record (its u_mff is a smooth pulse, not a deadbeat design), which the
+# data checks rightly warn about; here that is the point of the bench, not a defect.
+pytestmark = pytest.mark.filterwarnings("ignore::ddff.errors.DataWarning")
+
 
 @pytest.fixture(scope="module")
 def run0():
@@ -150,7 +155,8 @@ def test_memory_is_what_the_algorithm_needs(basis):
     m = 200_000
     rng = np.random.default_rng(0)
     y = np.cumsum(rng.standard_normal(m)) * 1e-9
-    r = y + 1e-9 * rng.standard_normal(m)
+    y -= y[0]  # at rest at t = 0
+    r = y + 1e-9 * np.r_[0.0, rng.standard_normal(m - 1)]
     design_additive_ff(r[:1000], y[:1000], model=MODEL, controller=C, window=(10, 999))  # filter cached
     tracemalloc.start()
     d = design_additive_ff(r, y, model=MODEL, controller=C, window=(10, m - 1), basis=basis)
@@ -162,7 +168,8 @@ def test_memory_is_what_the_algorithm_needs(basis):
 
 class TestBadInput:
     def _ok(self):
-        return U_MFF.copy(), U_MFF.copy() * 0.5 + 1e-6
+        r = MODEL.full.filter(U_MFF)
+        return r, 0.98 * r
 
     def _call(self, r, y, **kw):
         args = dict(model=MODEL, controller=C, window=WINDOW)
@@ -207,9 +214,41 @@ class TestBadInput:
             self._call(r, y, controller=C * 20.0)
 
     def test_rank_deficient(self):
-        r, _ = self._ok()
-        with pytest.raises(RankDeficientError, match="rank deficient"):
-            self._call(r, np.zeros_like(r))
+        r, y = self._ok()
+        silent = [DiscreteTF([1.0], [1.0], DT), DiscreteTF([0.0], [1.0], DT)]  # a basis filter with no output
+        with pytest.raises(RankDeficientError, match="rank deficient: a basis function has zero response"):
+            self._call(r, y, basis=silent)
+
+    @pytest.mark.parametrize(
+        ("mutate", "match"),
+        [
+            (lambda r, y: (np.zeros_like(r), y), "r does not move"),
+            (lambda r, y: (r, np.zeros_like(y)), "y_mot does not follow r: .* 0 times"),
+            (lambda r, y: (r, -y), "the wrong sign"),
+            (lambda r, y: (r, 1e6 * y), "a different unit"),
+            (lambda r, y: (r[30:], y[30:]), "does not start at rest"),
+            (lambda r, y: (r + 1e-4, y + 1e-4), "does not start at rest"),
+        ],
+    )
+    def test_data_that_cannot_be_a_learning_run_is_refused(self, mutate, match):
+        """Issue 12, item 3: all-zero r, y_mot not following r, a record cut mid-move."""
+        r, y = mutate(*self._ok())
+        with pytest.raises(DDFFInputError, match=match):
+            self._call(r, y, window=(24, min(124, r.size - 1)))
+
+    def test_unusual_data_is_warned(self):
+        from ddff import CONDITIONS, DataWarning
+
+        ff = CONDITIONS["C1"].design_ff(MODEL, horizon=200)  # an exact, settled reference
+        measured = 0.99 * ff.r + 0.5e-6 * np.r_[0.0, np.random.default_rng(1).standard_normal(ff.r.size - 1)]
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", DataWarning)
+            self._call(ff.r, measured)  # the right way round: no warning
+        with pytest.warns(DataWarning, match="swapped"):
+            self._call(measured, ff.r)  # the measured position given as r, the reference as y_mot
+        with pytest.warns(DataWarning, match="still moves at the end"):
+            self._call(ff.r[:22], measured[:22], window=(8, 20))  # cut before r settles (at sample 24)
+
 
     def test_rho0_length_and_missing_delay_free(self):
         r, y = self._ok()

@@ -174,7 +174,7 @@ def test_simulated_run_with_fa_meets_the_prediction(work):
 
 @pytest.mark.parametrize("fmt", ["json", "csv", "c"])
 def test_export(work, fmt):
-    out = work / f"fa.{fmt if fmt != 'c' else 'h'}"
+    out = work / f"exported.{fmt if fmt != 'c' else 'h'}"  # not fa.json itself: export refuses to overwrite its input
     assert main(["export", str(work / "fa.json"), "--format", fmt, "--out", str(out)]) == 0
     text = out.read_text()
     taps = json.loads((work / "fa.json").read_text())["fir_taps"]

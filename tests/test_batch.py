@@ -22,6 +22,11 @@ from ddff.additive import PredictionAccuracyWarning, design_additive_ff
 from ddff.batch import BatchDesign, design_additive_ff_batch
 from ddff.feedback import default_feedback
 
+# The exactness bench's reference r = P~ u_mff rings at the model's lightly damped modes
+# to the end of the record (its u_mff is a smooth pulse, not a deadbeat design), which the
+# data checks rightly warn about; here that is the point of the bench, not a defect.
+pytestmark = pytest.mark.filterwarnings("ignore::ddff.errors.DataWarning")
+
 
 @pytest.fixture(scope="module")
 def runs():
@@ -130,7 +135,8 @@ def test_long_windows_are_blocked_like_the_single_run(monkeypatch):
     rng = np.random.default_rng(0)
     m = 700
     ys = np.cumsum(rng.standard_normal((2, m)), axis=1) * 1e-9
-    rs = ys + 1e-9 * rng.standard_normal((2, m))
+    ys -= ys[:, :1]  # at rest at t = 0
+    rs = ys + 1e-9 * np.hstack([np.zeros((2, 1)), rng.standard_normal((2, m - 1))])
     out = design_additive_ff_batch(rs, ys, model=MODEL, controller=C, window=(10, m - 1))
     for i in range(2):
         single = design_additive_ff(rs[i], ys[i], model=MODEL, controller=C, window=(10, m - 1))
@@ -218,11 +224,17 @@ class TestBadInput:
         with pytest.raises(DDFFInputError, match="model must be one system"):
             self._call(r, y, model=[MODEL])
 
-    def test_rank_deficient_run_is_named(self):
+    def test_bad_run_is_named(self):
         r, y = self._ok()
         y[1] = 0.0
-        with pytest.raises(RankDeficientError, match=r"run 1 \(of 3\): .*rank deficient"):
+        with pytest.raises(DDFFInputError, match=r"run 1 \(of 3\): y_mot does not follow r"):
             self._call(r, y)
+
+    def test_rank_deficient_run_is_named(self):
+        r, y = self._ok()
+        silent = [DiscreteTF([1.0], [1.0], DT), DiscreteTF([0.0], [1.0], DT)]
+        with pytest.raises(RankDeficientError, match=r"run 0 \(of 3\): .*rank deficient"):
+            self._call(r, y, basis=silent)
 
     def test_unstable_loop_of_one_run_is_named(self):
         r, y = self._ok()

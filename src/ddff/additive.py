@@ -57,6 +57,7 @@ from .basis import Basis, as_basis
 from .closedloop import loop_denominator
 from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
 from .paper import FIR_ORDER
+from .sanity import check_learning_runs
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
 
 __all__ = [
@@ -681,8 +682,7 @@ def design_additive_ff(
     >>> import numpy as np
     >>> import ddff
     >>> model = ddff.ModalPlant().discretize(20e-6)
-    >>> u = np.zeros(200); u[:12] = 5e-3; u[12:24] = -5e-3
-    >>> r = model.filter(u)
+    >>> r = ddff.CONDITIONS["C1"].design_ff(model).r      # the deadbeat reference of C1
     >>> d = ddff.design_additive_ff(r, 0.98 * r, model=model, controller=ddff.default_feedback(),
     ...                             window=(24, 124))
     >>> d.rho.shape, bool(abs(d.rho.sum()) < 1e-6 * abs(d.rho).max())      # F_a(1) = 0
@@ -766,10 +766,9 @@ def design_additive_ff_batch(
     Examples
     --------
     >>> import numpy as np
-    >>> from ddff import ModalPlant, default_feedback, design_additive_ff_batch
+    >>> from ddff import CONDITIONS, ModalPlant, default_feedback, design_additive_ff_batch
     >>> model = ModalPlant().discretize(20e-6)
-    >>> u = np.zeros(200); u[:12] = 5e-3; u[12:24] = -5e-3
-    >>> r = model.filter(u)
+    >>> r = CONDITIONS["C1"].design_ff(model).r      # the deadbeat reference of C1
     >>> y = np.vstack([0.99 * r, 0.98 * r, 1.01 * r])
     >>> out = design_additive_ff_batch(r, y, model=model, controller=default_feedback(), window=(24, 124))
     >>> out.rho.shape, out.design(1).rho.shape
@@ -810,6 +809,7 @@ def _design(
     """The one design path: prediction filter per group, blocked R factors, stacked solve."""
     n_runs = y.shape[0]
     m_st, m_ed = window
+    check_learning_runs(r_arr, y, window)
     y_s = np.empty((n_runs, m_ed + 1))
     for (delayed, ctrl), idx in groups:
         for p_row, sub in _split_by_rows(p0, idx):

@@ -20,6 +20,7 @@ Hierarchy::
     UserWarning
      └─ DDFFWarning
          ├─ PredictionAccuracyWarning  the record is too short for an exact prediction
+         ├─ DataWarning                a learning run looks unusual (swapped columns?)
          └─ IdentificationWarning      a fit found fewer modes than asked for
 """
 
@@ -37,6 +38,7 @@ __all__ = [
     "CLIError",
     "DDFFWarning",
     "PredictionAccuracyWarning",
+    "DataWarning",
     "IdentificationWarning",
 ]
 
@@ -83,6 +85,10 @@ class DDFFWarning(UserWarning):
 
 class PredictionAccuracyWarning(DDFFWarning):
     """The record after M_ed is too short for the anti-causal part of eq. (10)."""
+
+
+class DataWarning(DDFFWarning):
+    """A learning run looks unusual: ``r`` rougher than ``y_mot``, ``r`` moving at the end."""
 
 
 class IdentificationWarning(DDFFWarning):

@@ -1,0 +1,159 @@
+"""Is a learning run fit to design from? Checks on ``r`` and ``y_mot`` before the design.
+
+The prediction of eq. (10) is exact for a loop at rest at zero before t = 0, with ``r``
+the reference the loop followed and ``y_mot`` the motor position it measured. A file
+with the wrong columns, units or extent gives a design that looks fine and is wrong, so
+:func:`check_learning_runs` refuses what cannot be right and warns about what is merely
+unusual (``docs/checks.md`` lists every check and what ddff cannot detect):
+
+========================================  ======  ==========================================
+finding                                   action  why
+========================================  ======  ==========================================
+``r`` does not move (all samples equal)   error   nothing to design: the cost is the
+                                                  measured error itself
+not at rest at t = 0 (``|r(0)|`` or       error   the prediction assumes zero initial state;
+``|y_mot(0)|`` above 1 % of the stroke)           a record cut mid-move, or an offset that
+                                                  was not subtracted, makes it wrong
+``y_mot`` does not follow ``r`` (settled  error   wrong sign, a different unit (urad vs
+level of ``y_mot`` / final ``r`` outside          rad), or the wrong column: the loop tracks
+0.5..2, or negative)                              its reference to a few per cent
+``r`` rougher than ``y_mot`` (10x the     warning ``r`` and ``y_mot`` swapped? A reference
+median second difference)                         is a model output, a measurement carries
+                                                  noise; but a user may have a noisy
+                                                  reference on purpose
+``r`` still moving at the end of the      warning the move was not recorded to its end; a
+record                                            user tracking a continuous trajectory may
+                                                  want exactly that
+========================================  ======  ==========================================
+
+The thresholds are module constants, documented below.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .errors import DataWarning, DDFFInputError
+
+__all__ = [
+    "check_learning_runs",
+    "REST_TOL",
+    "FOLLOW_RANGE",
+    "ROUGHNESS_RATIO",
+    "END_MOTION_TOL",
+]
+
+#: ``|r(0)|`` and ``|y_mot(0)|`` above this fraction of ``max |r|``: not at rest at t = 0.
+REST_TOL = 0.01
+#: Accepted range of (settled level of ``y_mot``) / (final ``r``) over the window end.
+FOLLOW_RANGE = (0.5, 2.0)
+#: ``r`` this many times rougher (median |second difference|) than ``y_mot``: swapped?
+ROUGHNESS_RATIO = 10.0
+#: ``r`` changing by more than this fraction of ``max |r|`` over the last samples: still moving.
+END_MOTION_TOL = 1e-3
+
+
+def _runs_word(rows: np.ndarray, n_runs: int) -> str:
+    if n_runs == 1:
+        return ""
+    shown = ", ".join(str(int(i)) for i in rows[:5])
+    more = f" (and {rows.size - 5} more)" if rows.size > 5 else ""
+    return f"run{'s' if rows.size > 1 else ''} {shown}{more} (of {n_runs}): "
+
+
+def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int]) -> None:
+    """Refuse learning runs the design cannot use; warn about unusual ones.
+
+    Parameters
+    ----------
+    r, y_mot : ndarray, shape (runs, M)
+        References and measured motor positions, rad, one run per row (finite; checked
+        by the caller).
+    window : (int, int)
+        ``(M_st, M_ed)`` of the design (valid for ``M`` samples).
+
+    Raises
+    ------
+    DDFFInputError
+        ``r`` does not move, the record does not start at rest, or ``y_mot`` does not
+        follow ``r``; the message names the runs (for more than one) and the numbers.
+
+    Warns
+    -----
+    DataWarning
+        ``r`` looks rougher than ``y_mot`` (swapped columns?), or ``r`` still moves at the
+        end of the record.
+    """
+    n_runs, m = y_mot.shape
+    m_st, m_ed = window
+    peak = np.max(np.abs(r), axis=1)
+    span = np.max(r, axis=1) - np.min(r, axis=1)
+    still = np.flatnonzero(~(span > 0.0))
+    if still.size:
+        i = int(still[0])
+        raise DDFFInputError(
+            f"{_runs_word(still, n_runs)}r does not move (every sample is {float(r[i, 0])!r}): there is nothing "
+            "to design; is the column r the position reference of the move?"
+        )
+    start = np.maximum(np.abs(r[:, 0]), np.abs(y_mot[:, 0]))
+    moving = np.flatnonzero(start > REST_TOL * peak)
+    if moving.size:
+        i = int(moving[0])
+        raise DDFFInputError(
+            f"{_runs_word(moving, n_runs)}the record does not start at rest at 0: r(0) = {r[i, 0]:.4g} rad, "
+            f"y_mot(0) = {y_mot[i, 0]:.4g} rad against a stroke of {peak[i]:.4g} rad; the prediction assumes "
+            "the loop at rest at 0 before t = 0: start the record before the move and subtract the starting "
+            "position from r and y_mot"
+        )
+    # settled level of y_mot against the final r, at the end of the window
+    tail = slice(max(m_st, m_ed - max(2, (m_ed - m_st) // 10)), m_ed + 1)
+    r_end = r[:, m_ed]
+    level = np.mean(y_mot[:, tail], axis=1)
+    usable = np.abs(r_end) > 0.1 * peak  # a move that returns to 0 is judged by its gain instead
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gain_ls = np.einsum("ij,ij->i", r[:, : m_ed + 1], y_mot[:, : m_ed + 1]) / np.einsum(
+            "ij,ij->i", r[:, : m_ed + 1], r[:, : m_ed + 1]
+        )
+        ratio = np.where(usable, level / np.where(usable, r_end, 1.0), gain_ls)
+    lo, hi = FOLLOW_RANGE
+    bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
+    if bad.size:
+        i = int(bad[0])
+        hint = (
+            "the wrong sign"
+            if ratio[i] < 0
+            else "a different unit (the design wants rad)"
+            if abs(ratio[i]) > 10 or abs(ratio[i]) < 0.1
+            else "the wrong column, or a loop that does not track"
+        )
+        raise DDFFInputError(
+            f"{_runs_word(bad, n_runs)}y_mot does not follow r: its settled level is {ratio[i]:.4g} times the final "
+            f"r (expected {lo:g}..{hi:g}); {hint}?"
+        )
+    if m >= 4:
+        # median |second difference|: zero for a reference that is exactly settled most of
+        # the time, the noise level for a measurement
+        rough_r = np.median(np.abs(np.diff(r, 2, axis=1)), axis=1)
+        rough_y = np.median(np.abs(np.diff(y_mot, 2, axis=1)), axis=1)
+        swapped = np.flatnonzero(rough_r > ROUGHNESS_RATIO * rough_y)
+        if swapped.size:
+            warnings.warn(
+                f"{_runs_word(swapped, n_runs)}r is {rough_r[swapped[0]] / max(rough_y[swapped[0]], 1e-300):.3g} "
+                "times rougher than y_mot (median |second difference|): are the columns r and y_mot swapped? "
+                "A reference is a model output, a measurement carries noise",
+                DataWarning,
+                stacklevel=4,
+            )
+    k = max(2, min(20, (m - 1 - m_ed) // 2)) if m - 1 > m_ed else 2
+    drift = np.abs(r[:, -1] - r[:, -k])
+    moving_end = np.flatnonzero(drift > END_MOTION_TOL * peak)
+    if moving_end.size:
+        i = int(moving_end[0])
+        warnings.warn(
+            f"{_runs_word(moving_end, n_runs)}r still moves at the end of the record (by {drift[i]:.3g} rad over "
+            f"its last {k} samples): was the move recorded to its end?",
+            DataWarning,
+            stacklevel=4,
+        )
