@@ -154,10 +154,11 @@ def solve_from_r(r: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.where(sv[..., -1] > 0.0, sv[..., 0] / sv[..., -1], np.inf)
     cond = np.where(zero_column, np.inf, cond)
-    theta = back_substitute(t, qtb) / scale
-    rho = theta @ hp[:, :k].T
-    if k < n:  # remove the last rounding from the constraint, eq. (14)
-        rho = rho - (rho @ g)[..., None] * g / (g @ g)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # rank-deficient rows: nan, flagged
+        theta = back_substitute(t, qtb) / scale
+        rho = theta @ hp[:, :k].T
+        if k < n:  # remove the last rounding from the constraint, eq. (14)
+            rho = rho - (rho @ g)[..., None] * g / (g @ g)
     return rho, cond, zero_column, r[..., :n, :n]
 
 

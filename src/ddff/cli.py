@@ -7,12 +7,14 @@ every file format lives in the library (:func:`ddff.report.reproduce` here).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
 from collections.abc import Sequence
+from typing import NoReturn
 
-from ._cliutil import CLIError, output_dir
+from ._cliutil import CLIError, output_dir, written
 from ._version import __version__
 from .errors import DDFFInputError
 
@@ -28,23 +30,30 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .experiment import ExperimentSettings
     from .report import reproduce
 
+    if args.order < 1:
+        raise CLIError(f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = 7), got {args.order}")
     out = output_dir(args.out)
     t0 = time.perf_counter()
 
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    if args.order < 1:
-        raise CLIError(f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = 7), got {args.order}")
     settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
-    done = reproduce(out, settings, identified=args.identified, progress=say)
+    done = written(lambda: reproduce(out, settings, identified=args.identified, progress=say), out)
     print(done.table)
     say(f"done: {done.files['report']}")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors as one line (``ddff CMD: error: ...``), exit code 2."""
+
+    def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ddff", description="Data-driven additive feedforward tuning.")
+    p = _Parser(prog="ddff", description="Data-driven additive feedforward tuning.")
     p.add_argument("--version", action="version", version=f"ddff {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="run the paper's experiment on the digital twin")
@@ -71,8 +80,23 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ddff`` console script."""
+    """Entry point of the ``ddff`` console script.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after ``ddff`` (default: the command line).
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input (one line on stderr naming the flag, file or key),
+        3 for an internal error (a bug: one line; ``DDFF_DEBUG=1`` shows the traceback),
+        130 when interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
+    args.argv = argv
 
     def one_line(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
         print(f"ddff {args.command}: warning: {message}", file=sys.stderr)
@@ -83,8 +107,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             return int(args.func(args))
         except (CLIError, DDFFInputError) as exc:
-            print(f"ddff {args.command}: error: {exc}", file=sys.stderr)
+            print(f"ddff {args.command}: error: {_one_line(exc)}", file=sys.stderr)
             return 2
+        except OSError as exc:  # disk full, permissions changed under us ...
+            where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+            print(f"ddff {args.command}: error:{where} {exc.strerror or exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"ddff {args.command}: interrupted (no output file was left half-written)", file=sys.stderr)
+            return 130
+        except Exception as exc:  # a bug in ddff: still one line, the traceback on request
+            if os.environ.get("DDFF_DEBUG"):
+                raise
+            print(
+                f"ddff {args.command}: internal error (a bug, please report it with DDFF_DEBUG=1 output): "
+                f"{type(exc).__name__}: {_one_line(exc)}",
+                file=sys.stderr,
+            )
+            return 3
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (a path with a newline must not split it)."""
+    return " ".join(str(exc).split("\n"))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,14 +7,23 @@ import datetime as _dt
 import hashlib
 import math
 import shlex
-import sys
 from pathlib import Path
 from typing import Any
 
-from ._cliutil import CLIError, flag_names, from_flag, output_file
+from ._cliutil import (
+    CLIError,
+    distinct_files,
+    flag_names,
+    from_flag,
+    input_file,
+    output_file,
+    unstable_feedback,
+    written,
+)
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
+from .errors import UnstableLoopError
 from .metrics import SETTLING_BAND_RAD
 
 __all__ = ["add_parser", "twin_from_config"]
@@ -28,21 +37,12 @@ def twin_from_config(cfg: AxisConfig) -> tuple[Any, int]:
     return cfg.twin(), cfg.twin_seed
 
 
-def _save(write: Any, path: Path, *, flag: str = "--out") -> None:
-    """Run a library writer; an OS error becomes one line naming the flag."""
-    try:
-        write()
-    except OSError as exc:
-        raise CLIError(f"{flag} {path}: cannot write ({exc.strerror})") from exc
-
-
 # ----------------------------------------------------------------------------- init
 def _init(args: argparse.Namespace) -> int:
-    out = Path(args.path)
+    out = output_file(args.path, flag="PATH")
     if out.exists() and not args.force:
-        raise CLIError(f"{out}: exists; use --force to overwrite")
-    output_file(str(out), flag="PATH")
-    _save(lambda: write_atomic(out, TEMPLATE), out, flag="PATH")
+        raise CLIError(f"PATH {out}: exists; use --force to overwrite")
+    written(lambda: write_atomic(out, TEMPLATE), out, flag="PATH")
     print(f"wrote {out}: the paper's galvano axis (Table II), conditions C1-C3; edit and use with --config")
     return 0
 
@@ -53,11 +53,15 @@ def _simulate(args: argparse.Namespace) -> int:
     from .fafile import load_fa
     from .loop import simulate_loop
 
-    cfg = from_flag("--config", load_config, args.config)
+    input_file(args.config, flag="--config")
+    if args.fa:
+        input_file(args.fa, flag="--fa")
     out = output_file(args.out)
-    cond = cfg.condition(args.condition)
+    distinct_files([("--out", out)], [("--config", args.config), ("--fa", args.fa)])
     if args.tail < 0:
         raise CLIError(f"--tail must be an integer >= 0 (samples simulated after M_ed), got {args.tail}")
+    cfg = from_flag("--config", load_config, args.config)
+    cond = cfg.condition(args.condition)
     model = cfg.model()
     ff = cond.design_ff(model, horizon=cond.window[1] + 1 + args.tail)
     fa = None
@@ -70,7 +74,10 @@ def _simulate(args: argparse.Namespace) -> int:
         label = f"with F_a from {args.fa}"
     twin = cfg.twin()
     seed = args.seed if args.seed is not None else cfg.twin_seed
-    run = simulate_loop(twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=seed)
+    try:
+        run = simulate_loop(twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=seed)
+    except UnstableLoopError as exc:
+        raise unstable_feedback(exc, args.config) from exc
     signals = {
         "r": ff.r,
         "r_prime": ff.r_prime,
@@ -83,7 +90,7 @@ def _simulate(args: argparse.Namespace) -> int:
         f"ddff {__version__} simulate: twin, condition {cond.name} (stroke {cond.stroke_rad} rad, "
         f"target {cond.settling_samples} samples), {label}, seed {seed}\nconfig: {args.config}"
     )
-    _save(lambda: save_run(out, signals, dt=cfg.dt, comment=comment), out)
+    written(lambda: save_run(out, signals, dt=cfg.dt, comment=comment), out)
     print(f"wrote {out}: {run.y_mot.size} samples, {label}")
     print(f"  motor: {cond.evaluate(run.y_mot).summary()}")
     print(f"  mirror: {cond.evaluate(run.y_mir).summary()}")
@@ -111,9 +118,13 @@ def _design(args: argparse.Namespace) -> int:
     from .data import load_run
     from .fafile import load_fa, save_fa
 
-    cfg = from_flag("--config", load_config, args.config)
+    input_file(args.config, flag="--config")
+    input_file(args.data, flag="--data")
+    if args.rho0:
+        input_file(args.rho0, flag="--rho0")
     out = output_file(args.out)
-    run = from_flag("--data", load_run, args.data, dt=cfg.dt)
+    distinct_files([("--out", out)], [("--config", args.config), ("--data", args.data), ("--rho0", args.rho0)])
+    cfg = from_flag("--config", load_config, args.config)
     window, cond = _parse_window(args.window, cfg, args.condition)
     order = args.order if args.order is not None else cfg.order
     if order < 1:
@@ -127,7 +138,12 @@ def _design(args: argparse.Namespace) -> int:
                 f"--rho0 {args.rho0}: designed with basis {fa0.doc['basis']!r}, N = {fa0.doc['order']}; "
                 f"this design uses basis {basis!r}, N = {order}"
             )
+        if not math.isclose(fa0.dt, cfg.dt, rel_tol=1e-9):
+            raise CLIError(
+                f"--rho0 {args.rho0}: designed for sample time {fa0.dt} s; the config's axis.dt_s is {cfg.dt} s"
+            )
         rho0 = fa0.rho
+    run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     model = cfg.model()
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         d = design_additive_ff(
@@ -143,9 +159,9 @@ def _design(args: argparse.Namespace) -> int:
         "data_sha256": hashlib.sha256(Path(args.data).read_bytes()).hexdigest(),
         "config": str(args.config),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "command": "ddff " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "ddff design",
+        "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
     }
-    _save(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, provenance=provenance), out)
+    written(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, provenance=provenance), out)
     doc = load_fa(out).doc
     st = doc["predicted_settling_s"]
     peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else "n/a (no r_prime or u_mff column)"
@@ -189,10 +205,12 @@ def _urad(value_rad: float) -> str:
 def _export(args: argparse.Namespace) -> int:
     from .fafile import fa_to_c_header, fa_to_csv, fa_to_json, load_fa
 
-    fa_file = from_flag("FA", load_fa, args.fa)
+    input_file(args.fa, flag="FA")
     out = output_file(args.out)
+    distinct_files([("--out", out)], [("FA", args.fa)])
+    fa_file = from_flag("FA", load_fa, args.fa)
     text = {"json": fa_to_json, "csv": fa_to_csv, "c": fa_to_c_header}[args.format](fa_file)
-    _save(lambda: write_atomic(out, text), out)
+    written(lambda: write_atomic(out, text), out)
     print(f"wrote {out} ({args.format}, {len(fa_file.fir_taps)} taps, Ts = {fa_file.dt} s)")
     return 0
 

@@ -22,8 +22,19 @@ from typing import Any
 
 import numpy as np
 
-from ._cliutil import CLIError, flag_names, from_flag, output_dir, output_file
+from ._cliutil import (
+    CLIError,
+    distinct_files,
+    flag_names,
+    from_flag,
+    input_file,
+    output_dir,
+    output_file,
+    unstable_feedback,
+    written,
+)
 from ._io import write_atomic
+from .errors import UnstableLoopError
 
 try:
     import tomllib
@@ -33,11 +44,15 @@ except ImportError:  # pragma: no cover - Python 3.10
 __all__ = ["add_parser"]
 
 
-def _write(path: Path, text: str) -> None:
-    try:
-        write_atomic(path, text)
-    except OSError as exc:
-        raise CLIError(f"--out {path}: cannot write ({exc.strerror})") from exc
+def _plot_file(path: Path) -> Path:
+    """--plot: a format matplotlib writes (by the file's extension; none: PNG)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    ext = path.suffix[1:].lower()
+    if ext and ext not in formats:
+        raise CLIError(f"--plot {path}: unknown image format {ext!r}; use one of {', '.join(sorted(formats))}")
+    return path
 
 
 # ----------------------------------------------------------------------------- identify
@@ -63,9 +78,13 @@ def _identify(args: argparse.Namespace) -> int:
     from .identify import fit_modal
     from .plots import plot_identification
 
-    cfg = from_flag("--config", load_config, args.config)
+    input_file(args.config, flag="--config")
+    input_file(args.frf, flag="--frf")
     out = output_file(args.out)
-    plot = output_file(args.plot, flag="--plot") if args.plot else out.with_name(out.stem + "_fit.png")
+    plot = output_file(args.plot or out.with_name(out.stem + "_fit.png"), flag="--plot")
+    distinct_files([("--out", out), ("--plot", plot)], [("--config", args.config), ("--frf", args.frf)])
+    _plot_file(plot)
+    cfg = from_flag("--config", load_config, args.config)
     frf = from_flag("--frf", read_frf, args.frf)
     if args.zoh == "yes" and frf.dt_s is None:
         frf = dataclasses.replace(frf, dt_s=cfg.dt)  # measured through the DSP at the axis' rate
@@ -88,8 +107,9 @@ def _identify(args: argparse.Namespace) -> int:
         f"dead time: {res.dead_time_source}; weighted RMS misfit {res.rms_error:.3g}\n"
         f"everything but [plant] is copied from {args.config}"
     )
-    _write(out, config_to_toml(dataclasses.replace(cfg, plant=res.plant), header=header))
-    plot_identification(res, plot, full=frf)
+    text = config_to_toml(dataclasses.replace(cfg, plant=res.plant), header=header)
+    written(lambda: write_atomic(out, text), out)
+    written(lambda: plot_identification(res, plot, full=frf), plot, flag="--plot")
     print(res.summary())
     print(f"wrote {out} and {plot}")
     return 0
@@ -97,11 +117,17 @@ def _identify(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- measure
 def _measure(args: argparse.Namespace) -> int:
+    from .config import TEMPLATE, load_config, parse_config
     from .frf import measure_frf, multisine, write_frf
 
-    out = output_dir(args.out)
-    from .config import TEMPLATE, load_config, parse_config
-
+    if args.config:
+        input_file(args.config, flag="--config")
+    out = output_dir(args.out, create=False)  # created once measured: a refused run leaves nothing
+    names = {"motor": out / "frf_mot.csv", "mirror": out / "frf_mir.csv"}
+    if out.is_dir():
+        for path in names.values():
+            output_file(path)
+    distinct_files([("--out", path) for path in names.values()], [("--config", args.config)])
     if args.config:
         cfg = from_flag("--config", load_config, args.config)
     else:
@@ -119,12 +145,16 @@ def _measure(args: argparse.Namespace) -> int:
         ms = multisine(
             dt, resolution_hz=args.resolution_hz, f_min_hz=args.f_min_hz, f_max_hz=args.f_max_hz, rms_v=args.rms_v
         )
-        m = measure_frf(twin, controller, excitation=ms, n_periods=args.periods, rng=seed)
+        try:
+            m = measure_frf(twin, controller, excitation=ms, n_periods=args.periods, rng=seed)
+        except UnstableLoopError as exc:
+            raise unstable_feedback(exc, args.config) from exc
+    output_dir(args.out)
     files = []
-    for frf, name in ((m.motor, "frf_mot.csv"), (m.mirror, "frf_mir.csv")):
+    for frf, path in ((m.motor, names["motor"]), (m.mirror, names["mirror"])):
         if frf is None:
             continue
-        files.append(write_frf(out / name, frf))
+        files.append(written(lambda frf=frf, path=path: write_frf(path, frf), path))
         c = frf.coherence
         print(
             f"{frf.input_name} -> {frf.output_name}: {frf.freq_hz.size} lines {frf.band_hz[0]:g}-"

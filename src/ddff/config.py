@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import paper
 from ._checks import as_path
+from .data import read_input_file
 from .errors import ConfigError, DDFFInputError
 
 try:
@@ -22,7 +23,7 @@ try:
 except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 from .feedback import PID, FeedbackDesign, Notch
-from .plant import ModalPlant, Mode
+from .plant import ModalPlant, Mode, dead_time_tf
 from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
 
@@ -215,15 +216,28 @@ class AxisConfig:
 
 # ----------------------------------------------------------------------------- parsing
 _NUM = (int, float)
+#: Largest integer accepted where an integer is expected (as ddff._checks.integer).
+_INT_MAX = 2**53
+#: Largest Thiran / Padé order accepted (higher orders are numerically meaningless).
+_MAX_APPROX_ORDER = 64
 
 
 class _Table:
-    """A TOML table being read: every key must be used exactly as declared."""
+    """A TOML table being read: every key must be used exactly as declared.
 
-    def __init__(self, data: Any, path: str) -> None:
+    Every error is a :class:`ConfigError` starting with ``source`` (the file) and the
+    key's path (``plant.modes[1].damping``).
+    """
+
+    def __init__(self, data: Any, path: str, source: str = "<string>") -> None:
+        self.source = source
         if not isinstance(data, dict):
-            raise ConfigError(f"{path or 'file'} must be a table, got {type(data).__name__}")
+            raise self.error(f"{path or 'the document'}: must be a table, got {type(data).__name__}")
         self.data, self.path, self.used = data, path, set()
+
+    def error(self, message: str) -> ConfigError:
+        """A ConfigError naming the file: ``"<source>: <message>"``."""
+        return ConfigError(f"{self.source}: {message}")
 
     def _key(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
@@ -232,61 +246,94 @@ class _Table:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ConfigError(f"{self._key(key)}: missing required value")
+                raise self.error(f"{self._key(key)}: missing required value")
             return default
         v = self.data[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
         ok = isinstance(v, kind) and not (isinstance(v, bool) and kind in (_NUM, int, float))
         if not ok:
-            want = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-            raise ConfigError(f"{self._key(key)}: expected {want}, got {type(v).__name__} {v!r}")
+            want = " or ".join(k.__name__ for k in kinds)
+            raise self.error(f"{self._key(key)}: expected {want}, got {type(v).__name__} {_short(v)}")
         if isinstance(v, float) and not math.isfinite(v):
-            raise ConfigError(f"{self._key(key)}: must be finite, got {v!r}")
+            raise self.error(f"{self._key(key)}: must be finite, got {v!r}")
+        if isinstance(v, int) and not isinstance(v, bool):
+            if float in kinds:
+                try:
+                    float(v)
+                except OverflowError:
+                    raise self.error(
+                        f"{self._key(key)}: expected a number within the double range (|x| < 1.8e308), "
+                        f"got an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
+                    ) from None
+            elif abs(v) > _INT_MAX:
+                raise self.error(f"{self._key(key)}: expected an integer of reasonable size (|n| <= 2**53), got {v}")
         if check is not None:
             try:
                 check(v)
             except DDFFInputError as exc:
-                raise ConfigError(f"{self._key(key)}: {exc}") from exc
+                raise self.error(f"{self._key(key)}: {exc}") from exc
+        return v
+
+    def number(self, key: str, default: Any = ..., *, minimum: float | None = None, positive: bool = False) -> float:
+        """The number at ``key`` as a float (TOML integers accepted), optionally range-checked."""
+        v = float(self.get(key, _NUM, default))
+        if (positive and not v > 0) or (minimum is not None and v < minimum):
+            want = "> 0" if positive else f">= {minimum:g}"
+            raise self.error(f"{self._key(key)}: must be {want}, got {v!r}")
         return v
 
     def table(self, key: str, default: Any = ...) -> _Table:
         self.used.add(key)
         if key not in self.data:
             if default is ...:
-                raise ConfigError(f"{self._key(key)}: missing required table")
-            return _Table(default, self._key(key))
-        return _Table(self.data[key], self._key(key))
+                raise self.error(f"{self._key(key)}: missing required table")
+            return _Table(default, self._key(key), self.source)
+        return _Table(self.data[key], self._key(key), self.source)
 
     def tables(self, key: str) -> list[_Table]:
         self.used.add(key)
         items = self.data.get(key, [])
         if not isinstance(items, list):
-            raise ConfigError(f"{self._key(key)}: expected an array of tables ([[{self._key(key)}]])")
-        return [_Table(t, f"{self._key(key)}[{i}]") for i, t in enumerate(items)]
+            raise self.error(f"{self._key(key)}: expected an array of tables ([[{self._key(key)}]])")
+        return [_Table(t, f"{self._key(key)}[{i}]", self.source) for i, t in enumerate(items)]
 
     def done(self) -> None:
         extra = sorted(set(self.data) - self.used)
         if extra:
-            raise ConfigError(
+            raise self.error(
                 f"{self._key(extra[0])}: unknown key (known here: {', '.join(sorted(self.used)) or 'none'})"
             )
 
 
-def _build(ctor: Any, where: str, **kwargs: Any) -> Any:
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _build(ctor: Any, where: str, source: str, **kwargs: Any) -> Any:
     try:
         return ctor(**kwargs)
     except DDFFInputError as exc:
-        raise ConfigError(f"{where}: {exc}") from exc
+        raise ConfigError(f"{source}: {where}: {exc}") from exc
 
 
 def _prewarp(v: Any) -> Any:
     return None if v == "none" else v
 
 
+def _below_nyquist(freq_hz: float, dt: float) -> bool:
+    """The test of :func:`ddff.systems.tustin_constant`: can Tustin be prewarped at ``freq_hz``."""
+    return 2.0 * math.pi * freq_hz * dt / 2.0 < math.pi / 2.0
+
+
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     """Build an :class:`AxisConfig` from a parsed TOML document.
 
     The document is read strictly, as :func:`load_config` describes; the layout is
-    that of :data:`TEMPLATE`.
+    that of :data:`TEMPLATE`. Besides types and ranges, what the model and the
+    controller need of the sample time is checked here, naming the key: a mode (with
+    ``prewarp = "modes"``), a notch or a prewarp frequency at or above Nyquist, and
+    Thiran orders the dead time cannot carry.
 
     Parameters
     ----------
@@ -305,35 +352,39 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     Raises
     ------
     ConfigError
-        Unknown key, wrong type, missing or invalid value (naming the key).
+        Unknown key, wrong type, missing or invalid value: one line naming ``source``
+        and the key.
     """
-    top = _Table(data, "")
+    source = str(source)
+    top = _Table(data, "", source)
     axis = top.table("axis")
     name = axis.get("name", str, "axis")
-    dt = float(axis.get("dt_s", _NUM))
-    if dt <= 0:
-        raise ConfigError(f"axis.dt_s: must be > 0, got {dt}")
+    dt = axis.number("dt_s", positive=True)
     axis.done()
+    nyquist = f"the Nyquist frequency {0.5 / dt:.6g} Hz of axis.dt_s = {dt!r} s"
 
     pl = top.table("plant")
     modes = []
-    for t in pl.tables("modes"):
+    mode_tables = pl.tables("modes")
+    for t in mode_tables:
         modes.append(
             _build(
                 Mode,
                 t.path,
-                freq_hz=float(t.get("freq_hz", _NUM)),
-                damping=float(t.get("damping", _NUM)),
-                coefficient=float(t.get("coefficient", _NUM)),
+                source,
+                freq_hz=t.number("freq_hz"),
+                damping=t.number("damping"),
+                coefficient=t.number("coefficient"),
             )
         )
         t.done()
     plant = _build(
         ModalPlant,
         "plant",
-        ksa_nm_per_v=float(pl.get("ksa_nm_per_v", _NUM)),
-        inertia_kgm2=float(pl.get("inertia_kgm2", _NUM)),
-        dead_time_s=float(pl.get("dead_time_s", _NUM)),
+        source,
+        ksa_nm_per_v=pl.number("ksa_nm_per_v"),
+        inertia_kgm2=pl.number("inertia_kgm2"),
+        dead_time_s=pl.number("dead_time_s"),
         modes=tuple(modes),
     )
     dis = pl.table("discretization", {})
@@ -344,14 +395,36 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         "pade_order": dis.get("pade_order", int, 2),
     }
     if isinstance(disc["prewarp"], str) and disc["prewarp"] != "modes":
-        raise ConfigError(
+        raise dis.error(
             f"plant.discretization.prewarp: expected 'modes', 'none' or a number, got {disc['prewarp']!r}"
         )
     if disc["dead_time"] not in ("integer+thiran", "thiran", "pade", "integer"):
-        raise ConfigError(
+        raise dis.error(
             "plant.discretization.dead_time: expected 'integer+thiran', 'thiran', 'pade' or 'integer', "
             f"got {disc['dead_time']!r}"
         )
+    for key in ("thiran_order", "pade_order"):
+        if not 1 <= disc[key] <= _MAX_APPROX_ORDER:
+            raise dis.error(f"plant.discretization.{key}: expected an integer 1..{_MAX_APPROX_ORDER}, got {disc[key]}")
+    pw = disc["prewarp"]
+    if pw == "modes":
+        for t, m in zip(mode_tables, modes, strict=True):
+            if not _below_nyquist(m.freq_hz, dt):
+                raise t.error(
+                    f"{t.path}.freq_hz: {m.freq_hz!r} Hz is not below {nyquist}; with "
+                    'plant.discretization.prewarp = "modes" each mode is prewarped at its own frequency '
+                    '(set prewarp = "none" or a frequency, or drop the mode)'
+                )
+    elif pw is not None:
+        if not pw > 0:
+            raise dis.error(f"plant.discretization.prewarp: must be > 0 Hz, got {pw!r}")
+        if not _below_nyquist(float(pw), dt):
+            raise dis.error(f"plant.discretization.prewarp: {pw!r} Hz is not below {nyquist}")
+    if disc["dead_time"] != "pade":  # (Padé has no such limit; it would import python-control)
+        try:
+            dead_time_tf(plant.dead_time_s, dt, method=disc["dead_time"], thiran_order=disc["thiran_order"])
+        except DDFFInputError as exc:
+            raise dis.error(f"plant.discretization.thiran_order: {exc}") from exc
     dis.done()
     pl.done()
 
@@ -360,31 +433,38 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     pid = _build(
         PID,
         "feedback.pid",
-        **{
-            k: float(pid_t.get(k, _NUM))
-            for k in ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")
-        },
+        source,
+        **{k: pid_t.number(k) for k in ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")},
     )
     pid_t.done()
     notches = []
     for t in fb.tables("notches"):
-        notches.append(
-            _build(Notch, t.path, **{k: float(t.get(k, _NUM)) for k in ("freq_hz", "depth_db", "width_hz")})
-        )
+        notch = _build(Notch, t.path, source, **{k: t.number(k) for k in ("freq_hz", "depth_db", "width_hz")})
+        if not _below_nyquist(notch.freq_hz, dt):
+            raise t.error(
+                f"{t.path}.freq_hz: {notch.freq_hz!r} Hz is not below {nyquist}; a notch is prewarped at its centre"
+            )
+        notches.append(notch)
         t.done()
     pw = _prewarp(fb.get("prewarp_hz", (str, *_NUM), 1000.0))
     if isinstance(pw, str):
-        raise ConfigError(f"feedback.prewarp_hz: expected a number or 'none', got {pw!r}")
-    feedback = FeedbackDesign(pid, tuple(notches), None if pw is None else float(pw))
+        raise fb.error(f"feedback.prewarp_hz: expected a number or 'none', got {pw!r}")
+    if pw is not None:
+        if not pw > 0:
+            raise fb.error(f"feedback.prewarp_hz: must be > 0 Hz (or 'none'), got {pw!r}")
+        if not _below_nyquist(float(pw), dt):
+            raise fb.error(f"feedback.prewarp_hz: {pw!r} Hz is not below {nyquist}")
+    prewarp_hz = None if pw is None else float(pw)
+    feedback = _build(FeedbackDesign, "feedback", source, pid=pid, notches=tuple(notches), prewarp_hz=prewarp_hz)
     fb.done()
 
     de = top.table("design", {})
     order = de.get("order", int, 7)
     if order < 0:
-        raise ConfigError(f"design.order: must be >= 0, got {order}")
+        raise de.error(f"design.order: must be >= 0, got {order}")
     basis = de.get("basis", str, "fir")
     if basis not in ("fir", "difference"):
-        raise ConfigError(f"design.basis: expected 'fir' or 'difference', got {basis!r}")
+        raise de.error(f"design.basis: expected 'fir' or 'difference', got {basis!r}")
     de.done()
 
     conds_t = top.table("conditions", {})
@@ -394,8 +474,9 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         conditions[cname] = _build(
             Condition,
             t.path,
+            source,
             name=cname,
-            stroke_rad=float(t.get("stroke_rad", _NUM)),
+            stroke_rad=t.number("stroke_rad"),
             settling_samples=t.get("settling_samples", int),
             window_length=t.get("window_length", int, 100),
             dt=dt,
@@ -414,6 +495,8 @@ def _twin_overrides(t: _Table) -> dict[str, Any]:
 
     allowed = {f.name: f for f in fields(TwinParams)}
     out: dict[str, Any] = {"seed": t.get("seed", int, 0)}
+    if out["seed"] < 0:
+        raise t.error(f"twin.seed: must be an integer >= 0, got {out['seed']}")
     for key in list(t.data):
         if key == "seed":
             continue
@@ -430,7 +513,8 @@ def load_config(path: str | Path) -> AxisConfig:
     Parameters
     ----------
     path : str or os.PathLike
-        The TOML file (UTF-8), laid out as :data:`TEMPLATE`.
+        The TOML file (UTF-8; a leading byte-order mark is dropped), laid out as
+        :data:`TEMPLATE`.
 
     Returns
     -------
@@ -440,19 +524,20 @@ def load_config(path: str | Path) -> AxisConfig:
     Raises
     ------
     ConfigError
-        Missing file, TOML syntax error, unknown key, wrong type or missing value.
+        Missing file, a directory, not UTF-8 text, TOML syntax error, unknown key,
+        wrong type, missing or invalid value (see :func:`parse_config`).
     """
     p = as_path("path", path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise ConfigError(f"config file {path}: not found") from exc
-    except OSError as exc:
-        raise ConfigError(f"config file {path}: cannot read ({exc.strerror})") from exc
+    label = f"config file {path}"
+    text = read_input_file(p, label, ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config file {path}: not valid TOML ({exc})") from exc
+        raise ConfigError(f"{label}: not valid TOML ({' '.join(str(exc).split())})") from exc
+    except RecursionError as exc:
+        raise ConfigError(f"{label}: not a config file (TOML nested too deeply)") from exc
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise ConfigError(f"{label}: not valid TOML ({exc})") from exc
     return parse_config(data, str(p))
 
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import as_array, as_path, as_signal, integer, positive_float
+from .data import read_input_file
 from .errors import DDFFInputError, FRFFileError
 from .paper import SAMPLE_TIME_S
 
@@ -490,12 +491,19 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
     Raises
     ------
     FRFFileError
-        Bad header, a row of the wrong length or not numeric, no data, an
-        unsupported ``ddff-frf`` version, or values :class:`FRFData` rejects.
+        One line naming ``source`` and, where there is one, the line: bad header, a
+        row of the wrong length, a value that is not a finite number (``nan``, ``inf``,
+        ``1e400``), frequencies not > 0 and increasing, a coherence outside [0, 1],
+        bad ``dt_s``/``n_averages`` metadata, no data, an unsupported ``ddff-frf``
+        version. A leading byte-order mark is dropped.
     """
-    meta: dict[str, str] = {}
+    if not isinstance(text, str):
+        raise FRFFileError(f"{source}: expected the file's text (a str), got {type(text).__name__}")
+    text = text.removeprefix("\ufeff")  # a byte-order mark some editors write
+    meta: dict[str, tuple[str, int]] = {}
     header: list[str] | None = None
     rows: list[list[float]] = []
+    nos: list[int] = []
     for no, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line:
@@ -503,7 +511,7 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
         if line.startswith("#"):
             key, sep, val = line[1:].partition(":")
             if sep and header is None:
-                meta[key.strip()] = val.strip()
+                meta[key.strip()] = (val.strip(), no)
             continue
         cells = [c.strip() for c in line.split(",")]
         if header is None:
@@ -512,34 +520,84 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
             continue
         if len(cells) != len(header):
             raise FRFFileError(f"{source}, line {no}: expected {len(header)} values, got {len(cells)}")
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError as exc:
-            raise FRFFileError(f"{source}, line {no}: expected numbers, got {line!r}") from exc
+        rows.append([_frf_number(c, name, source, no) for name, c in zip(header, cells, strict=True)])
+        nos.append(no)
     if header is None or not rows:
         raise FRFFileError(f"{source}: no data (expected a header line such as 'freq_hz,re,im,coherence')")
+    version = meta.get("ddff-frf", (FORMAT_VERSION, 0))[0]
+    if version != FORMAT_VERSION:
+        raise FRFFileError(f"{source}: ddff-frf format version {version!r} is not supported (expected 1)")
     data = {name: np.array([r[i] for r in rows]) for i, name in enumerate(header)}
+    f = data["freq_hz"]
+    for k in range(f.size):
+        if not f[k] > 0 or (k and not f[k] > f[k - 1]):
+            after = f" after {float(f[k - 1])!r} (line {nos[k - 1]})" if k else ""
+            raise FRFFileError(
+                f"{source}, line {nos[k]}: freq_hz must be > 0 and strictly increasing, got {float(f[k])!r}{after}"
+            )
+    if "coherence" in data:
+        bad = np.flatnonzero(~((data["coherence"] >= 0) & (data["coherence"] <= 1)))
+        if bad.size:
+            k = int(bad[0])
+            c = float(data["coherence"][k])
+            raise FRFFileError(f"{source}, line {nos[k]}: coherence must lie in [0, 1], got {c!r}")
     if "re" in data:
         h = data["re"] + 1j * data["im"]
     else:
-        h = 10 ** (data["mag_db"] / 20) * np.exp(1j * np.radians(data["phase_deg"]))
-    version = meta.get("ddff-frf", FORMAT_VERSION)
-    if version != FORMAT_VERSION:
-        raise FRFFileError(f"{source}: ddff-frf format version {version!r} is not supported (expected 1)")
+        with np.errstate(over="ignore", invalid="ignore"):
+            h = 10 ** (data["mag_db"] / 20) * np.exp(1j * np.radians(data["phase_deg"]))
+        bad = np.flatnonzero(~np.isfinite(h))
+        if bad.size:
+            k = int(bad[0])
+            raise FRFFileError(
+                f"{source}, line {nos[k]}: mag_db {float(data['mag_db'][k])!r} dB is beyond the double range"
+            )
     try:
         return FRFData(
-            freq_hz=data["freq_hz"],
+            freq_hz=f,
             response=h,
             coherence=data.get("coherence"),
-            input_name=meta.get("input", "u"),
-            output_name=meta.get("output", "y_mot"),
-            unit=meta.get("unit", "rad/V"),
-            dt_s=float(meta["dt_s"]) if "dt_s" in meta else None,
-            n_averages=int(meta["n_averages"]) if "n_averages" in meta else None,
-            method=meta.get("method", ""),
+            input_name=meta.get("input", ("u", 0))[0],
+            output_name=meta.get("output", ("y_mot", 0))[0],
+            unit=meta.get("unit", ("rad/V", 0))[0],
+            dt_s=_frf_meta(meta, "dt_s", source),
+            n_averages=_frf_meta(meta, "n_averages", source),
+            method=meta.get("method", ("", 0))[0],
         )
-    except (DDFFInputError, ValueError) as exc:
+    except ValueError as exc:  # DDFFInputError is one
         raise FRFFileError(f"{source}: {exc}") from exc
+
+
+def _frf_number(cell: str, name: str, source: str, no: int) -> float:
+    """One value of an FRF row, or an FRFFileError naming the line and column."""
+    try:
+        if "_" in cell:  # float() reads "1_0"; a CSV number has no underscores
+            raise ValueError(cell)
+        v = float(cell)
+    except ValueError as exc:
+        raise FRFFileError(f"{source}, line {no}: expected numbers, got {cell!r} in column {name!r}") from exc
+    if not math.isfinite(v):
+        literal = cell.lower().lstrip("+-") in ("nan", "inf", "infinity")
+        raise FRFFileError(
+            f"{source}, line {no}: column {name!r}: expected a finite number, got {cell!r}"
+            + ("" if literal else " (beyond the double range)")
+        )
+    return v
+
+
+def _frf_meta(meta: dict[str, tuple[str, int]], key: str, source: str) -> float | int | None:
+    """The ``dt_s`` (float > 0) or ``n_averages`` (int >= 1) metadata, None when absent."""
+    if key not in meta:
+        return None
+    text, no = meta[key]
+    want = "a number > 0 (s)" if key == "dt_s" else "an integer >= 1"
+    try:
+        v: float | int = float(text) if key == "dt_s" else int(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise FRFFileError(f"{source}, line {no}: metadata {key!r}: expected {want}, got {text!r}")
+    return v
 
 
 def _check_header(header: list[str], source: str, no: int) -> None:
@@ -572,7 +630,9 @@ def write_frf(path: str | Path, frf: FRFData) -> Path:
         ``path`` as a :class:`pathlib.Path`.
     """
     p = as_path("path", path)
-    p.write_text(format_frf(frf), encoding="utf-8")
+    from ._io import write_atomic
+
+    write_atomic(p, format_frf(frf))
     return p
 
 
@@ -591,11 +651,9 @@ def read_frf(path: str | Path) -> FRFData:
     Raises
     ------
     FRFFileError
-        If the file cannot be read or its content is invalid (see :func:`parse_frf`).
+        If the file is missing, a directory, unreadable or not UTF-8 text, or its
+        content is invalid (see :func:`parse_frf`).
     """
     p = as_path("path", path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise FRFFileError(f"cannot read FRF file {str(p)!r}: {exc.strerror}") from exc
+    text = read_input_file(p, f"cannot read FRF file {str(p)!r}", FRFFileError)
     return parse_frf(text, source=str(p))

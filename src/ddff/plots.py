@@ -33,7 +33,9 @@ def _plt():
 
 def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path)
+    from ._io import write_atomic_with
+
+    write_atomic_with(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:].lower() or None))
     import matplotlib.pyplot as plt
 
     plt.close(fig)
