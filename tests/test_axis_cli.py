@@ -89,6 +89,7 @@ def test_axis_config_builds_its_twin():
         (('basis = "fir"', 'basis = "chebyshev"'), "design.basis"),
         (("settling_samples = 24", "settling_samples = 2.5"), "conditions.C1.settling_samples: expected int"),
         (("seed = 0", "seed = 0\nwarp_drive = 1.0"), "twin.warp_drive: unknown key"),
+        (("dt_s = 20e-6", "dt_s = 1e-320"), r"axis.dt_s: 1e-320 s is outside"),  # found by the long fuzz profile
     ],
 )
 def test_config_errors_name_the_key(edit, match):

@@ -25,7 +25,7 @@ def as_signal(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
     if bad.any():
         idx = int(np.flatnonzero(bad)[0])
         raise DDFFInputError(
-            f"{name} must be finite, got {arr[idx]!r} at sample {idx} ({int(bad.sum())} non-finite values)"
+            f"{name} must be finite, got {float(arr[idx])!r} at sample {idx} ({int(bad.sum())} non-finite values)"
         )
     return arr
 

@@ -42,6 +42,9 @@ def _readable(x: float) -> str:
     return repr(float(x))
 
 
+#: Sample times a config may declare, s: 1 ns (1 GHz) to 10 s.
+DT_RANGE_S = (1e-9, 10.0)
+
 _MODES_COMMENT = "              # one table per vibration mode: k / (s^2 + 2 zeta w s + w^2)"
 _CONDITIONS_COMMENT = "              # stroke and target settling time; window = settling .. settling + window_length"
 
@@ -360,6 +363,11 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     axis = top.table("axis")
     name = axis.get("name", str, "axis")
     dt = axis.number("dt_s", positive=True)
+    if not DT_RANGE_S[0] <= dt <= DT_RANGE_S[1]:
+        raise ConfigError(
+            f"{source}: axis.dt_s: {dt!r} s is outside {DT_RANGE_S[0]:g}..{DT_RANGE_S[1]:g} s "
+            "(a control period in seconds: 20e-6 for 50 kHz)"
+        )
     axis.done()
     nyquist = f"the Nyquist frequency {0.5 / dt:.6g} Hz of axis.dt_s = {dt!r} s"
 

@@ -283,6 +283,10 @@ def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
     return DiscreteTF(a[::-1], a, dt)
 
 
+#: Longest dead time :func:`dead_time_tf` accepts, in samples.
+_MAX_DEAD_TIME_SAMPLES = 1e5
+
+
 def dead_time_tf(
     dead_time_s: float,
     dt: float,
@@ -324,6 +328,11 @@ def dead_time_tf(
     L = nonnegative_float("dead_time_s", dead_time_s)
     dt = positive_float("dt", dt)
     d = L / dt
+    if not d <= _MAX_DEAD_TIME_SAMPLES:
+        raise DDFFInputError(
+            f"dead_time_s = {L!r} s is {d:.3g} samples of dt = {dt!r} s; at most {_MAX_DEAD_TIME_SAMPLES:g} "
+            "samples are supported (check the units: seconds)"
+        )
     if d == 0.0:
         return DiscreteTF([1.0], [1.0], dt)
     if method == "integer":

@@ -139,10 +139,16 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
         rough_y = np.median(np.abs(np.diff(y_mot, 2, axis=1)), axis=1)
         swapped = np.flatnonzero(rough_r > ROUGHNESS_RATIO * rough_y)
         if swapped.size:
+            i = int(swapped[0])
+            how = (
+                f"{rough_r[i] / rough_y[i]:.3g} times rougher than y_mot"
+                if rough_y[i] > 0
+                else "rough while y_mot is exactly smooth"
+            )
             warnings.warn(
-                f"{_runs_word(swapped, n_runs)}r is {rough_r[swapped[0]] / max(rough_y[swapped[0]], 1e-300):.3g} "
-                "times rougher than y_mot (median |second difference|): are the columns r and y_mot swapped? "
-                "A reference is a model output, a measurement carries noise",
+                f"{_runs_word(swapped, n_runs)}r is {how} (median |second difference| {rough_r[i]:.3g} vs "
+                f"{rough_y[i]:.3g} rad): are the columns r and y_mot swapped? A reference is a model output, "
+                "a measurement carries noise",
                 DataWarning,
                 stacklevel=4,
             )
