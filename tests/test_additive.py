@@ -311,3 +311,14 @@ def test_deprecated_filter_property_warns_and_equals_tf(run0):
     with pytest.warns(DeprecationWarning, match="Basis.tf"):
         np.testing.assert_array_equal(d.basis.filter(d.rho, DT).num, d.tf().num)
     assert str(d) == d.summary() and "condition number" in d.summary()
+
+
+def test_state_space_models_are_refused_with_the_reason(run0):
+    """The README's contract: StateSpace models are refused (their tf round trip hides the
+    exact dead-time factor), with the workaround in the message."""
+    r, _, y = run0
+    with pytest.raises(DDFFInputError, match="StateSpace model converted"):
+        design_additive_ff(
+            r, y, model=control.ss(MODEL.full.to_control()), model_delay_free=control.ss(MODEL.delay_free.to_control()),
+            controller=C, window=WINDOW,
+        )

@@ -49,7 +49,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its errors as one line (``ddff CMD: error: ...``), exit code 2."""
 
     def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse's hook
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -99,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = argv
 
     def one_line(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
-        print(f"ddff {args.command}: warning: {message}", file=sys.stderr)
+        print(f"ddff {args.command}: warning: {_one_line(message)}", file=sys.stderr)
 
     with warnings.catch_warnings():
         warnings.simplefilter("default")
@@ -127,9 +127,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 3
 
 
-def _one_line(exc: BaseException) -> str:
-    """The message of ``exc`` on one line (a path with a newline must not split it)."""
-    return " ".join(str(exc).split("\n"))
+def _one_line(exc: object) -> str:
+    """The message of ``exc`` on one printable line.
+
+    A path or value typed by the user may hold a newline or another line-breaking or
+    control character (``\\x1e``, ``\\u2028``): newlines become spaces, the others their
+    escape, so the message stays one line whatever came in.
+    """
+    text = " ".join(str(exc).splitlines())
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 if __name__ == "__main__":  # pragma: no cover

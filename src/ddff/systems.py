@@ -630,7 +630,8 @@ def split_dead_time(model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: fl
         raise DDFFInputError(
             "model and model_delay_free are inconsistent: model must equal "
             "model_delay_free times a dead-time factor (same poles and zeros plus the "
-            "delay), but the polynomial division leaves a remainder"
+            "delay), but the polynomial division leaves a remainder (a StateSpace model converted to a "
+            "transfer function carries ~1e-6 of rounding: pass TransferFunctions or a ddff.DelayedSystem)"
         )
     dead = DiscreteTF(num_d, den_d, model.dt)
     g = dead.dcgain()
