@@ -336,6 +336,7 @@ def test_cli_errors_name_the_flag_typed(work, tmp_path, capsys, argv, flag):
 def test_an_error_is_one_line_whatever_the_user_typed(tmp_path, capsys):
     """Found by the long fuzz profile: a flag value with a line-breaking control character
     (\\x1e, \\u2028, a newline) split the error over two lines."""
-    assert main(["simulate", "--config", "a\x1eb\nc\u2028d", "--condition", "C1", "--out", str(tmp_path / "r.csv")]) == 2
+    typed = "a\x1eb\nc\u2028d"
+    assert main(["simulate", "--config", typed, "--condition", "C1", "--out", str(tmp_path / "r.csv")]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and err.startswith("ddff simulate: error: --config ")
