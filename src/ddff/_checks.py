@@ -163,3 +163,22 @@ def check_window(
             + (f": {why}" if why else "")
         )
     return start, end
+
+
+def text_number(text: str) -> tuple[float | None, str]:
+    """A number written in a text file: ``(value, "")`` or ``(None, why not)``.
+
+    ``why`` is ``"not a number"`` (also for ``1_000``, which :func:`float` reads but no
+    CSV writer produces), ``"not finite"`` (``nan``, ``inf``) or ``"beyond the double
+    range"`` (``1e400``). The one reader of numbers in ddff's text formats.
+    """
+    if "_" in text:
+        return None, "not a number"
+    try:
+        v = float(text)
+    except ValueError:
+        return None, "not a number"
+    if math.isfinite(v):
+        return v, ""
+    literal = text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity")
+    return None, "not finite" if literal else "beyond the double range"

@@ -78,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import as_path, positive_float
+from ._checks import as_path, positive_float, text_number
 from ._io import write_atomic
 from .errors import DataFileError, DDFFInputError
 
@@ -390,17 +390,14 @@ def _read_csv(text: str, label: str) -> tuple[dict[str, np.ndarray], dict[str, s
             if "," in s or ("." in s and "." not in marks):
                 _decimal_mark(s, sep, no, h, marks, label)
                 s = s.replace(",", ".")
-            try:
-                if "_" in s:  # float() reads "1_000"; a CSV number has no underscores
-                    raise ValueError(s)
-                v = float(s)
-            except ValueError as exc:
-                raise DataFileError(f"{label}: line {no}, column {h!r}: not a number ({s!r})") from exc
-            if not math.isfinite(v):
-                literal = s.lower().lstrip("+-") in ("nan", "inf", "infinity")
+            v, why = text_number(s)
+            if why == "not a number":
+                raise DataFileError(f"{label}: line {no}, column {h!r}: not a number ({s!r})")
+            if v is None:
                 raise DataFileError(
                     f"{label}: line {no}, column {h!r}: value not finite ({cells[j].strip()!r}"
-                    f"{'' if literal else ' is beyond the double range'}); every value must be a finite number"
+                    f"{' is beyond the double range' if why == 'beyond the double range' else ''}); "
+                    "every value must be a finite number"
                 )
             values[i] = v
             if h == "t":

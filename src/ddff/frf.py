@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_array, as_path, as_signal, integer, positive_float
+from ._checks import as_array, as_path, as_signal, integer, positive_float, text_number
 from .data import read_input_file
 from .errors import DDFFInputError, FRFFileError
 from .paper import SAMPLE_TIME_S
@@ -570,17 +570,13 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
 
 def _frf_number(cell: str, name: str, source: str, no: int) -> float:
     """One value of an FRF row, or an FRFFileError naming the line and column."""
-    try:
-        if "_" in cell:  # float() reads "1_0"; a CSV number has no underscores
-            raise ValueError(cell)
-        v = float(cell)
-    except ValueError as exc:
-        raise FRFFileError(f"{source}, line {no}: expected numbers, got {cell!r} in column {name!r}") from exc
-    if not math.isfinite(v):
-        literal = cell.lower().lstrip("+-") in ("nan", "inf", "infinity")
+    v, why = text_number(cell)
+    if why == "not a number":
+        raise FRFFileError(f"{source}, line {no}: expected numbers, got {cell!r} in column {name!r}")
+    if v is None:
         raise FRFFileError(
             f"{source}, line {no}: column {name!r}: expected a finite number, got {cell!r}"
-            + ("" if literal else " (beyond the double range)")
+            + (" (beyond the double range)" if why == "beyond the double range" else "")
         )
     return v
 
