@@ -340,3 +340,21 @@ def test_an_error_is_one_line_whatever_the_user_typed(tmp_path, capsys):
     assert main(["simulate", "--config", typed, "--condition", "C1", "--out", str(tmp_path / "r.csv")]) == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and err.startswith("ddff simulate: error: --config ")
+
+
+@pytest.mark.parametrize("flag", ["--out", "--config"])
+def test_a_nul_in_a_path_is_one_line(work, tmp_path, capsys, flag):
+    """Found by the long fuzz profile: a NUL character in a path raised ValueError."""
+    argv = {"--config": str(work / "axis.toml"), "--out": str(tmp_path / "r.csv")}
+    argv[flag] = "x\x00y"
+    assert main(["simulate", "--condition", "C1", *(a for kv in argv.items() for a in kv)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "NUL" in err[0] and flag in err[0]
+
+
+def test_a_mode_at_a_denormal_frequency_does_not_divide_by_zero():
+    """Found by the long fuzz profile: freq_hz = 1e-320 made tan(w dt / 2) underflow to 0."""
+    from ddff import ModalPlant, Mode
+
+    d = ModalPlant(modes=(Mode(1e-320, 0.01, 0.1),)).discretize(20e-6)
+    assert np.all(np.isfinite(d.delay_free.den))

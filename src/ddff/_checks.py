@@ -74,6 +74,8 @@ def as_frequencies(name: str, freq_hz: object) -> np.ndarray:
 def as_path(name: str, path: object) -> Path:
     """A file-system path from a str or os.PathLike, or a DDFFInputError naming ``name``."""
     if isinstance(path, (str, os.PathLike)) and not isinstance(path, bytes):
+        if "\x00" in str(path):
+            raise DDFFInputError(f"{name} {str(path)!r}: a path cannot contain a NUL character")
         return Path(path)
     raise DDFFInputError(f"{name} must be a file path (str or pathlib.Path), got {type(path).__name__} {_short(path)}")
 

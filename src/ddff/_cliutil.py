@@ -92,6 +92,12 @@ def flag_names(mapping: dict[str, str]) -> Iterator[None]:
         raise CLIError(text) from exc
 
 
+def _no_nul(path: object, flag: str) -> None:
+    """No operating system accepts a NUL character in a path: say so, naming the flag."""
+    if "\x00" in str(path):
+        raise CLIError(f"{flag} {str(path)!r}: a path cannot contain a NUL character")
+
+
 def input_file(path: str, *, flag: str) -> str:
     """Check that the input ``path`` is an existing regular file (or a symlink to one).
 
@@ -110,6 +116,7 @@ def input_file(path: str, *, flag: str) -> str:
     str
         ``path``.
     """
+    _no_nul(path, flag)
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -145,6 +152,7 @@ def output_file(path: str | Path, *, flag: str = "--out") -> Path:
     Path
         ``path``.
     """
+    _no_nul(path, flag)
     out = Path(path)
     try:
         target, _ = writable_target(out)
@@ -173,6 +181,7 @@ def output_dir(path: str, *, flag: str = "--out", create: bool = True) -> Path:
     Path
         ``path``.
     """
+    _no_nul(path, flag)
     out = Path(path)
     if os.path.exists(out) and not out.is_dir():
         raise CLIError(f"{flag} {path}: is {_kind(out)}, expected a directory")

@@ -405,7 +405,10 @@ def tustin_constant(freq_hz: float | None, dt: float, *, name: str = "prewarp") 
     w = 2.0 * math.pi * f0
     if w * dt / 2.0 >= math.pi / 2.0:
         raise DDFFInputError(f"{name} must be below Nyquist {0.5 / dt:.6g} Hz, got {f0!r}")
-    return w / math.tan(w * dt / 2.0)
+    x = w * dt / 2.0
+    # w / tan(x) = (2 / dt) (1 - x^2 / 3 - ...): below x = 1e-8 the limit 2 / dt is exact to
+    # rounding, and tan(x) of a denormal x would underflow to 0
+    return 2.0 / dt if x < 1e-8 else w / math.tan(x)
 
 
 def check_same_dt(*named: tuple[str, float]) -> float:
