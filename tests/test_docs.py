@@ -337,11 +337,17 @@ def test_skipped_blocks_are_the_listed_ones() -> None:
 
 
 def test_no_reference_outside_the_repository() -> None:
-    """The docs cite only files inside the repository (no NOTES.md, no absolute paths)."""
+    """Nothing in the repository cites a file outside it: not the reading notes the
+    project started from (their content is docs/paper-notes.md), not an absolute path."""
+    outside = "NOTES" + ".md"  # spelled so that this test does not cite it itself
     offenders = []
-    for path in DOC_FILES + [ROOT / "benchmarks" / "README.md"]:
+    files = DOC_FILES + [ROOT / "benchmarks" / "README.md"]
+    files += sorted((ROOT / "src").rglob("*.py")) + sorted((ROOT / "tests").glob("*.py"))
+    for path in files:
         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-            if "NOTES.md" in line or re.search(r"(?<![\w.])/(work|home|tmp|Users)/", line):
+            if outside in line or (".." + "/shared") in line:
+                offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+            elif path.suffix == ".md" and re.search(r"(?<![\w.])/(work|home|tmp|Users)/", line):
                 offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
     assert not offenders, "\n".join(offenders)
 
