@@ -322,4 +322,9 @@ def test_random_flags_and_values(valid, tmp_path, data):
         argv.append(flag)
         argv.append(data.draw(values))
     outs = [Path(a) for a in argv if a.startswith(str(d)) and Path(a) not in inputs and Path(a) != d]
-    _run(argv, inputs, outs)
+    cwd = os.getcwd()
+    os.chdir(d)  # relative paths among the values ("nan", "C1") land in the case's directory
+    try:
+        _run(argv, inputs, outs)
+    finally:
+        os.chdir(cwd)
