@@ -13,8 +13,8 @@ formats (NPZ, MAT) rebuilt from hostile arrays (empty, complex, 2-D, object, hug
 their bytes damaged; random flags with random values, including paths of the inputs
 themselves as outputs.
 
-The number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 250, a tenth of it for
-identify: about 1,500 cases in all, ~12 s); ``DDFF_FUZZ_EXAMPLES=5000 pytest
+The number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 400, a tenth of it for
+identify: 2,440 cases in all, ~13 s); ``DDFF_FUZZ_EXAMPLES=5000 pytest
 tests/test_fuzz.py`` is the long profile (``DDFF_FUZZ_RANDOM=1`` draws new cases
 instead of the derandomized, reproducible ones).
 """
@@ -36,7 +36,7 @@ from hypothesis import strategies as st
 
 from ddff.cli import main
 
-N_EXAMPLES = int(os.environ.get("DDFF_FUZZ_EXAMPLES", "250"))
+N_EXAMPLES = int(os.environ.get("DDFF_FUZZ_EXAMPLES", "400"))
 _COMMON = dict(
     deadline=None,
     derandomize=os.environ.get("DDFF_FUZZ_RANDOM") is None,  # reproducible in CI unless asked

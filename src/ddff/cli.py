@@ -7,6 +7,7 @@ every file format lives in the library (:func:`ddff.report.reproduce` here).
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -52,6 +53,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
+@functools.lru_cache(maxsize=1)
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ddff", description="Data-driven additive feedforward tuning.")
     p.add_argument("--version", action="version", version=f"ddff {__version__}")

@@ -12,6 +12,7 @@ importable from here, as in ddff 0.1); its closed-loop poles are
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -351,12 +352,19 @@ class FeedbackDesign:
         Returns
         -------
         DiscreteTF
+            Shared between calls with equal arguments (it is immutable): a design is
+            discretized once per process, not once per use.
         """
-        blocks = self.blocks(dt)
-        c = blocks[0]
-        for b in blocks[1:]:
-            c = c * b
-        return c
+        return _discretize_cached(self, positive_float("dt", dt))
+
+
+@functools.lru_cache(maxsize=64)
+def _discretize_cached(design: FeedbackDesign, dt: float) -> DiscreteTF:
+    blocks = design.blocks(dt)
+    c = blocks[0]
+    for b in blocks[1:]:
+        c = c * b
+    return c
 
 
 def default_feedback(dt: float = SAMPLE_TIME_S) -> DiscreteTF:

@@ -10,6 +10,7 @@ shows puts an anti-resonance inside the feedback bandwidth (``docs/paper-notes.m
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
@@ -204,23 +205,40 @@ class ModalPlant:
         Returns
         -------
         DelayedSystem
-            ``.delay_free`` is ``P~'(z)``, ``.full`` is ``P~(z)``.
+            ``.delay_free`` is ``P~'(z)``, ``.full`` is ``P~(z)``; shared between calls
+            with equal arguments (it is immutable).
         """
-        dt = positive_float("dt", dt)
-        c_plain = 2.0 / dt
-        if prewarp is not None and prewarp != "modes":
-            f0 = positive_float("prewarp", prewarp)
-            c_plain = tustin_constant(f0, dt)
-        # rigid body 1/s^2 with s = c (1 - z^-1)/(1 + z^-1)
-        total = DiscreteTF(np.array([1.0, 2.0, 1.0]) / c_plain**2, [1.0, -2.0, 1.0], dt)
-        for m in self.modes:
-            c = tustin_constant(m.freq_hz, dt, name=f"mode at {m.freq_hz:.6g} Hz") if prewarp == "modes" else c_plain
-            total = total + _tustin_mode(m, c, dt)
-        delay_free = total * self.gain
-        dead = dead_time_tf(
-            self.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order
-        )
-        return DelayedSystem(delay_free, dead, self.dead_time_s)
+        key = (self, positive_float("dt", dt), prewarp, dead_time, thiran_order, pade_order)
+        try:
+            hash(key)
+        except TypeError:  # an argument of a wrong type: the uncached path names it
+            return _discretize(*key)
+        return _discretize_cached(*key)
+
+
+def _discretize(
+    plant: ModalPlant,
+    dt: float,
+    prewarp: Literal["modes"] | float | None,
+    dead_time: DeadTimeMethod,
+    thiran_order: int,
+    pade_order: int,
+) -> DelayedSystem:
+    """The work of :meth:`ModalPlant.discretize` (``dt`` already checked)."""
+    c_plain = 2.0 / dt
+    if prewarp is not None and prewarp != "modes":
+        c_plain = tustin_constant(positive_float("prewarp", prewarp), dt)
+    # rigid body 1/s^2 with s = c (1 - z^-1)/(1 + z^-1)
+    total = DiscreteTF(np.array([1.0, 2.0, 1.0]) / c_plain**2, [1.0, -2.0, 1.0], dt)
+    for m in plant.modes:
+        c = tustin_constant(m.freq_hz, dt, name=f"mode at {m.freq_hz:.6g} Hz") if prewarp == "modes" else c_plain
+        total = total + _tustin_mode(m, c, dt)
+    delay_free = total * plant.gain
+    dead = dead_time_tf(plant.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order)
+    return DelayedSystem(delay_free, dead, plant.dead_time_s)
+
+
+_discretize_cached = functools.lru_cache(maxsize=64)(_discretize)
 
 
 def _tustin_mode(m: Mode, c: float, dt: float) -> DiscreteTF:
