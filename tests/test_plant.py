@@ -159,3 +159,20 @@ def test_table2_defaults_come_from_the_paper_module():
     p = ModalPlant()
     assert (p.ksa_nm_per_v, p.inertia_kgm2, p.dead_time_s) == tuple(paper.TABLE2_PLANT.values())
     assert tuple((m.freq_hz, m.damping, m.coefficient) for m in p.modes) == paper.TABLE2_MODES
+
+
+def test_discretization_is_memoized_per_argument():
+    """Equal plants and arguments share one (immutable) result; any difference is its own."""
+    from ddff import FeedbackDesign
+
+    a, b = ModalPlant().discretize(DT), ModalPlant().discretize(DT)
+    assert a is b
+    assert ModalPlant().discretize(DT, thiran_order=2) is not a
+    assert ModalPlant().discretize(DT, prewarp=None) is not a
+    assert ModalPlant(dead_time_s=30e-6).discretize(DT) is not a
+    assert FeedbackDesign().discretize(DT) is FeedbackDesign().discretize(DT)
+    assert FeedbackDesign(prewarp_hz=None).discretize(DT) is not FeedbackDesign().discretize(DT)
+    with pytest.raises(ValueError):
+        a.delay_free.num[0] = 1.0  # shared, so read-only
+    with pytest.raises(DDFFInputError, match="thiran_order"):
+        ModalPlant().discretize(DT, thiran_order=[1])  # unhashable: the uncached path names it
