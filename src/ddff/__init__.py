@@ -22,7 +22,8 @@ Conditions and metrics, Sect. II-B, Tables I, III, IV
     peak_error_after, SETTLING_BAND_RAD
 Data-driven additive FF, Sect. III
     design_additive_ff, AdditiveFFDesign, design_additive_ff_batch, BatchDesign,
-    fir_basis, difference_basis, custom_basis, Basis
+    fir_basis, difference_basis, custom_basis, Basis,
+    FeedforwardStructure, check_structure (any 2-DoF structure)
 Digital twin and the loop of Fig. 3
     GalvoTwin, TwinParams, relative_deviations, simulate_loop, LoopRun
 The experiment, Sect. IV
@@ -78,6 +79,7 @@ from .metrics import evaluate as evaluate_positioning
 from .plant import ModalPlant, Mode, dead_time_filter, dead_time_tf, thiran
 from .report import Reproduction, reproduce
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
+from .structure import FeedforwardStructure, check_structure
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
 from .twin import GalvoTwin, TwinParams, relative_deviations, twin_deviations
 from .vectfit import VectorFit, vector_fit
@@ -112,6 +114,8 @@ __all__ = [
     "simulate_loop",
     "twin_deviations",
     "relative_deviations",
+    "FeedforwardStructure",
+    "check_structure",
     "closed_loop_poles",
     "SampledPlant",
     "PlantStepper",

@@ -108,3 +108,56 @@ def _conjugate_pairs(r: np.ndarray) -> np.ndarray:
 def to_float(coeffs: list[Fraction]) -> np.ndarray:
     """Round exact coefficients to doubles."""
     return np.array([float(v) for v in coeffs])
+
+
+def poly_divmod(a: list[Fraction], b: list[Fraction]) -> tuple[list[Fraction], list[Fraction]]:
+    """Exact ``a = q b + rem`` for polynomials in one variable, ascending coefficients.
+
+    The division is by the *highest* power (ordinary polynomial division in the variable
+    ``q = z^-1``); trailing zeros of ``b`` must be trimmed.
+    """
+    rem = list(a)
+    n_b = len(b) - 1
+    q = [Fraction(0)] * max(len(a) - n_b, 1)
+    lead = b[-1]
+    for k in range(len(a) - 1 - n_b, -1, -1):
+        c = rem[k + n_b] / lead
+        q[k] = c
+        if c:
+            for j, bj in enumerate(b):
+                rem[k + j] -= c * bj
+    rem = rem[:n_b] if n_b else [Fraction(0)]
+    return q, _trim(rem)
+
+
+def _trim(p: list[Fraction]) -> list[Fraction]:
+    p = list(p)
+    while len(p) > 1 and p[-1] == 0:
+        p.pop()
+    return p
+
+
+def poly_gcd(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    """Exact greatest common divisor (Euclid), normalised to a unit constant coefficient.
+
+    Polynomials in ``q = z^-1``, ascending coefficients. Exact: a factor is found only if
+    both polynomials contain it exactly (the same coefficients, multiplied exactly) --
+    which is how the blocks of a loop share their poles.
+    """
+    a, b = _trim(a), _trim(b)
+    while any(b):
+        _, r = poly_divmod(a, b)
+        a, b = b, r
+    if not any(a):
+        return [Fraction(1)]
+    # normalise: the constant coefficient (the DC-side end in z^-1) to 1 if nonzero
+    k = next(i for i, v in enumerate(a) if v != 0)
+    return [v / a[k] for v in a]
+
+
+def poly_exact_div(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    """``a / b`` for an exact divisor ``b`` (raises ArithmeticError otherwise)."""
+    q, r = poly_divmod(_trim(a), _trim(b))
+    if any(r):
+        raise ArithmeticError("not an exact divisor")
+    return _trim(q)

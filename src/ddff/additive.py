@@ -43,6 +43,7 @@ from scipy import signal
 
 from ._checks import as_signal, as_signals, check_window, integer
 from ._compat import warn_renamed
+from ._exact import exact_poly, poly_exact_div, poly_gcd
 from ._lstsq import (
     BLOCK_ROWS,
     RANK_TOL,
@@ -58,7 +59,16 @@ from .closedloop import loop_denominator
 from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
 from .paper import FIR_ORDER
 from .sanity import check_learning_runs
-from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, exact_rational, split_dead_time
+from .structure import FeedforwardStructure
+from .systems import (
+    DelayedSystem,
+    DiscreteTF,
+    as_discrete_tf,
+    check_same_dt,
+    exact_rational,
+    rational_from_exact,
+    split_dead_time,
+)
 
 __all__ = [
     "AdditiveFFDesign",
@@ -68,6 +78,7 @@ __all__ = [
     "design_additive_ff",
     "design_additive_ff_batch",
     "prediction_filter",
+    "structure_prediction_filter",
     "RANK_TOL",
 ]
 
@@ -487,13 +498,81 @@ def _prediction_filter_cached(key: tuple) -> DiscreteTF:
     _check_stable(exact_rational([[np.ones(1)]], nominal, dt), "the nominal loop 1 + C P~ (controller with model)")
     den = [term + [af] for term in nominal] + [[bf, bn, ac, ad]]
     out = exact_rational([[bn, ac, ad, af]], den, dt)
-    p = out.poles()
+    _check_invertible(out, "I + C P~ + F_a(rho0) P~' (the operator the prediction inverts for rho0)", "this rho0")
+    return out
+
+
+def _check_invertible(filt: DiscreteTF, what: str, case: str) -> None:
+    """A pole of the prediction filter on the unit circle: the operator is not invertible."""
+    p = filt.poles()
     if p.size and np.min(np.abs(np.abs(p) - 1.0)) < _UNIT_CIRCLE_GAP:
         raise UnstableLoopError(
-            "I + C P~ + F_a(rho0) P~' (the operator the prediction inverts for rho0) has a zero on "
-            f"the unit circle (|z| = {np.abs(p)[np.argmin(np.abs(np.abs(p) - 1.0))]:.9f}); "
-            "the prediction is not defined for this rho0"
+            f"{what} has a zero on the unit circle (|z| = {np.abs(p)[np.argmin(np.abs(np.abs(p) - 1.0))]:.9f}): "
+            f"the prediction is not defined for {case}"
         )
+
+
+def structure_prediction_filter(
+    structure: FeedforwardStructure, controller: DiscreteTF, fa0: DiscreteTF | None = None
+) -> DiscreteTF:
+    """The filter ``y_0 -> P S s = G_s (C G_r + G_u + F_a(rho_0) G_s)^-1 y_0`` of any structure.
+
+    With ``G = B/A`` for every block (each kept as its factors)::
+
+        B_s A_c A_r A_u A_f / (B_c B_r A_u A_s A_f + B_u A_c A_r A_s A_f + B_f B_s A_c A_r A_u)
+
+    expanded exactly, with the factors the blocks share (the rigid-body poles of ``P~``
+    in ``G_r`` and ``G_s``) divided out exactly (polynomial GCD in rationals), and the
+    poles found to 40 digits. Poles outside the unit circle are run backwards by
+    :func:`apply_prediction_filter`; poles on it make the prediction undefined.
+
+    Parameters
+    ----------
+    structure : FeedforwardStructure
+        ``G_r``, ``G_u``, ``G_s``.
+    controller : DiscreteTF
+        ``C(z)``.
+    fa0 : DiscreteTF, optional
+        ``F_a(z, rho_0)`` active during the run.
+
+    Returns
+    -------
+    DiscreteTF
+
+    Raises
+    ------
+    UnstableLoopError
+        A pole of the filter on the unit circle (the operator is not invertible).
+    """
+    if structure.paper_model is not None:
+        return prediction_filter(structure.paper_model, controller, fa0)
+    blocks = [structure.reference, structure.feedforward, structure.fa_input, (controller,)]
+    blocks.append(() if fa0 is None else (fa0,))
+    key = (structure.dt,) + tuple(
+        (tuple(f.num.tobytes() for f in b), tuple(f.den.tobytes() for f in b)) for b in blocks
+    )
+    return _structure_filter_cached(key)
+
+
+@functools.lru_cache(maxsize=128)
+def _structure_filter_cached(key: tuple) -> DiscreteTF:
+    dt = key[0]
+    nums = [[np.frombuffer(c) for c in blk[0]] for blk in key[1:]]
+    dens = [[np.frombuffer(c) for c in blk[1]] for blk in key[1:]]
+    (b_r, b_u, b_s, b_c, b_f), (a_r, a_u, a_s, a_c, a_f) = nums, dens
+    one = [np.ones(1)]
+    if not b_f:  # no F_a(rho_0): its numerator is 0, its denominator 1
+        b_f, a_f = [np.zeros(1)], one
+    num = exact_poly([b_s + a_c + a_r + a_u + a_f])
+    den = exact_poly([b_c + b_r + a_u + a_s + a_f, b_u + a_c + a_r + a_s + a_f, b_f + b_s + a_c + a_r + a_u])
+    common = poly_gcd(num, den)
+    if len(common) > 1:
+        num, den = poly_exact_div(num, common), poly_exact_div(den, common)
+    if den[0] == 0:
+        raise UnstableLoopError("C G_r + G_u + F_a(rho0) G_s has den[0] = 0: an algebraic loop in the structure")
+    out = rational_from_exact(num, den, dt)
+    what = "C G_r + G_u + F_a(rho0) G_s (the operator the prediction inverts)"
+    _check_invertible(out, what, "this structure and rho0")
     return out
 
 
@@ -617,13 +696,14 @@ def design_additive_ff(
     r: object,
     y_mot: object,
     *,
-    model: Any,
+    model: Any = None,
     model_delay_free: Any = None,
     controller: Any,
     window: tuple[int, int],
     order: int | None = None,
     basis: Any = None,
     rho0: object = None,
+    structure: FeedforwardStructure | None = None,
 ) -> AdditiveFFDesign:
     """Design the additive FF ``F_a(z, rho)`` from one measured run (paper Sect. III).
 
@@ -653,6 +733,11 @@ def design_additive_ff(
         better conditioned. A list: user filters.
     rho0 : array_like, optional
         Parameters of ``F_a`` active during the learning run (default zeros).
+    structure : FeedforwardStructure, optional
+        Any two-degree-of-freedom structure, ``r = G_r x``, ``u_ff = G_u x``, F_a fed by
+        ``s = G_s x`` (:mod:`ddff.structure`), instead of ``model``/``model_delay_free``
+        (the paper's, ``FeedforwardStructure.paper(model)``). ``fir_coefficients`` are then
+        the taps of F_a applied to its input ``s``.
 
     Returns
     -------
@@ -694,25 +779,45 @@ def design_additive_ff(
     y_arr = as_signal("y_mot", y_mot)
     if r_arr.size != y_arr.size:
         raise DDFFInputError(f"r and y_mot must have the same length, got {r_arr.size} and {y_arr.size}")
-    delayed, c = _resolve_models(model, model_delay_free, controller)
-    psi = _resolve_basis(basis, order, delayed.dt)
+    if structure is None:
+        predictor, c = _resolve_models(model, model_delay_free, controller)
+    else:
+        predictor, c = _resolve_structure(structure, model, model_delay_free, controller)
+    psi = _resolve_basis(basis, order, predictor.dt)
     win = _design_window(window, r_arr.size, psi.size)
     p0 = np.zeros((1, psi.size)) if rho0 is None else _as_rho("rho0", rho0, psi.size)[None, :]
-    groups = [((delayed, c), np.array([0]))]
-    return _design(r_arr[None, :], y_arr[None, :], groups, delayed.dt, psi, win, p0).design(0)
+    groups = [((predictor, c), np.array([0]))]
+    return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0).design(0)
+
+
+def _resolve_structure(
+    structure: Any, model: Any, model_delay_free: Any, controller: Any, name: str = "controller"
+) -> tuple[DelayedSystem | FeedforwardStructure, DiscreteTF]:
+    """``(the paper's model or the structure, C)`` for ``structure=``; refuses ``model=`` beside it."""
+    if not isinstance(structure, FeedforwardStructure):
+        raise DDFFInputError(f"structure must be a ddff.FeedforwardStructure, got {type(structure).__name__}")
+    if model is not None or model_delay_free is not None:
+        raise DDFFInputError(
+            "give model (the paper's structure) or structure, not both: structure=FeedforwardStructure.paper(model) "
+            "is the same as model=model"
+        )
+    c = as_discrete_tf(controller, name=name)
+    check_same_dt(("structure", structure.dt), (name, c.dt))
+    return (structure.paper_model if structure.paper_model is not None else structure), c
 
 
 def design_additive_ff_batch(
     r: object,
     y_mot: object,
     *,
-    model: Any,
+    model: Any = None,
     model_delay_free: Any = None,
     controller: Any,
     window: tuple[int, int],
     order: int | None = None,
     basis: Any = None,
     rho0: object = None,
+    structure: FeedforwardStructure | None = None,
 ) -> BatchDesign:
     """Design the additive FF of many measured runs at once (paper Sect. III).
 
@@ -737,6 +842,9 @@ def design_additive_ff_batch(
         The shared basis ``Psi(z)``.
     rho0 : array_like, shape (N+1,) or (runs, N+1), optional
         Parameters of ``F_a`` active during the runs (default zeros).
+    structure : FeedforwardStructure, optional
+        One structure for all runs instead of ``model``/``model_delay_free`` (see
+        :func:`design_additive_ff`).
 
     Returns
     -------
@@ -777,10 +885,18 @@ def design_additive_ff_batch(
     y = _as_runs("y_mot", y_mot)
     n_runs, m = y.shape
     r_arr = _as_reference(r, n_runs, m)
-    runs_model = _per_run("model", model, n_runs)
-    runs_free = _per_run("model_delay_free", model_delay_free, n_runs)
     runs_ctrl = _per_run("controller", controller, n_runs)
-    groups, dt = _model_groups(runs_model, runs_free, runs_ctrl, n_runs)
+    if structure is None:
+        runs_model = _per_run("model", model, n_runs)
+        runs_free = _per_run("model_delay_free", model_delay_free, n_runs)
+        groups, dt = _model_groups(runs_model, runs_free, runs_ctrl, n_runs)
+    else:
+        by_coeff: dict[bytes, tuple[tuple[Any, DiscreteTF], list[int]]] = {}
+        for i, (name, ctrl) in enumerate(runs_ctrl):
+            predictor, c = _resolve_structure(structure, model, model_delay_free, ctrl, name=name)
+            by_coeff.setdefault(c.num.tobytes() + b"|" + c.den.tobytes(), ((predictor, c), []))[1].append(i)
+        groups = [(pair, np.array(idx)) for pair, idx in by_coeff.values()]
+        dt = structure.dt
     psi = _resolve_basis(basis, order, dt)
     win = _design_window(window, m, psi.size)
     p0 = np.zeros((n_runs, psi.size)) if rho0 is None else _as_rho_rows("rho0", rho0, n_runs, psi.size)
@@ -811,12 +927,15 @@ def _design(
     m_st, m_ed = window
     check_learning_runs(r_arr, y, window)
     y_s = np.empty((n_runs, m_ed + 1))
-    for (delayed, ctrl), idx in groups:
+    for (predictor, ctrl), idx in groups:
         for p_row, sub in _split_by_rows(p0, idx):
             fa0 = psi.tf(p_row, dt) if np.any(p_row) else None
             label = _runs_label("run", sub, n_runs)
             try:
-                filt = prediction_filter(delayed, ctrl, fa0)
+                if isinstance(predictor, DelayedSystem):
+                    filt = prediction_filter(predictor, ctrl, fa0)
+                else:
+                    filt = structure_prediction_filter(predictor, ctrl, fa0)
             except UnstableLoopError as exc:
                 raise UnstableLoopError(f"{label}{exc}") from exc
             whole = sub.size == n_runs  # no fancy-index copy for a batch of one group

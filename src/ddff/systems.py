@@ -39,6 +39,7 @@ __all__ = [
     "exact_rational",
     "tustin_constant",
     "is_control_system",
+    "rational_from_exact",
 ]
 
 _DT_RTOL = 1e-9
@@ -355,6 +356,35 @@ def exact_rational(
     if gain == 0.0:
         return out
     object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
+    return out
+
+
+def rational_from_exact(num_exact: list, den_exact: list, dt: float) -> DiscreteTF:
+    """A DiscreteTF from exactly expanded coefficients (``fractions.Fraction``), 40-digit roots.
+
+    Parameters
+    ----------
+    num_exact, den_exact : list of fractions.Fraction
+        Coefficients of z^-k, k = 0, 1, ...; ``den_exact[0] != 0``.
+    dt : float
+        Sample time in seconds.
+
+    Returns
+    -------
+    DiscreteTF
+        With its high-precision poles, zeros and second-order sections cached.
+    """
+    if not any(den_exact) or den_exact[0] == 0:
+        raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
+    out = DiscreteTF(to_float(num_exact), to_float(den_exact), dt)
+    delay = next((i for i, v in enumerate(num_exact) if v != 0), 0)
+    zeros = roots_z(num_exact[delay:]) if any(num_exact) else np.zeros(0, complex)
+    poles = roots_z(den_exact)
+    gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
+    object.__setattr__(out, "_poles_cache", poles)
+    object.__setattr__(out, "_zeros_cache", zeros)
+    if gain != 0.0:
+        object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
     return out
 
 
