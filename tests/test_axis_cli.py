@@ -1,6 +1,7 @@
 """Real-machine path: config, data files, simulate -> design -> export round trip, errors."""
 
 import json
+import re
 import shutil
 import subprocess
 
@@ -358,3 +359,27 @@ def test_a_mode_at_a_denormal_frequency_does_not_divide_by_zero():
 
     d = ModalPlant(modes=(Mode(1e-320, 0.01, 0.1),)).discretize(20e-6)
     assert np.all(np.isfinite(d.delay_free.den))
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda s: {**s, "r_prime": s["r"]}, "r_prime does not follow .* looks like r itself"),
+        (lambda s: {**s, "u_mff": 1.05 * s["u_mff"]}, "u_mff does not follow the declared structure"),
+    ],
+)
+def test_design_verifies_the_logged_commands_against_the_structure(work, tmp_path, capsys, change, match):
+    """Issue 13, item 2: F_a fed by r instead of r', or a u_mff that r was not made from."""
+    from ddff.data import save_run
+
+    run = load_run(work / "run0.csv", dt=20e-6)
+    bad = tmp_path / "bad.csv"
+    save_run(bad, change({k: v for k, v in run.signals.items() if k != "t"}), dt=run.dt)
+    argv = ["design", "--config", str(work / "axis.toml"), "--data", str(bad), "--condition", "C3"]
+    assert main([*argv, "--out", str(tmp_path / "fa.json")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and re.search(match, err[0]) and not (tmp_path / "fa.json").exists()
+    f32 = tmp_path / "f32.csv"  # logged in float32: accepted
+    save_run(f32, {k: v.astype(np.float32).astype(float) for k, v in run.signals.items() if k != "t"}, dt=run.dt)
+    assert main(["design", "--config", str(work / "axis.toml"), "--data", str(f32), "--condition", "C3",
+                 "--out", str(tmp_path / "ok.json")]) == 0

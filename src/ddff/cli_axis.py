@@ -23,7 +23,7 @@ from ._cliutil import (
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
-from .errors import UnstableLoopError
+from .errors import DDFFInputError, UnstableLoopError
 from .metrics import SETTLING_BAND_RAD
 
 __all__ = ["add_parser", "twin_from_config"]
@@ -145,6 +145,19 @@ def _design(args: argparse.Namespace) -> int:
         rho0 = fa0.rho
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     model = cfg.model()
+    if run.get("u_mff") is not None or run.get("r_prime") is not None:
+        # the data say how they were made: verify them against the config's structure
+        from .structure import FeedforwardStructure, check_structure
+
+        try:
+            paper = FeedforwardStructure.paper(model)
+            check_structure(paper, run["r"], u_ff=run.get("u_mff"), fa_input=run.get("r_prime"))
+        except DDFFInputError as exc:
+            text = str(exc).replace("u_ff ", "u_mff ", 1).replace("fa_input ", "r_prime ", 1)
+            raise CLIError(
+                f"--data {args.data}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
+                "with the config's P~ (docs/checks.md)"
+            ) from exc
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         d = design_additive_ff(
             run["r"], run["y_mot"], model=model, controller=cfg.controller(), window=window, order=order,
