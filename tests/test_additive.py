@@ -313,12 +313,20 @@ def test_deprecated_filter_property_warns_and_equals_tf(run0):
     assert str(d) == d.summary() and "condition number" in d.summary()
 
 
-def test_state_space_models_are_refused_with_the_reason(run0):
-    """The README's contract: StateSpace models are refused (their tf round trip hides the
-    exact dead-time factor), with the workaround in the message."""
+def test_state_space_models_are_accepted(run0):
+    """Issue 13, item 6: python-control StateSpace models. Their conversion to a transfer
+    function moves the numerator by ~1.5e-7, so the dead-time factor is split off to that
+    accuracy: measured rho within 3e-7 and the prediction within 3e-8 of the stroke of the
+    transfer-function design (bounds 1e-5 and 1e-6)."""
     r, _, y = run0
-    with pytest.raises(DDFFInputError, match="StateSpace model converted"):
-        design_additive_ff(
-            r, y, model=control.ss(MODEL.full.to_control()), model_delay_free=control.ss(MODEL.delay_free.to_control()),
-            controller=C, window=WINDOW,
-        )
+    ours = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    ss = design_additive_ff(
+        r, y, model=control.ss(MODEL.full.to_control()), model_delay_free=control.ss(MODEL.delay_free.to_control()),
+        controller=control.ss(C.to_control()), window=WINDOW,
+    )
+    np.testing.assert_allclose(ss.rho, ours.rho, rtol=0, atol=1e-5 * np.max(np.abs(ours.rho)))
+    assert np.max(np.abs(ss.predict() - ours.predict())) < 1e-6 * np.max(np.abs(r))
+    with pytest.raises(DDFFInputError, match="pure dead time"):  # a free model that is not the model's part
+        design_additive_ff(r, y, model=control.ss(MODEL.full.to_control()),
+                           model_delay_free=control.ss((0.9 * MODEL.delay_free).to_control()),
+                           controller=C, window=WINDOW)

@@ -66,6 +66,7 @@ from .systems import (
     as_discrete_tf,
     check_same_dt,
     exact_rational,
+    is_control_system,
     rational_from_exact,
     split_dead_time,
 )
@@ -82,6 +83,8 @@ __all__ = [
     "RANK_TOL",
 ]
 
+#: Relative remainder accepted when the dead-time factor is split off StateSpace models.
+STATE_SPACE_RTOL = 1e-5
 #: Values (floats) per block of runs whose least-squares data are built at once.
 _BLOCK_VALUES = 1 << 19
 
@@ -436,7 +439,11 @@ def _resolve_models(
         full = as_discrete_tf(model, name=n_model)
         free = as_discrete_tf(model_delay_free, name=n_free)
         check_same_dt((n_model, full.dt), (n_free, free.dt))
-        delayed = split_dead_time(full, free)
+        # a StateSpace converted to a transfer function carries ~1e-7 of rounding in its
+        # numerator: the dead-time factor is then recovered to that accuracy (what the
+        # structure check of logged signals accepts), not exactly
+        from_ss = any(type(m).__name__ == "StateSpace" and is_control_system(m) for m in (model, model_delay_free))
+        delayed = split_dead_time(full, free, rtol=STATE_SPACE_RTOL if from_ss else 1e-8)
     c = as_discrete_tf(controller, name=n_ctrl)
     check_same_dt((n_model, delayed.dt), (n_ctrl, c.dt))
     return delayed, c

@@ -518,9 +518,12 @@ def _from_control(sys: Any, name: str) -> DiscreteTF:
         raise SampleTimeError(f"{name} has an unspecified sample time (dt=True); give it dt=Ts in seconds")
     if sys.ninputs != 1 or sys.noutputs != 1:
         raise DDFFInputError(f"{name} must be SISO, got {sys.noutputs} outputs x {sys.ninputs} inputs")
-    if isinstance(sys, control.StateSpace):
+    from_ss = isinstance(sys, control.StateSpace)
+    if from_ss:
         sys = control.ss2tf(sys)
     num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
+    if from_ss and np.any(num):  # ss2tf leaves rounding (~1e-17 of the peak) where a coefficient is 0
+        num = np.where(np.abs(num) < 1e-12 * np.max(np.abs(num)), 0.0, num)
     den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
     num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
     den = np.trim_zeros(den, "f")
@@ -663,12 +666,11 @@ def split_dead_time(model: DiscreteTF, model_delay_free: DiscreteTF, *, rtol: fl
         raise DDFFInputError(
             "model and model_delay_free are inconsistent: model must equal "
             "model_delay_free times a dead-time factor (same poles and zeros plus the "
-            "delay), but the polynomial division leaves a remainder (a StateSpace model converted to a "
-            "transfer function carries ~1e-6 of rounding: pass TransferFunctions or a ddff.DelayedSystem)"
+            f"delay), but the polynomial division leaves a remainder above {rtol:g} of the coefficients"
         )
     dead = DiscreteTF(num_d, den_d, model.dt)
     g = dead.dcgain()
-    if not math.isclose(g, 1.0, rel_tol=1e-6):
+    if not math.isclose(g, 1.0, rel_tol=max(1e-6, 10.0 * rtol)):
         raise DDFFInputError(
             f"model / model_delay_free must be a pure dead time (unit DC gain), got gain {g:.6g}"
         )
