@@ -383,3 +383,41 @@ def test_design_verifies_the_logged_commands_against_the_structure(work, tmp_pat
     save_run(f32, {k: v.astype(np.float32).astype(float) for k, v in run.signals.items() if k != "t"}, dt=run.dt)
     assert main(["design", "--config", str(work / "axis.toml"), "--data", str(f32), "--condition", "C3",
                  "--out", str(tmp_path / "ok.json")]) == 0
+
+
+def test_validate_compares_prediction_and_measurement(work, tmp_path, capsys):
+    """Issue 13, item 5: ddff validate on the twin: a run with F_a confirms the prediction
+    (measured within 11 % of the predicted window RMS, gap ~1 urad against a 13.2 urad
+    band); the learning run itself (no F_a) does not."""
+    cfg, fa = str(work / "axis.toml"), str(work / "fa.json")
+    sim = ["simulate", "--config", cfg, "--condition", "C3", "--fa", fa, "--tail", "50"]
+    assert main([*sim, "--out", str(tmp_path / "with_fa.csv")]) == 0
+    capsys.readouterr()
+    png = tmp_path / "val.png"
+    assert main(["validate", "--config", cfg, "--fa", fa, "--data", str(tmp_path / "with_fa.csv"),
+                 "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "the prediction holds" in out and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["validate", "--config", cfg, "--fa", fa, "--data", str(work / "run0.csv")]) == 0
+    assert "does NOT hold" in capsys.readouterr().out
+    assert main(["validate", "--config", cfg, "--fa", fa, "--data", str(work / "run0.csv"), "--png", fa]) == 2
+    assert "--png" in capsys.readouterr().err  # never over an input
+
+
+def test_validate_run_is_exact_on_a_linear_plant():
+    """The library: on a linear, noise-free twin the validation run is what was predicted."""
+    import ddff
+    from ddff.validation import validate_run
+
+    model, c = ddff.ModalPlant().discretize(20e-6), ddff.default_feedback()
+    twin = ddff.GalvoTwin(ddff.TwinParams().linear())
+    ff = ddff.CONDITIONS["C1"].design_ff(model, horizon=200)
+    run0 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r)
+    d = ddff.design_additive_ff(ff.r, run0.y_mot, model=model, controller=c, window=(24, 124))
+    from ddff.fafile import FAFile, fa_document
+
+    fa = FAFile(fa_document(d, stroke_rad=0.5e-3, r_prime=ff.r_prime))
+    run1 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=d.tf())
+    v = validate_run(fa, run1.y_mot)
+    assert v.holds and v.max_gap_rad < 1e-9 * 0.5e-3  # measured ~1e-14 of the stroke: rounding
+    assert v.measured_rms_rad == pytest.approx(v.predicted_rms_rad, rel=1e-6)

@@ -228,8 +228,37 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- validate
+def _validate(args: argparse.Namespace) -> int:
+    from .data import load_run
+    from .fafile import load_fa
+    from .plots import plot_validation
+    from .validation import validate_run
+
+    for flag, path in (("--config", args.config), ("--fa", args.fa), ("--data", args.data)):
+        input_file(path, flag=flag)
+    png = output_file(args.png, flag="--png") if args.png else None
+    if png is not None:
+        distinct_files([("--png", png)], [("--config", args.config), ("--fa", args.fa), ("--data", args.data)])
+    cfg = from_flag("--config", load_config, args.config)
+    fa_file = from_flag("--fa", load_fa, args.fa)
+    if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
+        raise CLIError(f"--fa {args.fa}: designed for sample time {fa_file.dt} s; the config's axis.dt_s is {cfg.dt} s")
+    run = from_flag("--data", load_run, args.data, dt=cfg.dt)
+    try:
+        v = validate_run(fa_file, run["y_mot"])
+    except DDFFInputError as exc:
+        raise CLIError(f"--data {args.data}: {exc}") from exc
+    print(f"validation run {args.data} against the prediction of {args.fa}")
+    print(v.summary())
+    if png is not None:
+        written(lambda: plot_validation(v, png), png, flag="--png")
+        print(f"wrote {png}")
+    return 0
+
+
 def add_parser(sub: Any) -> None:
-    """Register init, simulate, design and export."""
+    """Register init, simulate, design, validate and export."""
     p = sub.add_parser("init", help="write the paper's galvano axis as a commented config template")
     p.add_argument("path", help="TOML file to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
@@ -256,6 +285,13 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--rho0", help="FA.json that was active during the measured run")
     p.add_argument("--out", required=True, help="FA.json to write")
     p.set_defaults(func=_design)
+
+    p = sub.add_parser("validate", help="compare a design's prediction with a run measured with F_a active")
+    p.add_argument("--config", required=True)
+    p.add_argument("--fa", required=True, help="FA.json of the design")
+    p.add_argument("--data", required=True, help="the validation run (made with this F_a active)")
+    p.add_argument("--png", help="figure of predicted vs measured error")
+    p.set_defaults(func=_validate)
 
     p = sub.add_parser("export", help="export FA.json as json, csv or a C header")
     p.add_argument("fa", help="FA.json")

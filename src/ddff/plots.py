@@ -14,7 +14,7 @@ from .experiment import ConditionResult
 from .metrics import SETTLING_BAND_RAD
 from .paper import TABLE2_MODES
 
-__all__ = ["write_figures", "plot_identification"]
+__all__ = ["write_figures", "plot_identification", "plot_validation"]
 
 URAD = 1e6
 MS = 1e3
@@ -326,3 +326,38 @@ def write_figures(
         "10": fig10_emot(results, out_dir / "fig10_emot.png"),
         "11": fig11_prediction(results, out_dir / "fig11_prediction.png"),
     }
+
+
+def plot_validation(validation: Any, path: str | Path, *, title: str = "") -> Path:
+    """Predicted against measured error of a validation run (``ddff validate --png``).
+
+    Parameters
+    ----------
+    validation : Validation
+        From :func:`ddff.validation.validate_run`.
+    path : str or Path
+        PNG file to write.
+    title : str
+        Figure title (default: the verdict).
+
+    Returns
+    -------
+    Path
+    """
+    plt = _plt()
+    v = validation
+    t = np.arange(v.predicted_error.size) * v.dt * MS
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
+    ax[0].plot(t, v.measured_error * URAD, color="tab:blue", label="measured, with F_a")
+    ax[0].plot(t, v.predicted_error * URAD, "k--", label="predicted by the design")
+    band = v.band_rad * URAD
+    ax[0].axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{band:.3g} µrad")
+    ax[0].axvspan(v.window[0] * v.dt * MS, v.window[1] * v.dt * MS, color="grey", alpha=0.08, label="window")
+    ax[0].set_ylim(-5 * band, 5 * band)
+    ax[0].set_ylabel("Y_r − y_mot [µrad]")
+    ax[0].legend(fontsize=7, loc="lower right")
+    ax[1].plot(t, (v.measured_error - v.predicted_error) * URAD, color="tab:red")
+    ax[1].set_ylabel("measured − predicted [µrad]")
+    ax[1].set_xlabel("time [ms]")
+    ax[0].set_title(title or ("prediction holds" if v.holds else "prediction does NOT hold"))
+    return _save(fig, Path(path))
