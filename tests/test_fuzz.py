@@ -297,6 +297,7 @@ FLAGS = {
     "design": ["--config", "--data", "--window", "--condition", "--order", "--basis", "--rho0", "--out"],
     "simulate": ["--config", "--condition", "--fa", "--out", "--seed", "--tail"],
     "export": ["--format", "--out"],
+    "validate": ["--config", "--fa", "--data", "--png"],
 }
 
 
