@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import as_signal
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 
@@ -209,12 +210,12 @@ def check_structure(
         A residual above ``rtol``, with its value and the likely cause.
     """
     g_r, g_u, g_s = (structure.tf(w) for w in ("reference", "feedforward", "fa_input"))
-    r_arr = g_r.filter(r, name="r") * 0 + np.asarray(r, dtype=float)  # validated, same length
+    r_arr = as_signal("r", r)
     out: dict[str, float] = {}
     for name, signal_, g in (("u_ff", u_ff, g_u), ("fa_input", fa_input, g_s)):
         if signal_ is None:
             continue
-        s = np.asarray(signal_, dtype=float)
+        s = as_signal(name, signal_)
         if s.shape != r_arr.shape:
             raise DDFFInputError(f"{name} must have the {r_arr.size} samples of r, got shape {s.shape}")
         lhs, rhs = g_r.filter(s, name=name), g.filter(r_arr, name="r")
