@@ -12,7 +12,7 @@ from ddff.twin import GalvoTwin
 DT = 20e-6
 model = ddff.ModalPlant().discretize(DT)  # P~ and P~' from Table II, eq. (1)
 controller = ddff.default_feedback(DT)  # PID + two notches
-print("feedback:", ddff.loop_margins(controller, model))
+print("feedback:", ddff.loop_margins(model, controller))
 
 cond = ddff.CONDITIONS["C3"]  # 2 mrad in 0.72 ms
 m_st, m_ed = cond.window
@@ -25,7 +25,7 @@ design = ddff.design_additive_ff(
 )
 print(design)
 
-run1 = simulate_loop(twin, controller, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=design.filter, rng=1)
+run1 = simulate_loop(twin, controller, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=design.tf(), rng=1)
 for label, run in (("without F_a", run0), ("with F_a   ", run1)):
     print(label, "motor:", cond.evaluate(run.y_mot).summary())
     print(label, "mirror:", cond.evaluate(run.y_mir).summary())
