@@ -421,3 +421,22 @@ def test_validate_run_is_exact_on_a_linear_plant():
     v = validate_run(fa, run1.y_mot)
     assert v.holds and v.max_gap_rad < 1e-9 * 0.5e-3  # measured ~1e-14 of the stroke: rounding
     assert v.measured_rms_rad == pytest.approx(v.predicted_rms_rad, rel=1e-6)
+
+
+def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):
+    """Issue 13, item 3 (part): [axis] unit and band: a stage in metres prints nm/µm, the
+    band drives the settling verdict; both round-trip through config_to_toml."""
+    from ddff.config import config_to_toml
+
+    text = TEMPLATE.replace('# unit = "rad"', 'unit = "m"').replace("# band = 13.2e-6", "band = 2e-6")
+    cfg = parse_config(tomllib.loads(text))
+    assert (cfg.unit, cfg.band) == ("m", 2e-6)
+    again = parse_config(tomllib.loads(config_to_toml(cfg)))
+    assert (again.unit, again.band) == ("m", 2e-6)
+    (tmp_path / "stage.toml").write_text(text)
+    argv = ["simulate", "--config", str(tmp_path / "stage.toml"), "--condition", "C1", "--tail", "10"]
+    assert main([*argv, "--out", str(tmp_path / "r.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "µm" in out and "+-2.00 µm" in out and "rad" not in out.split("samples")[1]
+    with pytest.raises(ConfigError, match="axis.band"):
+        parse_config(tomllib.loads(TEMPLATE.replace("# band = 13.2e-6", "band = -1.0")))

@@ -24,7 +24,7 @@ from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
 from .errors import DDFFInputError, UnstableLoopError
-from .metrics import SETTLING_BAND_RAD
+from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
 
@@ -92,8 +92,8 @@ def _simulate(args: argparse.Namespace) -> int:
     )
     written(lambda: save_run(out, signals, dt=cfg.dt, comment=comment), out)
     print(f"wrote {out}: {run.y_mot.size} samples, {label}")
-    print(f"  motor: {cond.evaluate(run.y_mot).summary()}")
-    print(f"  mirror: {cond.evaluate(run.y_mir).summary()}")
+    print(f"  motor: {cond.evaluate(run.y_mot, band_rad=cfg.band).summary(cfg.unit)}")
+    print(f"  mirror: {cond.evaluate(run.y_mir, band_rad=cfg.band).summary(cfg.unit)}")
     return 0
 
 
@@ -174,7 +174,9 @@ def _design(args: argparse.Namespace) -> int:
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
     }
-    written(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, provenance=provenance), out)
+    written(
+        lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance), out
+    )
     doc = load_fa(out).doc
     st = doc["predicted_settling_s"]
     peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else "n/a (no r_prime or u_mff column)"
@@ -182,9 +184,10 @@ def _design(args: argparse.Namespace) -> int:
         f"F_a designed from {args.data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
         f"N = {order}, {basis} basis)"
     )
-    print(f"  window RMS   measured {_urad(d.measured_rms)} -> predicted {_urad(d.predicted_rms)}")
+    u = cfg.unit
+    print(f"  window RMS   measured {format_si(d.measured_rms, u)} -> predicted {format_si(d.predicted_rms, u)}")
     print(
-        f"  settling     predicted {st * 1e3:.3f} ms into +-{SETTLING_BAND_RAD * 1e6:g} urad"
+        f"  settling     predicted {st * 1e3:.3f} ms into +-{format_si(cfg.band, u)}"
         if st is not None
         else "  settling     predicted: not settled by M_ed"
     )
@@ -197,8 +200,8 @@ def _design(args: argparse.Namespace) -> int:
         if miss is not None:
             gain = d.measured_rms - d.predicted_rms
             print(
-                f"  iteration    the design this run was made with predicted it to {_urad(miss)} RMS "
-                f"(nonlinearity + noise); predicted gain now {_urad(gain)}"
+                f"  iteration    the design this run was made with predicted it to {format_si(miss, u)} RMS "
+                f"(nonlinearity + noise); predicted gain now {format_si(gain, u)}"
             )
             if gain < miss:
                 print(
@@ -207,11 +210,6 @@ def _design(args: argparse.Namespace) -> int:
                 )
     print(f"wrote {out}")
     return 0
-
-
-def _urad(value_rad: float) -> str:
-    """An angle in urad with 4 significant digits (nm-level results stay readable)."""
-    return f"{value_rad * 1e6:.4g} urad"
 
 
 # ----------------------------------------------------------------------------- export
@@ -246,11 +244,11 @@ def _validate(args: argparse.Namespace) -> int:
         raise CLIError(f"--fa {args.fa}: designed for sample time {fa_file.dt} s; the config's axis.dt_s is {cfg.dt} s")
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     try:
-        v = validate_run(fa_file, run["y_mot"])
+        v = validate_run(fa_file, run["y_mot"], band_rad=cfg.band)
     except DDFFInputError as exc:
         raise CLIError(f"--data {args.data}: {exc}") from exc
     print(f"validation run {args.data} against the prediction of {args.fa}")
-    print(v.summary())
+    print(v.summary(unit=cfg.unit))
     if png is not None:
         written(lambda: plot_validation(v, png), png, flag="--png")
         print(f"wrote {png}")

@@ -61,6 +61,8 @@ def _template() -> str:
         "[axis]",
         'name = "galvo"',
         f"dt_s = {v(paper.SAMPLE_TIME_S):<22}# control period T_s",
+        '# unit = "rad"                # position unit of every signal and printed figure ("m" for a stage)',
+        f"# band = {v(paper.SETTLING_BAND_RAD):<20}# settling band +-band, in that unit (default: the paper's)",
         "",
         "[plant]                      # design model P~(s), eq. (1)",
         f"ksa_nm_per_v = {v(tp['ksa_nm_per_v']):<14}# servo amplifier gain K_sa",
@@ -147,6 +149,11 @@ class AxisConfig:
         for None); :meth:`twin` builds the twin from it.
     source : str
         File the configuration came from.
+    unit : str
+        The position unit (``[axis] unit``, default ``"rad"``): shown in every printed
+        figure, with SI prefixes (``format_si``). Signals are in this base unit.
+    band : float
+        The settling band, in ``unit`` (``[axis] band``, default the paper's 13.2e-6).
     """
 
     name: str
@@ -159,6 +166,8 @@ class AxisConfig:
     basis: str = "fir"
     twin_settings: dict[str, Any] = field(default_factory=dict)
     source: str = "<string>"
+    unit: str = "rad"
+    band: float = paper.SETTLING_BAND_RAD
 
     def model(self) -> DelayedSystem:
         """The discrete design model P~ / P~'."""
@@ -362,6 +371,10 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     top = _Table(data, "", source)
     axis = top.table("axis")
     name = axis.get("name", str, "axis")
+    unit = axis.get("unit", str, "rad")
+    if not unit.strip() or any(not c.isprintable() for c in unit) or len(unit) > 16:
+        raise ConfigError(f"{source}: axis.unit: expected a short unit name such as \"rad\" or \"m\", got {unit!r}")
+    band = axis.number("band", paper.SETTLING_BAND_RAD, positive=True)
     dt = axis.number("dt_s", positive=True)
     if not DT_RANGE_S[0] <= dt <= DT_RANGE_S[1]:
         raise ConfigError(
@@ -495,7 +508,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     twin_t = top.table("twin", {})
     twin = _twin_overrides(twin_t)
     top.done()
-    return AxisConfig(name, dt, plant, disc, feedback, conditions, order, basis, twin, source)
+    return AxisConfig(name, dt, plant, disc, feedback, conditions, order, basis, twin, source, unit, band)
 
 
 def _twin_overrides(t: _Table) -> dict[str, Any]:
@@ -568,7 +581,7 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     pw = d.get("prewarp", "modes")
     fb = cfg.feedback
     doc: dict[str, Any] = {
-        "axis": {"name": cfg.name, "dt_s": float(cfg.dt)},
+        "axis": {"name": cfg.name, "dt_s": float(cfg.dt), "unit": cfg.unit, "band": float(cfg.band)},
         "plant": {
             "ksa_nm_per_v": cfg.plant.ksa_nm_per_v,
             "inertia_kgm2": cfg.plant.inertia_kgm2,

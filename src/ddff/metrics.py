@@ -21,6 +21,7 @@ import numpy as np
 from ._checks import as_signal, check_window, finite_float, integer, positive_float
 from .errors import DDFFInputError
 from .paper import SETTLING_BAND_RAD as PAPER_SETTLING_BAND_RAD
+from .units import format_si
 
 __all__ = [
     "SETTLING_BAND_RAD",
@@ -167,14 +168,26 @@ class PositioningMetrics:
     band_rad: float
     window: tuple[int, int]
 
-    def summary(self) -> str:
-        """One line in the units of Table IV (urad, ms)."""
+    def summary(self, unit: str = "rad") -> str:
+        """One line: RMS, settling, peak after the target, the verdict.
+
+        Parameters
+        ----------
+        unit : str
+            The position unit (default ``"rad"``): values are shown with its SI prefixes
+            and 3 significant digits (``13.2 µrad``, ``3.80 nm``); times in ms.
+
+        Returns
+        -------
+        str
+        """
         verdict = "meets" if self.meets_spec else "MISSES"
+        settling = f"{self.settling_s * 1e3:.3f} ms" if math.isfinite(self.settling_s) else "not settled"
         return (
-            f"RMS {self.rms_rad * 1e6:.3f} urad over {self.window}, settling "
-            f"{self.settling_s * 1e3:.3f} ms (target {self.target_settling_s * 1e3:.3f} ms), "
-            f"peak after target {self.peak_after_target_rad * 1e6:.3f} urad: {verdict} "
-            f"+-{self.band_rad * 1e6:.3g} urad"
+            f"RMS {format_si(self.rms_rad, unit)} over {self.window}, settling "
+            f"{settling} (target {self.target_settling_s * 1e3:.3f} ms), "
+            f"peak after target {format_si(self.peak_after_target_rad, unit)}: {verdict} "
+            f"+-{format_si(self.band_rad, unit)}"
         )
 
 

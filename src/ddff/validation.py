@@ -19,6 +19,7 @@ from ._checks import as_signal, positive_float
 from .errors import DDFFInputError
 from .fafile import FAFile
 from .metrics import SETTLING_BAND_RAD, settling_time, window_rms
+from .units import format_si
 
 __all__ = ["Validation", "validate_run", "AGREEMENT_RTOL"]
 
@@ -64,8 +65,18 @@ class Validation:
     max_gap_rad: float
     holds: bool
 
-    def summary(self) -> str:
-        """The comparison as a few readable lines (urad, ms)."""
+    def summary(self, unit: str = "rad") -> str:
+        """The comparison as a few readable lines (SI prefixes of ``unit``, ms).
+
+        Parameters
+        ----------
+        unit : str
+            The position unit of the signals (default ``"rad"``).
+
+        Returns
+        -------
+        str
+        """
 
         def ms(v: float) -> str:
             return f"{v * 1e3:.3f} ms" if math.isfinite(v) else "not settled by M_ed"
@@ -79,11 +90,11 @@ class Validation:
         return "\n".join(
             [
                 f"validation over the window {self.window[0]}..{self.window[1]} "
-                f"(band +-{self.band_rad * 1e6:.3g} urad)",
-                f"  window RMS   predicted {self.predicted_rms_rad * 1e6:.4g} urad, measured "
-                f"{self.measured_rms_rad * 1e6:.4g} urad",
+                f"(band +-{format_si(self.band_rad, unit)})",
+                f"  window RMS   predicted {format_si(self.predicted_rms_rad, unit)}, measured "
+                f"{format_si(self.measured_rms_rad, unit)}",
                 f"  settling     predicted {ms(self.predicted_settling_s)}, measured {ms(self.measured_settling_s)}",
-                f"  max |y_hat - y_mot| {self.max_gap_rad * 1e6:.4g} urad over t = 0..M_ed",
+                f"  max |y_hat - y_mot| {format_si(self.max_gap_rad, unit)} over t = 0..M_ed",
                 f"  verdict      {verdict}",
             ]
         )

@@ -1,0 +1,48 @@
+"""Numbers for people: a value in SI units shown with an SI prefix and 3 significant digits.
+
+``format_si(13.2e-6, "rad")`` is ``"13.2 µrad"``, ``format_si(3.8e-9, "m")`` is
+``"3.80 nm"``: nm-level results of a stage print as nanometres, not as ``0.000 mm``.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["format_si"]
+
+_PREFIXES = ((1e-15, "f"), (1e-12, "p"), (1e-9, "n"), (1e-6, "µ"), (1e-3, "m"), (1.0, ""), (1e3, "k"), (1e6, "M"))
+
+
+def format_si(value: float, unit: str, *, digits: int = 3) -> str:
+    """``value`` (in ``unit``, SI) with the SI prefix that leaves 1..999 and ``digits`` significant digits.
+
+    Parameters
+    ----------
+    value : float
+        The value in the base unit (rad, m, s, V ...).
+    unit : str
+        The base unit, appended after the prefix.
+    digits : int
+        Significant digits (default 3).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from ddff.units import format_si
+    >>> format_si(13.2e-6, "rad"), format_si(3.8e-9, "m"), format_si(0.0, "m"), format_si(2e-3, "s")
+    ('13.2 µrad', '3.80 nm', '0 m', '2.00 ms')
+    """
+    v = float(value)
+    if v == 0.0 or not math.isfinite(v):
+        return f"{v:g} {unit}"
+    mag = abs(v)
+    scale, prefix = _PREFIXES[0]
+    for s, p in _PREFIXES:
+        if mag >= s * (1 - 0.5 * 10.0**-digits):  # 999.5 n rounds to 1.00 µ
+            scale, prefix = s, p
+    x = float(f"{v / scale:.{digits}g}")  # rounded first: 0.9996 -> 1.00, not 1.000
+    decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(x)))))
+    return f"{x:.{decimals}f} {prefix}{unit}"
