@@ -440,3 +440,65 @@ def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):
     assert "µm" in out and "+-2.00 µm" in out and "rad" not in out.split("samples")[1]
     with pytest.raises(ConfigError, match="axis.band"):
         parse_config(tomllib.loads(TEMPLATE.replace("# band = 13.2e-6", "band = -1.0")))
+
+
+def test_feedback_as_sos_or_tf_coefficients(tmp_path):
+    """Issue 13, item 3 (part): any controller as SOS or z^-1 coefficients in the config."""
+    from ddff.config import config_to_toml
+
+    base = parse_config(tomllib.loads(TEMPLATE))
+    c = base.controller()
+    pid, n1, n2 = base.feedback.blocks(base.dt)
+    sos = [[float(v) for v in np.r_[b.num, np.zeros(3 - b.num.size), b.den, np.zeros(3 - b.den.size)]]
+           for b in (pid, n1, n2)]
+    start, end = TEMPLATE.index("[feedback]"), TEMPLATE.index("[design]")
+    for block in (f'[feedback]\nform = "sos"\nsos = {sos!r}\n\n',
+                  f'[feedback]\nform = "tf"\nnum = {c.num.tolist()!r}\nden = {c.den.tolist()!r}\n\n'):
+        cfg = parse_config(tomllib.loads(TEMPLATE[:start] + block + TEMPLATE[end:]))
+        got = cfg.controller()
+        np.testing.assert_allclose(got.freqresp([10.0, 1e3, 5e3]), c.freqresp([10.0, 1e3, 5e3]), rtol=1e-9)
+        again = parse_config(tomllib.loads(config_to_toml(cfg)))
+        np.testing.assert_array_equal(again.controller().num, got.num)
+    bad = TEMPLATE[:start] + '[feedback]\nform = "sos"\nsos = [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]\n\n' + TEMPLATE[end:]
+    with pytest.raises(ConfigError, match=r"feedback.sos\[0\]"):
+        parse_config(tomllib.loads(bad))
+    mixed = TEMPLATE.replace("[feedback]", '[feedback]\nform = "tf"\nnum = [1.0]\nden = [1.0]', 1)
+    with pytest.raises(ConfigError, match="only with feedback.form = 'pid\\+notch'"):
+        parse_config(tomllib.loads(mixed))
+
+
+def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
+    """Issue 13, item 3 (part): [feedforward] structure = "filters": a motion profile with an
+    acceleration feedforward, F_a fed by the profile; the run is simulated on an LTI plant
+    (ddff.simulate_loop with the model as plant), designed by the CLI, and the FA.json's
+    prediction is checked against a run with F_a applied to the profile."""
+    from ddff import ModalPlant, simulate_loop
+    from ddff.data import save_run
+    from ddff.fafile import load_fa
+
+    ts, k = 20e-6, 1.0 / ModalPlant().gain
+    d2 = [1.0 / ts**2, -2.0 / ts**2, 1.0 / ts**2]
+    block = (
+        '[feedforward]\nstructure = "filters"\n[feedforward.reference]\nnum = [1.0]\nden = [1.0]\n'
+        f"[feedforward.feedforward]\nnum = {[k * v for v in d2]!r}\nden = [1.0]\n"
+        "[feedforward.fa_input]\nnum = [1.0]\nden = [1.0]\n\n"
+    )
+    text = TEMPLATE.replace("[twin]", block + "[twin]", 1)
+    cfg_path = tmp_path / "stage.toml"
+    cfg_path.write_text(text)
+    cfg = parse_config(tomllib.loads(text))
+    structure = cfg.structure()
+    tau = np.clip(np.arange(300) / 24.0, 0.0, 1.0)
+    x = 0.5e-3 * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    sig = structure.signals(x)
+    plant, c = cfg.model().full, cfg.controller()  # the model as the "true" LTI plant
+    run0 = simulate_loop(plant, c, u_mff=sig["u_ff"], r=sig["r"])
+    save_run(tmp_path / "run0.csv", {"r": sig["r"], "y_mot": run0.y_mot}, dt=ts)
+    argv = ["design", "--config", str(cfg_path), "--data", str(tmp_path / "run0.csv"), "--condition", "C1"]
+    assert main([*argv, "--out", str(tmp_path / "fa.json")]) == 0
+    fa = load_fa(tmp_path / "fa.json")
+    run1 = simulate_loop(plant, c, u_mff=sig["u_ff"] + fa.tf().filter(sig["fa_input"]), r=sig["r"])
+    predicted = 0.5e-3 - np.asarray(fa.doc["predicted_error_rad"])
+    assert np.max(np.abs(predicted - run1.y_mot[: predicted.size])) < 1e-9 * 0.5e-3
+    assert main(["simulate", "--config", str(cfg_path), "--condition", "C1", "--out", str(tmp_path / "s.csv")]) == 2
+    assert "feedforward.structure" in capsys.readouterr().err

@@ -61,6 +61,11 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.tail < 0:
         raise CLIError(f"--tail must be an integer >= 0 (samples simulated after M_ed), got {args.tail}")
     cfg = from_flag("--config", load_config, args.config)
+    if cfg.feedforward.get("structure", "paper") != "paper":
+        raise CLIError(
+            f"--config {args.config}: feedforward.structure = {cfg.feedforward['structure']!r}: ddff simulate runs "
+            "the paper's structure (deadbeat u_mff) only; design and validate from runs logged on the machine"
+        )
     cond = cfg.condition(args.condition)
     model = cfg.model()
     ff = cond.design_ff(model, horizon=cond.window[1] + 1 + args.tail)
@@ -145,7 +150,8 @@ def _design(args: argparse.Namespace) -> int:
         rho0 = fa0.rho
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     model = cfg.model()
-    if run.get("u_mff") is not None or run.get("r_prime") is not None:
+    paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
+    if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):
         # the data say how they were made: verify them against the config's structure
         from .structure import FeedforwardStructure, check_structure
 
@@ -159,13 +165,14 @@ def _design(args: argparse.Namespace) -> int:
                 "with the config's P~ (docs/checks.md)"
             ) from exc
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
+        models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         d = design_additive_ff(
-            run["r"], run["y_mot"], model=model, controller=cfg.controller(), window=window, order=order,
-            basis=basis, rho0=rho0,
+            run["r"], run["y_mot"], controller=cfg.controller(), window=window, order=order, basis=basis, rho0=rho0,
+            **models,
         )
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
-    r_prime = run.get("r_prime")
-    if r_prime is None and run.get("u_mff") is not None:
+    r_prime = run.get("r_prime") if paper_structure else None
+    if paper_structure and r_prime is None and run.get("u_mff") is not None:
         r_prime = model.delay_free.filter(run["u_mff"])
     provenance = {
         "data": str(args.data),

@@ -28,6 +28,7 @@ from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
 
 if TYPE_CHECKING:
+    from .structure import FeedforwardStructure
     from .twin import GalvoTwin
 
 __all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml", "config_to_dict"]
@@ -86,6 +87,7 @@ def _template() -> str:
         "pade_order = 2",
         "",
         "[feedback]                   # C(z): PID in series with second-order notches, Tustin",
+        '# form = "pid+notch"          # or "sos": sos = [[b0, b1, b2, a0, a1, a2], ...]; or "tf": num, den (z^-1)',
         f'prewarp_hz = {v(paper.DEFAULT_PID_PREWARP_HZ):<16}# prewarp frequency of the PID ("none" for plain Tustin)',
         "",
         "[feedback.pid]",
@@ -112,6 +114,12 @@ def _template() -> str:
         ]
     lines += [
         "",
+        "# [feedforward]              # where r, the feedforward and F_a's input come from (docs/design.md)",
+        '# structure = "paper"        # r = P~ u_mff, F_a fed by r\' = P~\' u_mff; or "filters": one trajectory x',
+        "# [feedforward.reference]    # and, for \"filters\", three tables of z^-1 coefficients: r = G_r x,",
+        "# num = [1.0]                # [feedforward.feedforward] (u_ff = G_u x), [feedforward.fa_input] (s = G_s x)",
+        "# den = [1.0]",
+        "",
         "[twin]                       # `ddff simulate` only: overrides of ddff.twin.TwinParams defaults",
         "seed = 0",
     ]
@@ -136,8 +144,9 @@ class AxisConfig:
         Design model parameters, eq. (1).
     discretization : dict
         Keyword arguments of :meth:`ModalPlant.discretize`.
-    feedback : FeedbackDesign
-        C(z).
+    feedback : FeedbackDesign or None
+        C(z) as PID + notches (``[feedback] form = "pid+notch"``, the default); None for
+        ``"sos"`` / ``"tf"`` (see ``controller_raw``).
     conditions : dict of str to Condition
         Motion conditions.
     order : int
@@ -154,13 +163,19 @@ class AxisConfig:
         figure, with SI prefixes (``format_si``). Signals are in this base unit.
     band : float
         The settling band, in ``unit`` (``[axis] band``, default the paper's 13.2e-6).
+    controller_raw : dict or None
+        ``[feedback]`` of form ``"sos"`` or ``"tf"``: its coefficients (``feedback`` is
+        then None); None for the PID + notches.
+    feedforward : dict
+        ``[feedforward]``: ``{"structure": "paper"}`` or ``"filters"`` with the
+        ``reference``, ``feedforward`` and ``fa_input`` filters (``num``/``den``, z^-1).
     """
 
     name: str
     dt: float
     plant: ModalPlant
     discretization: dict[str, Any]
-    feedback: FeedbackDesign
+    feedback: FeedbackDesign | None
     conditions: dict[str, Condition]
     order: int = paper.FIR_ORDER
     basis: str = "fir"
@@ -168,14 +183,32 @@ class AxisConfig:
     source: str = "<string>"
     unit: str = "rad"
     band: float = paper.SETTLING_BAND_RAD
+    controller_raw: dict[str, Any] | None = None
+    feedforward: dict[str, Any] = field(default_factory=lambda: {"structure": "paper"})
 
     def model(self) -> DelayedSystem:
         """The discrete design model P~ / P~'."""
         return self.plant.discretize(self.dt, **self.discretization)
 
     def controller(self) -> DiscreteTF:
-        """The discrete feedback controller C(z)."""
-        return self.feedback.discretize(self.dt)
+        """The discrete feedback controller C(z): the PID + notches, or the given coefficients."""
+        if self.feedback is not None:
+            return self.feedback.discretize(self.dt)
+        return _controller_from_raw(self.controller_raw, self.dt)  # type: ignore[arg-type]
+
+    def structure(self) -> FeedforwardStructure:
+        """The two-degree-of-freedom structure of ``[feedforward]`` (the paper's by default).
+
+        Returns
+        -------
+        FeedforwardStructure
+        """
+        from .structure import FeedforwardStructure
+
+        if self.feedforward.get("structure", "paper") == "paper":
+            return FeedforwardStructure.paper(self.model())
+        f = {k: DiscreteTF(v["num"], v["den"], self.dt) for k, v in self.feedforward.items() if k != "structure"}
+        return FeedforwardStructure(f["reference"], f["feedforward"], f["fa_input"])
 
     @property
     def twin_seed(self) -> int:
@@ -338,6 +371,104 @@ def _below_nyquist(freq_hz: float, dt: float) -> bool:
     return 2.0 * math.pi * freq_hz * dt / 2.0 < math.pi / 2.0
 
 
+def _pid_notch(fb: _Table, dt: float, nyquist: str, source: str) -> FeedbackDesign:
+    """``[feedback]`` of form ``"pid+notch"``: the PID and the notches."""
+    pid_t = fb.table("pid")
+    pid = _build(
+        PID,
+        "feedback.pid",
+        source,
+        **{k: pid_t.number(k) for k in ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")},
+    )
+    pid_t.done()
+    notches = []
+    for t in fb.tables("notches"):
+        notch = _build(Notch, t.path, source, **{k: t.number(k) for k in ("freq_hz", "depth_db", "width_hz")})
+        if not _below_nyquist(notch.freq_hz, dt):
+            raise t.error(
+                f"{t.path}.freq_hz: {notch.freq_hz!r} Hz is not below {nyquist}; a notch is prewarped at its centre"
+            )
+        notches.append(notch)
+        t.done()
+    pw = _prewarp(fb.get("prewarp_hz", (str, *_NUM), 1000.0))
+    if isinstance(pw, str):
+        raise fb.error(f"feedback.prewarp_hz: expected a number or 'none', got {pw!r}")
+    if pw is not None:
+        if not pw > 0:
+            raise fb.error(f"feedback.prewarp_hz: must be > 0 Hz (or 'none'), got {pw!r}")
+        if not _below_nyquist(float(pw), dt):
+            raise fb.error(f"feedback.prewarp_hz: {pw!r} Hz is not below {nyquist}")
+    prewarp_hz = None if pw is None else float(pw)
+    feedback = _build(FeedbackDesign, "feedback", source, pid=pid, notches=tuple(notches), prewarp_hz=prewarp_hz)
+    return feedback
+
+
+def _numbers(t: _Table, key: str) -> list[float]:
+    """A non-empty list of finite numbers at ``key``, naming the key when it is not."""
+    values = t.get(key, list)
+    if not values or not all(isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+        raise t.error(f"{t._key(key)}: expected a non-empty list of finite numbers, got {values!r}")
+    return [float(v) for v in values]
+
+
+def _controller_raw(fb: _Table, form: str, dt: float) -> dict[str, Any]:
+    """``[feedback]`` of form ``"sos"`` or ``"tf"``: the coefficients, checked (z^-1 convention)."""
+    if form == "sos":
+        rows = fb.get("sos", list)
+        if not rows:
+            raise fb.error("feedback.sos: expected a non-empty list of sections [b0, b1, b2, a0, a1, a2]")
+        sos = []
+        for i, row in enumerate(rows):
+            ok = isinstance(row, list) and len(row) == 6
+            ok = ok and all(isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in row)
+            if not ok or row[3] == 0:
+                raise fb.error(
+                    f"feedback.sos[{i}]: expected 6 finite numbers [b0, b1, b2, a0, a1, a2] with a0 != 0, got {row!r}"
+                )
+            sos.append([float(v) for v in row])
+        raw: dict[str, Any] = {"form": "sos", "sos": sos}
+    else:
+        raw = {"form": "tf", "num": _numbers(fb, "num"), "den": _numbers(fb, "den")}
+        if raw["den"][0] == 0:
+            raise fb.error("feedback.den: den[0] must be nonzero (a causal controller)")
+    try:
+        _controller_from_raw(raw, dt)
+    except DDFFInputError as exc:
+        raise fb.error(f"feedback: {exc}") from exc
+    return raw
+
+
+def _controller_from_raw(raw: dict[str, Any], dt: float) -> DiscreteTF:
+    """C(z) from the coefficients of a ``"sos"`` or ``"tf"`` controller."""
+    if raw["form"] == "tf":
+        return DiscreteTF(raw["num"], raw["den"], dt)
+    out = DiscreteTF(raw["sos"][0][:3], raw["sos"][0][3:], dt)
+    for row in raw["sos"][1:]:
+        out = out * DiscreteTF(row[:3], row[3:], dt)
+    return out
+
+
+def _feedforward(top: _Table) -> dict[str, Any]:
+    """``[feedforward]``: the paper's structure (default) or three filters (z^-1 coefficients)."""
+    ffw = top.table("feedforward", {})
+    structure = ffw.get("structure", str, "paper")
+    if structure not in ("paper", "filters"):
+        raise ffw.error(f"feedforward.structure: expected 'paper' or 'filters', got {structure!r}")
+    out: dict[str, Any] = {"structure": structure}
+    for name in ("reference", "feedforward", "fa_input"):
+        if structure == "paper":
+            if name in ffw.data:
+                raise ffw.error(f"feedforward.{name}: only with feedforward.structure = 'filters'")
+            continue
+        t = ffw.table(name)
+        out[name] = {"num": _numbers(t, "num"), "den": _numbers(t, "den")}
+        if out[name]["den"][0] == 0:
+            raise t.error(f"{t.path}.den: den[0] must be nonzero (a causal filter)")
+        t.done()
+    ffw.done()
+    return out
+
+
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     """Build an :class:`AxisConfig` from a parsed TOML document.
 
@@ -450,34 +581,21 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     pl.done()
 
     fb = top.table("feedback")
-    pid_t = fb.table("pid")
-    pid = _build(
-        PID,
-        "feedback.pid",
-        source,
-        **{k: pid_t.number(k) for k in ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")},
-    )
-    pid_t.done()
-    notches = []
-    for t in fb.tables("notches"):
-        notch = _build(Notch, t.path, source, **{k: t.number(k) for k in ("freq_hz", "depth_db", "width_hz")})
-        if not _below_nyquist(notch.freq_hz, dt):
-            raise t.error(
-                f"{t.path}.freq_hz: {notch.freq_hz!r} Hz is not below {nyquist}; a notch is prewarped at its centre"
-            )
-        notches.append(notch)
-        t.done()
-    pw = _prewarp(fb.get("prewarp_hz", (str, *_NUM), 1000.0))
-    if isinstance(pw, str):
-        raise fb.error(f"feedback.prewarp_hz: expected a number or 'none', got {pw!r}")
-    if pw is not None:
-        if not pw > 0:
-            raise fb.error(f"feedback.prewarp_hz: must be > 0 Hz (or 'none'), got {pw!r}")
-        if not _below_nyquist(float(pw), dt):
-            raise fb.error(f"feedback.prewarp_hz: {pw!r} Hz is not below {nyquist}")
-    prewarp_hz = None if pw is None else float(pw)
-    feedback = _build(FeedbackDesign, "feedback", source, pid=pid, notches=tuple(notches), prewarp_hz=prewarp_hz)
-    fb.done()
+    form = fb.get("form", str, "pid+notch")
+    if form not in ("pid+notch", "sos", "tf"):
+        raise fb.error(f"feedback.form: expected 'pid+notch', 'sos' or 'tf', got {form!r}")
+    if form != "pid+notch":
+        for key in ("pid", "notches", "prewarp_hz"):
+            if key in fb.data:
+                raise fb.error(f"feedback.{key}: only with feedback.form = 'pid+notch' (this file has {form!r})")
+        controller_raw = _controller_raw(fb, form, dt)
+        fb.done()
+        feedback = None
+    else:
+        controller_raw = None
+        feedback = _pid_notch(fb, dt, nyquist, source)
+        fb.done()
+
 
     de = top.table("design", {})
     order = de.get("order", int, 7)
@@ -505,10 +623,13 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         t.done()
     conds_t.done()
 
+    feedforward = _feedforward(top)
     twin_t = top.table("twin", {})
     twin = _twin_overrides(twin_t)
     top.done()
-    return AxisConfig(name, dt, plant, disc, feedback, conditions, order, basis, twin, source, unit, band)
+    return AxisConfig(
+        name, dt, plant, disc, feedback, conditions, order, basis, twin, source, unit, band, controller_raw, feedforward
+    )
 
 
 def _twin_overrides(t: _Table) -> dict[str, Any]:
@@ -596,7 +717,9 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
                 "pade_order": int(d.get("pade_order", 2)),
             },
         },
-        "feedback": {
+        "feedback": dict(cfg.controller_raw)
+        if fb is None
+        else {
             "prewarp_hz": "none" if fb.prewarp_hz is None else float(fb.prewarp_hz),
             "pid": {k: float(getattr(fb.pid, k)) for k in _PID_KEYS},
             "notches": [{"freq_hz": n.freq_hz, "depth_db": n.depth_db, "width_hz": n.width_hz} for n in fb.notches],
@@ -611,6 +734,8 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
             for c in cfg.conditions.values()
         },
     }
+    if cfg.feedforward.get("structure", "paper") != "paper":
+        doc["feedforward"] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in cfg.feedforward.items()}
     if cfg.twin_settings:
         doc["twin"] = dict(cfg.twin_settings)
     return doc
