@@ -134,15 +134,17 @@ class FAFile:
         float or None
             In rad; None when the file has no prediction for this window.
         """
-        pe = self.doc.get("predicted_error_rad")
+        from .validation import validate_run
+
         m_st, m_ed = window
+        pe = self.doc.get("predicted_error_rad")
         if not isinstance(pe, list) or len(pe) != m_ed + 1 or list(self.doc.get("window", [])) != [m_st, m_ed]:
             return None
         y = np.asarray(y_mot, dtype=float)
-        if y.ndim != 1 or y.size < m_ed + 1:
+        stroke = self.doc.get("stroke_rad")
+        if y.ndim != 1 or y.size < m_ed + 1 or not isinstance(stroke, (int, float)) or isinstance(stroke, bool):
             return None
-        measured = float(self.doc.get("stroke_rad", 0.0)) - y[: m_ed + 1]
-        return float(np.sqrt(np.mean((measured[m_st:] - np.asarray(pe, dtype=float)[m_st:]) ** 2)))
+        return validate_run(self, y).miss_rms_rad
 
     def tf(self) -> DiscreteTF:
         """``F_a(z, rho)`` as a transfer function at the file's sample time.

@@ -337,29 +337,19 @@ def exact_rational(
     """
     num_exact = exact_poly(num_products)
     den_exact = exact_poly(den_products)
-    if den_exact[0] == 0:
-        raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
-    out = DiscreteTF(to_float(num_exact), to_float(den_exact), dt)
-    delay = next((i for i, v in enumerate(num_exact) if v != 0), 0)
+    zeros = None
     if len(num_products) == 1:
         # zeros of a product are the zeros of its factors: numpy.roots on each short,
         # exactly given factor is backward stable; no need to polish the expansion
         zeros = np.concatenate(
             [np.zeros(0, complex)] + [_factor_roots(np.asarray(f, dtype=float)) for f in num_products[0]]
         )
-    else:
-        zeros = roots_z(num_exact[delay:])
-    poles = roots_z(den_exact)
-    gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
-    object.__setattr__(out, "_poles_cache", poles)
-    object.__setattr__(out, "_zeros_cache", zeros)
-    if gain == 0.0:
-        return out
-    object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
-    return out
+    return rational_from_exact(num_exact, den_exact, dt, zeros=zeros)
 
 
-def rational_from_exact(num_exact: list, den_exact: list, dt: float) -> DiscreteTF:
+def rational_from_exact(
+    num_exact: list, den_exact: list, dt: float, *, zeros: np.ndarray | None = None
+) -> DiscreteTF:
     """A DiscreteTF from exactly expanded coefficients (``fractions.Fraction``), 40-digit roots.
 
     Parameters
@@ -368,6 +358,9 @@ def rational_from_exact(num_exact: list, den_exact: list, dt: float) -> Discrete
         Coefficients of z^-k, k = 0, 1, ...; ``den_exact[0] != 0``.
     dt : float
         Sample time in seconds.
+    zeros : ndarray, optional
+        The zeros when already known (from the factors of a product); found to 40
+        digits from ``num_exact`` otherwise.
 
     Returns
     -------
@@ -378,7 +371,8 @@ def rational_from_exact(num_exact: list, den_exact: list, dt: float) -> Discrete
         raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
     out = DiscreteTF(to_float(num_exact), to_float(den_exact), dt)
     delay = next((i for i, v in enumerate(num_exact) if v != 0), 0)
-    zeros = roots_z(num_exact[delay:]) if any(num_exact) else np.zeros(0, complex)
+    if zeros is None:
+        zeros = roots_z(num_exact[delay:]) if any(num_exact) else np.zeros(0, complex)
     poles = roots_z(den_exact)
     gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
     object.__setattr__(out, "_poles_cache", poles)

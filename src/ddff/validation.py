@@ -48,6 +48,8 @@ class Validation:
         Settling times into the band (``inf``: not settled by M_ed).
     max_gap_rad : float
         ``max |y_hat - y_mot|`` over t = 0..M_ed.
+    miss_rms_rad : float
+        RMS of ``y_hat - y_mot`` over the window: how far the prediction missed.
     holds : bool
         The measured window RMS within :data:`AGREEMENT_RTOL` of the predicted one and
         the gap inside the band.
@@ -63,6 +65,7 @@ class Validation:
     predicted_settling_s: float
     measured_settling_s: float
     max_gap_rad: float
+    miss_rms_rad: float
     holds: bool
 
     def summary(self, unit: str = "rad") -> str:
@@ -157,5 +160,6 @@ def validate_run(fa: FAFile, y_mot: object, *, band_rad: float = SETTLING_BAND_R
         predicted_settling_s=settling_time(pred, dt=fa.dt, band_rad=band),
         measured_settling_s=settling_time(meas, dt=fa.dt, band_rad=band),
         max_gap_rad=gap,
+        miss_rms_rad=window_rms(meas - pred, (m_st, m_ed)),
         holds=bool(holds),
     )
