@@ -500,5 +500,24 @@ def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
     run1 = simulate_loop(plant, c, u_mff=sig["u_ff"] + fa.tf().filter(sig["fa_input"]), r=sig["r"])
     predicted = 0.5e-3 - np.asarray(fa.doc["predicted_error_rad"])
     assert np.max(np.abs(predicted - run1.y_mot[: predicted.size])) < 1e-9 * 0.5e-3
-    assert main(["simulate", "--config", str(cfg_path), "--condition", "C1", "--out", str(tmp_path / "s.csv")]) == 2
-    assert "feedforward.structure" in capsys.readouterr().err
+    # ddff simulate drives the structure with the minimum-jerk x of the condition and logs it
+    assert main(["simulate", "--config", str(cfg_path), "--condition", "C1", "--out", str(tmp_path / "s.csv")]) == 0
+    from ddff.data import load_run
+    from ddff.structure import point_to_point
+
+    logged = load_run(tmp_path / "s.csv", dt=ts)
+    x_ref = point_to_point(0.5e-3, 24, logged.n_samples)
+    assert np.max(np.abs(logged["x"] - x_ref)) < 1e-15  # repr floats: the CSV round-trips exactly
+    assert np.max(np.abs(logged["u_ff"] - structure.tf("feedforward").filter(x_ref))) < 1e-12 * k / ts**2
+    # a logged F_a input that is not the declared one (the acceleration instead of x) is refused
+    save_run(
+        tmp_path / "bad.csv",
+        {"r": logged["r"], "y_mot": logged["y_mot"], "fa_input": logged["u_ff"] / k},
+        dt=ts,
+    )
+    capsys.readouterr()
+    bad = ["design", "--config", str(cfg_path), "--data", str(tmp_path / "bad.csv"), "--condition", "C1"]
+    assert main([*bad, "--out", str(tmp_path / "bad.json")]) == 2
+    err = capsys.readouterr().err
+    assert "fa_input does not follow the declared structure" in err and "--data" in err
+    assert not (tmp_path / "bad.json").exists()

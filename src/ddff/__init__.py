@@ -10,9 +10,9 @@ Systems
 The paper's numbers
     paper (module: Table II, the default controller, C1-C3, Table IV, the band, N)
 Plant model, eq. (1)
-    ModalPlant, Mode, thiran, dead_time_tf
+    ModalPlant, TFPlant, Mode, thiran, dead_time_tf
 Feedback controller C(z), the closed loop and its margins
-    PID, Notch, FeedbackDesign, default_feedback, pid_tf, notch_tf,
+    PID, Notch, LowPass, FeedbackDesign, default_feedback, pid_tf, notch_tf, lowpass_tf,
     closed_loop_poles, closed_loop_ss, SampledPlant, PlantStepper, loop_margins, LoopMargins
 Model-based deadbeat FF, Sect. II-D
     deadbeat_ff, DeadbeatFF, Band, DEFAULT_SHAPING_BANDS, min_settling_samples
@@ -25,7 +25,7 @@ Data-driven additive FF, Sect. III
     fir_basis, difference_basis, custom_basis, Basis,
     FeedforwardStructure, check_structure (any 2-DoF structure)
 Digital twin and the loop of Fig. 3
-    GalvoTwin, TwinParams, relative_deviations, simulate_loop, LoopRun
+    GalvoTwin, TwinParams, AxisTwin, axis_twin, relative_deviations, simulate_loop, LoopRun
 The experiment, Sect. IV
     run_experiment, ExperimentSettings, ConditionResult
 Identification (Fig. 2, ref. [18])
@@ -47,6 +47,7 @@ Vocabulary: ``docs/glossary.md``.
 from . import paper
 from ._version import __version__
 from .additive import AdditiveFFDesign, BatchDesign, design_additive_ff, design_additive_ff_batch
+from .axis_twin import AxisTwin, axis_twin
 from .basis import Basis, custom_basis, difference_basis, fir_basis
 from .closedloop import PlantStepper, SampledPlant, closed_loop_poles, closed_loop_ss
 from .config import AxisConfig, load_config
@@ -69,14 +70,14 @@ from .errors import (
 )
 from .experiment import ConditionResult, ExperimentSettings, run_experiment
 from .fafile import FAFile, load_fa, save_fa
-from .feedback import PID, FeedbackDesign, Notch, default_feedback, notch_tf, pid_tf
+from .feedback import PID, FeedbackDesign, LowPass, Notch, default_feedback, lowpass_tf, notch_tf, pid_tf
 from .frf import FRFData, measure_frf, multisine, read_frf, write_frf
 from .identify import IdentificationResult, fit_modal, identify_twin
 from .loop import LoopRun, simulate_loop
 from .margins import LoopMargins, loop_margins
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, peak_error_after, settling_time, window_rms
 from .metrics import evaluate as evaluate_positioning
-from .plant import ModalPlant, Mode, dead_time_filter, dead_time_tf, thiran
+from .plant import ModalPlant, Mode, TFPlant, dead_time_filter, dead_time_tf, thiran
 from .report import Reproduction, reproduce
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
 from .structure import FeedforwardStructure, check_structure
@@ -98,6 +99,8 @@ __all__ = [
     "vector_fit",
     "write_frf",
     "AxisConfig",
+    "AxisTwin",
+    "axis_twin",
     "ConditionResult",
     "ExperimentSettings",
     "FAFile",
@@ -135,8 +138,11 @@ __all__ = [
     "FeedbackDesign",
     "LoopMargins",
     "ModalPlant",
+    "TFPlant",
     "Mode",
     "Notch",
+    "LowPass",
+    "lowpass_tf",
     "PAPER_TABLE4",
     "PID",
     "PaperResult",

@@ -25,7 +25,15 @@ from .errors import DDFFInputError
 if TYPE_CHECKING:
     from .twin import TwinParams
 
-__all__ = ["SampledTwin", "TwinStepper", "sample_twin", "quantize", "MAX_DELAY_SAMPLES"]
+__all__ = [
+    "SampledTwin",
+    "TwinStepper",
+    "sample_twin",
+    "sample_delayed",
+    "delay_line_ss",
+    "quantize",
+    "MAX_DELAY_SAMPLES",
+]
 
 #: Largest dead time, in whole samples, a twin may have (the delay line of
 #: :meth:`ddff.twin.GalvoTwin.linear_ss` grows with it).
@@ -227,6 +235,76 @@ def _input_columns(a: np.ndarray, b: np.ndarray, t0: float, t1: float, tb: float
     phi_after, g_after = _zoh(a, b, t1 - tb)
     g_before = _zoh(a, b, tb - t0)[1][:, 0]
     return phi_after @ g_before, g_after[:, 0]
+
+
+def sample_delayed(
+    a: np.ndarray, b: np.ndarray, dead_time_s: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Exact ZOH sampling of ``x' = A x + B u(t - L)``: ``(phi, gamma_old, gamma_new, m)``.
+
+    With ``L = (m + f) dt``, ``x[k+1] = phi x[k] + gamma_old u[k-m-1] + gamma_new u[k-m]``
+    (the command held over sample ``k`` reaches the plant over ``[k + m + f, k + m + 1 + f) dt``).
+
+    Parameters
+    ----------
+    a : ndarray, shape (n, n)
+        Continuous state matrix.
+    b : ndarray, shape (n,)
+        Continuous input column.
+    dead_time_s : float
+        The transport delay L before the plant, seconds (>= 0).
+    dt : float
+        Sample time in seconds.
+
+    Returns
+    -------
+    (phi, gamma_old, gamma_new, m)
+    """
+    m, frac = _delay_split(dead_time_s, dt)
+    phi = _zoh(a, b, dt)[0]
+    ga, gb = _input_columns(a, b, 0.0, dt, frac * dt)
+    return phi, ga, gb, m
+
+
+def delay_line_ss(
+    phi: np.ndarray, gamma_old: np.ndarray, gamma_new: np.ndarray, m: int, c_rows: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The discrete ``(A, B, C, D)`` of a sampled delayed plant, with its delay line.
+
+    The state is the plant's state at the sample instant followed by the ``m + 1`` past
+    commands ``u[k-1], ..., u[k-m-1]``; ``y[k] = C x[k]`` is measured before ``u[k]`` acts.
+
+    Parameters
+    ----------
+    phi, gamma_old, gamma_new : ndarray
+        One sample, as :func:`sample_delayed` returns them.
+    m : int
+        Whole samples of the dead time.
+    c_rows : ndarray, shape (p, n)
+        Output rows of the plant's state.
+
+    Returns
+    -------
+    (A, B, C, D) : tuple of ndarray
+        Shapes (n + m + 1, n + m + 1), (n + m + 1, 1), (p, n + m + 1), (p, 1).
+    """
+    n, nd = phi.shape[0], m + 1
+    a = np.zeros((n + nd, n + nd))
+    b = np.zeros((n + nd, 1))
+    a[:n, :n] = phi
+    # u[k-m-1] is delay-line entry m (0-based), u[k-m] is entry m-1 or u[k] if m == 0
+    a[:n, n + m] += gamma_old
+    if m == 0:
+        b[:n, 0] += gamma_new
+    else:
+        a[:n, n + m - 1] += gamma_new
+    b[n, 0] = 1.0
+    for i in range(1, nd):
+        a[n + i, n + i - 1] = 1.0
+    c_rows = np.atleast_2d(c_rows)
+    c = np.zeros((c_rows.shape[0], n + nd))
+    c[:, :n] = c_rows
+    return a, b, c, np.zeros((c_rows.shape[0], 1))
 
 
 def _one_sample(a: np.ndarray, bu: np.ndarray, gf_dt: np.ndarray, cm: _Continuous, dt: float, tb: float):

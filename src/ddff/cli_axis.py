@@ -61,14 +61,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.tail < 0:
         raise CLIError(f"--tail must be an integer >= 0 (samples simulated after M_ed), got {args.tail}")
     cfg = from_flag("--config", load_config, args.config)
-    if cfg.feedforward.get("structure", "paper") != "paper":
-        raise CLIError(
-            f"--config {args.config}: feedforward.structure = {cfg.feedforward['structure']!r}: ddff simulate runs "
-            "the paper's structure (deadbeat u_mff) only; design and validate from runs logged on the machine"
-        )
     cond = cfg.condition(args.condition)
-    model = cfg.model()
-    ff = cond.design_ff(model, horizon=cond.window[1] + 1 + args.tail)
+    n_samples = cond.window[1] + 1 + args.tail
     fa = None
     label = "model-based FF only"
     if args.fa:
@@ -77,28 +71,37 @@ def _simulate(args: argparse.Namespace) -> int:
             raise CLIError(f"--fa {args.fa}: sample time {fa_file.dt} s differs from the config's {cfg.dt} s")
         fa = fa_file.tf()
         label = f"with F_a from {args.fa}"
+    if cfg.feedforward.get("structure", "paper") == "paper":
+        ff = cond.design_ff(cfg.model(), horizon=n_samples)
+        signals = {"r": ff.r, "r_prime": ff.r_prime, "u_mff": ff.u_mff}
+        commands = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime}
+        how = "deadbeat u_mff"
+    else:
+        from .structure import point_to_point
+
+        x = point_to_point(cond.stroke_rad, cond.settling_samples, n_samples)
+        sig = cfg.structure().signals(x)
+        signals = {"x": x, "r": sig["r"], "u_ff": sig["u_ff"], "fa_input": sig["fa_input"]}
+        commands = {"u_mff": sig["u_ff"], "r": sig["r"], "r_prime": sig["fa_input"]}
+        how = "minimum-jerk trajectory x through the config's filters"
     twin = cfg.twin()
     seed = args.seed if args.seed is not None else cfg.twin_seed
     try:
-        run = simulate_loop(twin, cfg.controller(), u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=seed)
+        run = simulate_loop(twin, cfg.controller(), fa=fa, rng=seed, **commands)
     except UnstableLoopError as exc:
         raise unstable_feedback(exc, args.config) from exc
-    signals = {
-        "r": ff.r,
-        "r_prime": ff.r_prime,
-        "u_mff": ff.u_mff,
-        "u": run.u,
-        "y_mot": run.y_mot,
-        "y_mir": run.y_mir,
-    }
+    signals.update(u=run.u, y_mot=run.y_mot, y_mir=run.y_mir)
     comment = (
-        f"ddff {__version__} simulate: twin, condition {cond.name} (stroke {cond.stroke_rad} rad, "
-        f"target {cond.settling_samples} samples), {label}, seed {seed}\nconfig: {args.config}"
+        f"ddff {__version__} simulate: {cfg.twin_description()}, condition {cond.name} "
+        f"(stroke {cond.stroke_rad} {cfg.unit}, target {cond.settling_samples} samples), {how}, {label}, "
+        f"seed {seed}\nconfig: {args.config}"
     )
     written(lambda: save_run(out, signals, dt=cfg.dt, comment=comment), out)
     print(f"wrote {out}: {run.y_mot.size} samples, {label}")
+    print(f"  twin: {cfg.twin_description()}")
     print(f"  motor: {cond.evaluate(run.y_mot, band_rad=cfg.band).summary(cfg.unit)}")
-    print(f"  mirror: {cond.evaluate(run.y_mir, band_rad=cfg.band).summary(cfg.unit)}")
+    if cfg.twin_model == "galvo":
+        print(f"  mirror: {cond.evaluate(run.y_mir, band_rad=cfg.band).summary(cfg.unit)}")
     return 0
 
 
@@ -164,14 +167,30 @@ def _design(args: argparse.Namespace) -> int:
                 f"--data {args.data}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
                 "with the config's P~ (docs/checks.md)"
             ) from exc
+    if not paper_structure and (run.get("u_ff") is not None or run.get("fa_input") is not None):
+        from .structure import check_structure
+
+        try:
+            check_structure(cfg.structure(), run["r"], u_ff=run.get("u_ff"), fa_input=run.get("fa_input"))
+        except DDFFInputError as exc:
+            raise CLIError(
+                f"--data {args.data}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
+                "the config's [feedforward] filters (docs/checks.md)"
+            ) from exc
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         d = design_additive_ff(
-            run["r"], run["y_mot"], controller=cfg.controller(), window=window, order=order, basis=basis, rho0=rho0,
+            run["r"],
+            run["y_mot"],
+            controller=cfg.controller(),
+            window=window,
+            order=order,
+            basis=basis,
+            rho0=rho0,
             **models,
         )
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
-    r_prime = run.get("r_prime") if paper_structure else None
+    r_prime = run.get("r_prime") if paper_structure else run.get("fa_input")  # F_a's input: peak |u_aff|
     if paper_structure and r_prime is None and run.get("u_mff") is not None:
         r_prime = model.delay_free.filter(run["u_mff"])
     provenance = {
@@ -181,12 +200,11 @@ def _design(args: argparse.Namespace) -> int:
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
     }
-    written(
-        lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance), out
-    )
+    written(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance), out)
     doc = load_fa(out).doc
     st = doc["predicted_settling_s"]
-    peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else "n/a (no r_prime or u_mff column)"
+    missing = "r_prime or u_mff" if paper_structure else "fa_input"
+    peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else f"n/a (no {missing} column)"
     print(
         f"F_a designed from {args.data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
         f"N = {order}, {basis} basis)"

@@ -76,6 +76,7 @@ def _identify(args: argparse.Namespace) -> int:
     from .config import config_to_toml, load_config
     from .frf import read_frf
     from .identify import fit_modal
+    from .plant import ModalPlant
     from .plots import plot_identification
 
     input_file(args.config, flag="--config")
@@ -85,6 +86,11 @@ def _identify(args: argparse.Namespace) -> int:
     distinct_files([("--out", out), ("--plot", plot)], [("--config", args.config), ("--frf", args.frf)])
     _plot_file(plot)
     cfg = from_flag("--config", load_config, args.config)
+    if not isinstance(cfg.plant, ModalPlant):
+        raise CLIError(
+            f"--config {args.config}: plant.form = 'tf'; ddff identify fits eq. (1) modes and writes a modal "
+            "[plant] (start from a config with plant.form = 'modal', e.g. ddff init)"
+        )
     frf = from_flag("--frf", read_frf, args.frf)
     if args.zoh == "yes" and frf.dt_s is None:
         frf = dataclasses.replace(frf, dt_s=cfg.dt)  # measured through the DSP at the axis' rate

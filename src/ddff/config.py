@@ -22,16 +22,16 @@ try:
     import tomllib
 except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
-from .feedback import PID, FeedbackDesign, Notch
-from .plant import ModalPlant, Mode, dead_time_tf
+from .feedback import PID, FeedbackDesign, LowPass, Notch
+from .plant import ModalPlant, Mode, TFPlant, dead_time_tf
 from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
 
 if TYPE_CHECKING:
     from .structure import FeedforwardStructure
-    from .twin import GalvoTwin
 
 __all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml", "config_to_dict"]
+
 
 def _readable(x: float) -> str:
     """``x`` as a TOML float an engineer reads at a glance (``20e-6``), exactly ``x`` when parsed."""
@@ -66,6 +66,8 @@ def _template() -> str:
         f"# band = {v(paper.SETTLING_BAND_RAD):<20}# settling band +-band, in that unit (default: the paper's)",
         "",
         "[plant]                      # design model P~(s), eq. (1)",
+        '# form = "modal"              # or "tf": num, den (descending powers of s; z^-1 coefficients with',
+        '#                             # domain = "z"), dead_time_s -- docs/plant.md',
         f"ksa_nm_per_v = {v(tp['ksa_nm_per_v']):<14}# servo amplifier gain K_sa",
         f"inertia_kgm2 = {v(tp['inertia_kgm2']):<14}# moment of inertia J",
         f"dead_time_s = {v(tp['dead_time_s']):<15}# equivalent dead time L (1 sample computation + 1/2 ZOH)",
@@ -81,6 +83,7 @@ def _template() -> str:
     lines += [
         "",
         "[plant.discretization]",
+        '# method = "tustin"           # or "zoh" (exact hold; then dead_time_s is the transport delay only)',
         'prewarp = "modes"            # "modes" (each mode at its own frequency), "none", or a frequency in Hz',
         'dead_time = "integer+thiran" # "integer+thiran", "thiran", "pade" or "integer"',
         "thiran_order = 1",
@@ -100,6 +103,13 @@ def _template() -> str:
         lines += ["", "[[feedback.notches]]"] + [f"{key} = {v(n[key])}" for key in ("freq_hz", "depth_db", "width_hz")]
     lines += [
         "",
+        "# [[feedback.lowpasses]]     # low-pass filters after the notches, Tustin prewarped at the corner",
+        "# freq_hz = 8000.0",
+        "# order = 2                  # 1: 1/(1 + s/w); 2: w^2/(s^2 + 2 damping w s + w^2)",
+        "# damping = 0.7071",
+    ]
+    lines += [
+        "",
         "[design]                     # the data-driven additive FF, Sect. III",
         f"order = {paper.FIR_ORDER:<21}# N: N + 1 FIR taps",
         'basis = "fir"                # "fir" (eq. (21)) or "difference" (same filters, better conditioned)',
@@ -116,12 +126,15 @@ def _template() -> str:
         "",
         "# [feedforward]              # where r, the feedforward and F_a's input come from (docs/design.md)",
         '# structure = "paper"        # r = P~ u_mff, F_a fed by r\' = P~\' u_mff; or "filters": one trajectory x',
-        "# [feedforward.reference]    # and, for \"filters\", three tables of z^-1 coefficients: r = G_r x,",
+        '# [feedforward.reference]    # and, for "filters", three tables of z^-1 coefficients: r = G_r x,',
         "# num = [1.0]                # [feedforward.feedforward] (u_ff = G_u x), [feedforward.fa_input] (s = G_s x)",
         "# den = [1.0]",
         "",
-        "[twin]                       # `ddff simulate` only: overrides of ddff.twin.TwinParams defaults",
-        "seed = 0",
+        "[twin]                       # `ddff simulate` and `ddff measure-frf` only",
+        'model = "galvo"              # the paper\'s galvano twin (docs/twin.md); "axis" (the default): the',
+        "seed = 0                     # plant above as the true machine, with optional deviations:",
+        "# gain_error = 0.03           # relative; lag_hz, dead_time_s, noise_rms, quantization, u_limit;",
+        "# mode_freq_error, mode_damping_error, coulomb_friction (modal plants) -- docs/plant.md",
     ]
     return "\n".join(lines) + "\n"
 
@@ -140,10 +153,11 @@ class AxisConfig:
         Axis label.
     dt : float
         Sample time in s.
-    plant : ModalPlant
-        Design model parameters, eq. (1).
+    plant : ModalPlant or TFPlant
+        Design model: eq. (1) modes (``[plant] form = "modal"``) or a transfer function
+        in s or z (``form = "tf"``).
     discretization : dict
-        Keyword arguments of :meth:`ModalPlant.discretize`.
+        Keyword arguments of the plant's ``discretize`` (``[plant.discretization]``).
     feedback : FeedbackDesign or None
         C(z) as PID + notches (``[feedback] form = "pid+notch"``, the default); None for
         ``"sos"`` / ``"tf"`` (see ``controller_raw``).
@@ -154,8 +168,8 @@ class AxisConfig:
     basis : str
         Basis of F_a.
     twin_settings : dict
-        The ``[twin]`` table: ``seed`` plus overrides of TwinParams fields (``"off"``
-        for None); :meth:`twin` builds the twin from it.
+        The ``[twin]`` table: ``seed``, ``model`` (``"axis"`` or ``"galvo"``) and that
+        twin's settings (``"off"`` for None); :meth:`twin` builds the twin from it.
     source : str
         File the configuration came from.
     unit : str
@@ -173,7 +187,7 @@ class AxisConfig:
 
     name: str
     dt: float
-    plant: ModalPlant
+    plant: ModalPlant | TFPlant
     discretization: dict[str, Any]
     feedback: FeedbackDesign | None
     conditions: dict[str, Condition]
@@ -215,21 +229,46 @@ class AxisConfig:
         """Noise seed of the ``[twin]`` table (default 0)."""
         return int(self.twin_settings.get("seed", 0))
 
-    def twin(self) -> GalvoTwin:
+    @property
+    def twin_model(self) -> str:
+        """``[twin] model``: ``"axis"`` (the config's own plant, the default) or ``"galvo"``."""
+        return str(self.twin_settings.get("model", "axis"))
+
+    def twin(self) -> Any:
         """The digital twin of the ``[twin]`` table at the axis' sample time.
+
+        ``model = "galvo"`` (what the paper's template selects): the galvano twin
+        :class:`~ddff.twin.GalvoTwin`, the table's other keys overriding
+        :class:`~ddff.twin.TwinParams`. ``model = "axis"`` (the default): the config's
+        own plant as the true machine, built by :func:`ddff.axis_twin.axis_twin` --
+        linear and exactly the model unless the table sets deviations
+        (:data:`AXIS_TWIN_KEYS`; ``"off"`` is None).
 
         Returns
         -------
-        GalvoTwin
+        GalvoTwin or AxisTwin
 
         Raises
         ------
         ConfigError
             A ``[twin]`` value the twin does not accept (naming the key).
         """
+        over = {k: (None if v == "off" else v) for k, v in self.twin_settings.items() if k not in ("seed", "model")}
+        if self.twin_model == "axis":
+            from .axis_twin import axis_twin
+
+            hold = self.discretization.get("method", "tustin") == "tustin" and (
+                not isinstance(self.plant, TFPlant) or self.plant.domain == "s"
+            )
+            for key, value in over.items():
+                if isinstance(value, (bool, str, list)):
+                    raise ConfigError(f"{self.source}: twin.{key}: expected a number, got {_short(value)}")
+            try:
+                return axis_twin(self.plant, self.dt, hold_in_model=hold, **over)
+            except DDFFInputError as exc:
+                raise ConfigError(f"{self.source}: [twin]: {exc}") from exc
         from .twin import GalvoTwin, TwinParams
 
-        over = {k: (None if v == "off" else v) for k, v in self.twin_settings.items() if k != "seed"}
         for key, value in over.items():
             try:
                 TwinParams(**{key: value})
@@ -239,6 +278,19 @@ class AxisConfig:
             return GalvoTwin(TwinParams(**over), dt=self.dt)
         except DDFFInputError as exc:
             raise ConfigError(f"{self.source}: [twin]: {exc}") from exc
+
+    def twin_description(self) -> str:
+        """One line saying which twin :meth:`twin` builds (printed by ``ddff simulate``).
+
+        Returns
+        -------
+        str
+        """
+        if self.twin_model == "galvo":
+            return "the galvano twin (twin.model = 'galvo', docs/twin.md)"
+        dev = [k for k in self.twin_settings if k not in ("seed", "model")]
+        kind = "modal" if isinstance(self.plant, ModalPlant) else f"TF in {self.plant.domain}"
+        return f"the config's plant ({kind}), " + (f"with {', '.join(dev)}" if dev else "linear, no deviations")
 
     def condition(self, name: str) -> Condition:
         """A condition by name, with a clear error listing the ones defined.
@@ -390,6 +442,23 @@ def _pid_notch(fb: _Table, dt: float, nyquist: str, source: str) -> FeedbackDesi
             )
         notches.append(notch)
         t.done()
+    lowpasses = []
+    for t in fb.tables("lowpasses"):
+        order = t.get("order", int, 2)
+        lp = _build(
+            LowPass,
+            t.path,
+            source,
+            freq_hz=t.number("freq_hz"),
+            order=order,
+            damping=t.number("damping", 0.7071067811865476),
+        )
+        if not _below_nyquist(lp.freq_hz, dt):
+            raise t.error(
+                f"{t.path}.freq_hz: {lp.freq_hz!r} Hz is not below {nyquist}; a low-pass is prewarped at its corner"
+            )
+        lowpasses.append(lp)
+        t.done()
     pw = _prewarp(fb.get("prewarp_hz", (str, *_NUM), 1000.0))
     if isinstance(pw, str):
         raise fb.error(f"feedback.prewarp_hz: expected a number or 'none', got {pw!r}")
@@ -399,7 +468,15 @@ def _pid_notch(fb: _Table, dt: float, nyquist: str, source: str) -> FeedbackDesi
         if not _below_nyquist(float(pw), dt):
             raise fb.error(f"feedback.prewarp_hz: {pw!r} Hz is not below {nyquist}")
     prewarp_hz = None if pw is None else float(pw)
-    feedback = _build(FeedbackDesign, "feedback", source, pid=pid, notches=tuple(notches), prewarp_hz=prewarp_hz)
+    feedback = _build(
+        FeedbackDesign,
+        "feedback",
+        source,
+        pid=pid,
+        notches=tuple(notches),
+        prewarp_hz=prewarp_hz,
+        lowpasses=tuple(lowpasses),
+    )
     return feedback
 
 
@@ -469,6 +546,124 @@ def _feedforward(top: _Table) -> dict[str, Any]:
     return out
 
 
+_DEAD_TIME_METHODS = ("integer+thiran", "thiran", "pade", "integer")
+
+
+def _plant(pl: _Table, dt: float, nyquist: str, source: str) -> tuple[ModalPlant | TFPlant, dict[str, Any]]:
+    """``[plant]``: eq. (1) modes (``form = "modal"``, the default) or a TF in s or z."""
+    form = pl.get("form", str, "modal")
+    if form not in ("modal", "tf"):
+        raise pl.error(f"plant.form: expected 'modal' or 'tf', got {form!r}")
+    dis = pl.table("discretization", {})
+    disc: dict[str, Any] = {}
+    mode_tables: list[_Table] = []
+    if form == "modal":
+        for key in ("domain", "num", "den"):
+            if key in pl.data:
+                raise pl.error(f"plant.{key}: only with plant.form = 'tf' (this plant is 'modal': eq. (1) modes)")
+        modes = []
+        mode_tables = pl.tables("modes")
+        for t in mode_tables:
+            modes.append(
+                _build(
+                    Mode,
+                    t.path,
+                    source,
+                    freq_hz=t.number("freq_hz"),
+                    damping=t.number("damping"),
+                    coefficient=t.number("coefficient"),
+                )
+            )
+            t.done()
+        plant: ModalPlant | TFPlant = _build(
+            ModalPlant,
+            "plant",
+            source,
+            ksa_nm_per_v=pl.number("ksa_nm_per_v"),
+            inertia_kgm2=pl.number("inertia_kgm2"),
+            dead_time_s=pl.number("dead_time_s"),
+            modes=tuple(modes),
+        )
+        domain = "s"
+    else:
+        for key in ("ksa_nm_per_v", "inertia_kgm2", "modes"):
+            if key in pl.data:
+                raise pl.error(f"plant.{key}: only with plant.form = 'modal' (this plant is 'tf': num and den)")
+        domain = pl.get("domain", str, "s")
+        if domain not in ("s", "z"):
+            raise pl.error(f"plant.domain: expected 's' or 'z', got {domain!r}")
+        num, den = _numbers(pl, "num"), _numbers(pl, "den")
+        if den[0] == 0:
+            raise pl.error("plant.den: den[0] must be nonzero")
+        plant = _build(
+            TFPlant,
+            "plant",
+            source,
+            num=tuple(num),
+            den=tuple(den),
+            domain=domain,
+            dead_time_s=pl.number("dead_time_s", 0.0),
+            dt=dt if domain == "z" else None,
+        )
+    if domain == "s":
+        method = dis.get("method", str, "tustin")
+        if method not in ("tustin", "zoh"):
+            raise dis.error(f"plant.discretization.method: expected 'tustin' or 'zoh', got {method!r}")
+        disc["method"] = method
+        default_pw = "modes" if form == "modal" else "none"
+        if method == "zoh":
+            if "prewarp" in dis.data:
+                raise dis.error("plant.discretization.prewarp: applies to method = 'tustin' only (this one is 'zoh')")
+            dis.used.add("prewarp")
+            pw = None if form == "tf" else "modes"
+        else:
+            pw = _prewarp(dis.get("prewarp", (str, *_NUM), default_pw))
+            allowed = "'modes', 'none' or a number" if form == "modal" else "'none' or a number (a TF has no modes)"
+            if isinstance(pw, str) and (pw != "modes" or form == "tf"):
+                raise dis.error(f"plant.discretization.prewarp: expected {allowed}, got {pw!r}")
+            if pw == "modes":
+                for t, m in zip(mode_tables, plant.modes, strict=True):  # type: ignore[union-attr]
+                    if not _below_nyquist(m.freq_hz, dt):
+                        raise t.error(
+                            f"{t.path}.freq_hz: {m.freq_hz!r} Hz is not below {nyquist}; with "
+                            'plant.discretization.prewarp = "modes" each mode is prewarped at its own frequency '
+                            '(set prewarp = "none" or a frequency, or drop the mode)'
+                        )
+            elif pw is not None:
+                if not pw > 0:
+                    raise dis.error(f"plant.discretization.prewarp: must be > 0 Hz, got {pw!r}")
+                if not _below_nyquist(float(pw), dt):
+                    raise dis.error(f"plant.discretization.prewarp: {pw!r} Hz is not below {nyquist}")
+        disc["prewarp"] = pw
+    else:
+        for key in ("method", "prewarp"):
+            if key in dis.data:
+                raise dis.error(f"plant.discretization.{key}: not applicable to plant.domain = 'z' (P~'(z) is given)")
+    disc["dead_time"] = dis.get("dead_time", str, "integer+thiran")
+    disc["thiran_order"] = dis.get("thiran_order", int, 1)
+    disc["pade_order"] = dis.get("pade_order", int, 2)
+    if disc["dead_time"] not in _DEAD_TIME_METHODS:
+        raise dis.error(
+            "plant.discretization.dead_time: expected 'integer+thiran', 'thiran', 'pade' or 'integer', "
+            f"got {disc['dead_time']!r}"
+        )
+    for key in ("thiran_order", "pade_order"):
+        if not 1 <= disc[key] <= _MAX_APPROX_ORDER:
+            raise dis.error(f"plant.discretization.{key}: expected an integer 1..{_MAX_APPROX_ORDER}, got {disc[key]}")
+    if disc["dead_time"] != "pade":  # (Padé has no such limit; it would import python-control)
+        try:
+            dead_time_tf(plant.dead_time_s, dt, method=disc["dead_time"], thiran_order=disc["thiran_order"])
+        except DDFFInputError as exc:
+            raise dis.error(f"plant.discretization.thiran_order: {exc}") from exc
+    try:
+        plant.discretize(dt, **disc)
+    except DDFFInputError as exc:
+        raise pl.error(f"plant: cannot be discretized at axis.dt_s = {dt!r} s: {exc}") from exc
+    dis.done()
+    pl.done()
+    return plant, disc
+
+
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     """Build an :class:`AxisConfig` from a parsed TOML document.
 
@@ -504,7 +699,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     name = axis.get("name", str, "axis")
     unit = axis.get("unit", str, "rad")
     if not unit.strip() or any(not c.isprintable() for c in unit) or len(unit) > 16:
-        raise ConfigError(f"{source}: axis.unit: expected a short unit name such as \"rad\" or \"m\", got {unit!r}")
+        raise ConfigError(f'{source}: axis.unit: expected a short unit name such as "rad" or "m", got {unit!r}')
     band = axis.number("band", paper.SETTLING_BAND_RAD, positive=True)
     dt = axis.number("dt_s", positive=True)
     if not DT_RANGE_S[0] <= dt <= DT_RANGE_S[1]:
@@ -515,70 +710,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     axis.done()
     nyquist = f"the Nyquist frequency {0.5 / dt:.6g} Hz of axis.dt_s = {dt!r} s"
 
-    pl = top.table("plant")
-    modes = []
-    mode_tables = pl.tables("modes")
-    for t in mode_tables:
-        modes.append(
-            _build(
-                Mode,
-                t.path,
-                source,
-                freq_hz=t.number("freq_hz"),
-                damping=t.number("damping"),
-                coefficient=t.number("coefficient"),
-            )
-        )
-        t.done()
-    plant = _build(
-        ModalPlant,
-        "plant",
-        source,
-        ksa_nm_per_v=pl.number("ksa_nm_per_v"),
-        inertia_kgm2=pl.number("inertia_kgm2"),
-        dead_time_s=pl.number("dead_time_s"),
-        modes=tuple(modes),
-    )
-    dis = pl.table("discretization", {})
-    disc = {
-        "prewarp": _prewarp(dis.get("prewarp", (str, *_NUM), "modes")),
-        "dead_time": dis.get("dead_time", str, "integer+thiran"),
-        "thiran_order": dis.get("thiran_order", int, 1),
-        "pade_order": dis.get("pade_order", int, 2),
-    }
-    if isinstance(disc["prewarp"], str) and disc["prewarp"] != "modes":
-        raise dis.error(
-            f"plant.discretization.prewarp: expected 'modes', 'none' or a number, got {disc['prewarp']!r}"
-        )
-    if disc["dead_time"] not in ("integer+thiran", "thiran", "pade", "integer"):
-        raise dis.error(
-            "plant.discretization.dead_time: expected 'integer+thiran', 'thiran', 'pade' or 'integer', "
-            f"got {disc['dead_time']!r}"
-        )
-    for key in ("thiran_order", "pade_order"):
-        if not 1 <= disc[key] <= _MAX_APPROX_ORDER:
-            raise dis.error(f"plant.discretization.{key}: expected an integer 1..{_MAX_APPROX_ORDER}, got {disc[key]}")
-    pw = disc["prewarp"]
-    if pw == "modes":
-        for t, m in zip(mode_tables, modes, strict=True):
-            if not _below_nyquist(m.freq_hz, dt):
-                raise t.error(
-                    f"{t.path}.freq_hz: {m.freq_hz!r} Hz is not below {nyquist}; with "
-                    'plant.discretization.prewarp = "modes" each mode is prewarped at its own frequency '
-                    '(set prewarp = "none" or a frequency, or drop the mode)'
-                )
-    elif pw is not None:
-        if not pw > 0:
-            raise dis.error(f"plant.discretization.prewarp: must be > 0 Hz, got {pw!r}")
-        if not _below_nyquist(float(pw), dt):
-            raise dis.error(f"plant.discretization.prewarp: {pw!r} Hz is not below {nyquist}")
-    if disc["dead_time"] != "pade":  # (Padé has no such limit; it would import python-control)
-        try:
-            dead_time_tf(plant.dead_time_s, dt, method=disc["dead_time"], thiran_order=disc["thiran_order"])
-        except DDFFInputError as exc:
-            raise dis.error(f"plant.discretization.thiran_order: {exc}") from exc
-    dis.done()
-    pl.done()
+    plant, disc = _plant(top.table("plant"), dt, nyquist, source)
 
     fb = top.table("feedback")
     form = fb.get("form", str, "pid+notch")
@@ -596,7 +728,6 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         feedback = _pid_notch(fb, dt, nyquist, source)
         fb.done()
 
-
     de = top.table("design", {})
     order = de.get("order", int, 7)
     if order < 0:
@@ -610,12 +741,16 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     conditions = {}
     for cname in list(conds_t.data):
         t = conds_t.table(cname)
+        if "stroke" in t.data and "stroke_rad" in t.data:
+            raise t.error(f"{t.path}: give stroke or stroke_rad (the same value), not both")
+        stroke = t.number("stroke") if "stroke" in t.data else t.number("stroke_rad")
+        t.used.update(("stroke", "stroke_rad"))
         conditions[cname] = _build(
             Condition,
             t.path,
             source,
             name=cname,
-            stroke_rad=t.number("stroke_rad"),
+            stroke_rad=stroke,
             settling_samples=t.get("settling_samples", int),
             window_length=t.get("window_length", int, 100),
             dt=dt,
@@ -632,17 +767,49 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     )
 
 
+#: ``[twin]`` keys of the axis twin (``model = "axis"``): arguments of :func:`ddff.axis_twin.axis_twin`.
+AXIS_TWIN_KEYS = (
+    "gain_error",
+    "mode_freq_error",
+    "mode_damping_error",
+    "lag_hz",
+    "dead_time_s",
+    "noise_rms",
+    "quantization",
+    "u_limit",
+    "coulomb_friction",
+)
+
+
 def _twin_overrides(t: _Table) -> dict[str, Any]:
+    """``[twin]``: ``model``, ``seed`` and the overrides of that twin (checked when built)."""
     from .twin import TwinParams
 
-    allowed = {f.name: f for f in fields(TwinParams)}
     out: dict[str, Any] = {"seed": t.get("seed", int, 0)}
     if out["seed"] < 0:
         raise t.error(f"twin.seed: must be an integer >= 0, got {out['seed']}")
+    model = t.get("model", str, "axis")
+    if model not in ("axis", "galvo"):
+        raise t.error(
+            f"twin.model: expected 'axis' (the config's own plant) or 'galvo' (the paper's twin), got {model!r}"
+        )
+    out["model"] = model
+    galvo = {f.name for f in fields(TwinParams)}
+    allowed = galvo if model == "galvo" else set(AXIS_TWIN_KEYS)
     for key in list(t.data):
-        if key == "seed":
+        if key in ("seed", "model"):
             continue
         if key not in allowed:
+            if model == "axis" and key in galvo:
+                raise t.error(
+                    f"twin.{key}: a parameter of the galvano twin (twin.model = 'galvo'); the axis twin "
+                    f"(twin.model = 'axis', the default) takes {', '.join(AXIS_TWIN_KEYS)}"
+                )
+            if model == "galvo" and key in AXIS_TWIN_KEYS:
+                raise t.error(
+                    f"twin.{key}: a parameter of the axis twin (twin.model = 'axis'); the galvano twin "
+                    "takes the fields of ddff.twin.TwinParams (docs/twin.md)"
+                )
             t.done()  # raises "unknown key"
         out[key] = t.get(key, (*_NUM, bool, str, list))
     t.done()
@@ -686,6 +853,39 @@ def load_config(path: str | Path) -> AxisConfig:
 _PID_KEYS = ("kp", "integral_hz", "derivative_hz", "derivative_filter_hz")
 
 
+def _plant_to_dict(cfg: AxisConfig) -> dict[str, Any]:
+    """``[plant]`` of :func:`config_to_dict`."""
+    d = cfg.discretization
+    dis: dict[str, Any] = {}
+    if "method" in d:
+        dis["method"] = d["method"]
+        if d["method"] == "tustin":
+            pw = d.get("prewarp")
+            dis["prewarp"] = "none" if pw is None else (float(pw) if isinstance(pw, (int, float)) else pw)
+    dis.update(
+        dead_time=d.get("dead_time", "integer+thiran"),
+        thiran_order=int(d.get("thiran_order", 1)),
+        pade_order=int(d.get("pade_order", 2)),
+    )
+    p = cfg.plant
+    if isinstance(p, TFPlant):
+        return {
+            "form": "tf",
+            "domain": p.domain,
+            "num": [float(v) for v in p.num],
+            "den": [float(v) for v in p.den],
+            "dead_time_s": float(p.dead_time_s),
+            "discretization": dis,
+        }
+    return {
+        "ksa_nm_per_v": p.ksa_nm_per_v,
+        "inertia_kgm2": p.inertia_kgm2,
+        "dead_time_s": p.dead_time_s,
+        "modes": [{"freq_hz": m.freq_hz, "damping": m.damping, "coefficient": m.coefficient} for m in p.modes],
+        "discretization": dis,
+    }
+
+
 def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     """``cfg`` as the TOML document :func:`parse_config` reads (nested dicts and lists).
 
@@ -698,31 +898,25 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     -------
     dict
     """
-    d = cfg.discretization
-    pw = d.get("prewarp", "modes")
     fb = cfg.feedback
     doc: dict[str, Any] = {
         "axis": {"name": cfg.name, "dt_s": float(cfg.dt), "unit": cfg.unit, "band": float(cfg.band)},
-        "plant": {
-            "ksa_nm_per_v": cfg.plant.ksa_nm_per_v,
-            "inertia_kgm2": cfg.plant.inertia_kgm2,
-            "dead_time_s": cfg.plant.dead_time_s,
-            "modes": [
-                {"freq_hz": m.freq_hz, "damping": m.damping, "coefficient": m.coefficient} for m in cfg.plant.modes
-            ],
-            "discretization": {
-                "prewarp": "none" if pw is None else (float(pw) if isinstance(pw, (int, float)) else pw),
-                "dead_time": d.get("dead_time", "integer+thiran"),
-                "thiran_order": int(d.get("thiran_order", 1)),
-                "pade_order": int(d.get("pade_order", 2)),
-            },
-        },
+        "plant": _plant_to_dict(cfg),
         "feedback": dict(cfg.controller_raw)
         if fb is None
         else {
             "prewarp_hz": "none" if fb.prewarp_hz is None else float(fb.prewarp_hz),
             "pid": {k: float(getattr(fb.pid, k)) for k in _PID_KEYS},
             "notches": [{"freq_hz": n.freq_hz, "depth_db": n.depth_db, "width_hz": n.width_hz} for n in fb.notches],
+            **(
+                {
+                    "lowpasses": [
+                        {"freq_hz": lp.freq_hz, "order": lp.order, "damping": lp.damping} for lp in fb.lowpasses
+                    ]
+                }
+                if fb.lowpasses
+                else {}
+            ),
         },
         "design": {"order": int(cfg.order), "basis": cfg.basis},
         "conditions": {

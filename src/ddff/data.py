@@ -1,7 +1,8 @@
 """Measured runs in and out: CSV (with a header), NPZ and MAT files.
 
 Columns (1-D, one value per sample, SI units): ``r`` and ``y_mot`` are required;
-``r_prime``, ``u_mff``, ``u``, ``y_mir`` and ``t`` (s) are optional. The sample time
+``r_prime``, ``u_mff``, ``u``, ``y_mir``, ``t`` (s) and, for the ``"filters"`` structure,
+``x`` (the trajectory), ``u_ff`` and ``fa_input`` are optional. The sample time
 comes from the axis config or from ``t``; when both are given they must agree. A run
 needs at least 2 samples. Columns with other names (a drive's current, a status text,
 a MATLAB struct ...) are not read: they are listed in :attr:`MeasuredRun.ignored`.
@@ -85,7 +86,7 @@ from .errors import DataFileError, DDFFInputError
 __all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS"]
 
 REQUIRED_COLUMNS = ("r", "y_mot")
-OPTIONAL_COLUMNS = ("r_prime", "u_mff", "u", "y_mir", "t")
+OPTIONAL_COLUMNS = ("r_prime", "u_mff", "u", "y_mir", "t", "x", "u_ff", "fa_input")
 _ALL = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
 
 
@@ -96,7 +97,7 @@ class MeasuredRun:
     Attributes
     ----------
     signals : dict of str to ndarray
-        ``r`` and ``y_mot`` always; any of ``r_prime, u_mff, u, y_mir, t``.
+        ``r`` and ``y_mot`` always; any of ``r_prime, u_mff, u, y_mir, t, x, u_ff, fa_input``.
     dt : float
         Sample time in s.
     source : str, default "<memory>"
@@ -702,7 +703,7 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
         Target CSV file; its directory must exist. An existing file is replaced.
     signals : dict of str to ndarray
         The columns, 1-D float arrays of equal length: ``r`` and ``y_mot`` required,
-        any of ``r_prime, u_mff, u, y_mir`` optional (SI units). A ``t`` entry
+        any of the optional columns (``OPTIONAL_COLUMNS``) (SI units). A ``t`` entry
         replaces the generated time column.
     dt : float
         Sample time in s, > 0: the ``t`` column is ``k * dt``.

@@ -1,9 +1,10 @@
 """Feedback controller C(z): PID with filtered derivative and second-order IIR filters.
 
 The paper's C(z) (Sect. II-C) is a PID in series with two second-order IIR filters
-that stabilise the two vibration modes. Every block is designed in continuous time and
-discretized by Tustin with prewarping at its own characteristic frequency, so a notch
-at 2925 Hz really notches 2925 Hz at 50 kHz sampling, with exactly its design depth.
+that stabilise the two vibration modes; optional low-pass filters (:class:`LowPass`)
+may follow. Every block is designed in continuous time and discretized by Tustin with
+prewarping at its own characteristic frequency, so a notch at 2925 Hz really notches
+2925 Hz at 50 kHz sampling, with exactly its design depth.
 
 The margins of a loop closed with C(z) are :func:`ddff.margins.loop_margins` (also
 importable from here, as in ddff 0.1); its closed-loop poles are
@@ -21,7 +22,7 @@ import numpy as np
 from scipy import signal
 
 from . import closedloop
-from ._checks import as_frequencies, nonnegative_float, positive_float
+from ._checks import as_frequencies, integer, nonnegative_float, positive_float
 from ._compat import renamed_function, warn_renamed
 from .errors import DDFFInputError
 from .margins import LoopMargins, loop_margins
@@ -31,10 +32,12 @@ from .systems import DiscreteTF, tustin_constant
 __all__ = [
     "PID",
     "Notch",
+    "LowPass",
     "FeedbackDesign",
     "LoopMargins",
     "pid_tf",
     "notch_tf",
+    "lowpass_tf",
     "default_feedback",
     "loop_margins",
     # deprecated aliases (removed in ddff 0.3)
@@ -197,6 +200,62 @@ class Notch:
         return np.array([1.0, 2 * zz * w, w * w]), np.array([1.0, 2 * zp * w, w * w])
 
 
+@dataclass(frozen=True)
+class LowPass:
+    """Low-pass filter of order 1, ``1 / (1 + s/w)``, or 2, ``w^2 / (s^2 + 2 d w s + w^2)``.
+
+    ``w = 2 pi freq_hz``; the DC gain is 1.
+
+    Parameters
+    ----------
+    freq_hz : float
+        Corner frequency ``w / 2 pi`` in Hz (> 0).
+    order : int
+        1 or 2 (default 2).
+    damping : float
+        Damping ratio ``d`` of the second-order pole pair (> 0; default ``1/sqrt(2)``,
+        Butterworth: ``|H(j w)| = 1/sqrt(2)``). Ignored for ``order=1``, but still
+        validated.
+
+    Raises
+    ------
+    DDFFInputError
+        A ``freq_hz`` or ``damping`` that is not a finite positive number, an ``order``
+        other than 1 or 2.
+
+    Examples
+    --------
+    >>> from ddff.feedback import LowPass, lowpass_tf
+    >>> h = lowpass_tf(LowPass(5000.0), 20e-6)    # 2nd-order Butterworth at 5 kHz
+    >>> round(float(abs(h.freqresp(5000.0))) ** 2, 12), h.dcgain()
+    (0.5, 1.0)
+    """
+
+    freq_hz: float
+    order: int = 2
+    damping: float = math.sqrt(0.5)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "freq_hz", positive_float("freq_hz", self.freq_hz))
+        order = integer("order", self.order)
+        if order not in (1, 2):
+            raise DDFFInputError(f"order must be 1 or 2, got {order}")
+        object.__setattr__(self, "order", order)
+        object.__setattr__(self, "damping", positive_float("damping", self.damping))
+
+    def continuous(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerator and denominator in s (descending powers).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+        """
+        w = 2 * math.pi * self.freq_hz
+        if self.order == 1:
+            return np.array([w]), np.array([1.0, w])
+        return np.array([w * w]), np.array([1.0, 2 * self.damping * w, w * w])
+
+
 def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteTF:
     """The discrete PID: Tustin's map of a :class:`PID`, prewarped at ``prewarp_hz`` if given.
 
@@ -251,6 +310,37 @@ def notch_tf(notch: Notch, dt: float) -> DiscreteTF:
     return _tustin(num, den, positive_float("dt", dt), notch.freq_hz, name="notch freq_hz")
 
 
+def lowpass_tf(lowpass: LowPass, dt: float) -> DiscreteTF:
+    """The discrete low-pass: Tustin's map of a :class:`LowPass`, prewarped at its corner.
+
+    Parameters
+    ----------
+    lowpass : LowPass
+        The continuous low-pass.
+    dt : float
+        Sample time in seconds; the corner must lie below Nyquist.
+
+    Returns
+    -------
+    DiscreteTF
+        The continuous response exactly at the corner frequency, and DC gain 1 exactly
+        (the numerator is rescaled so that ``sum(num) == sum(den)`` to rounding: Tustin
+        maps s = 0 to z = 1, but for a corner far below Nyquist the coefficients alone
+        lose up to 1e-8 of the DC gain to cancellation).
+
+    Raises
+    ------
+    DDFFInputError
+        ``lowpass`` not a LowPass, a bad ``dt``, or a corner at or above Nyquist.
+    """
+    if not isinstance(lowpass, LowPass):
+        raise DDFFInputError(f"lowpass must be a LowPass, got {type(lowpass).__name__}")
+    num, den = lowpass.continuous()
+    dt = positive_float("dt", dt)
+    h = _tustin(num, den, dt, lowpass.freq_hz, name="lowpass freq_hz")
+    return DiscreteTF(h.num * (np.sum(h.den) / np.sum(h.num)), h.den, dt)
+
+
 pid_filter = renamed_function("ddff.feedback.pid_filter", pid_tf, "ddff.feedback.pid_tf")
 notch_filter = renamed_function("ddff.feedback.notch_filter", notch_tf, "ddff.feedback.notch_tf")
 
@@ -263,9 +353,26 @@ def _default_notches() -> tuple[Notch, ...]:
     return tuple(Notch(**n) for n in DEFAULT_NOTCHES)
 
 
+def _blocks_of(name: str, blocks: Any, kind: type) -> tuple[Any, ...]:
+    """``blocks`` as a tuple of ``kind`` instances, or raise naming ``name`` (and the index)."""
+    what = f"{name} must be a sequence of {kind.__name__}, got {type(blocks).__name__}"
+    if isinstance(blocks, (str, bytes)):
+        raise DDFFInputError(what)
+    try:
+        out = tuple(blocks)
+    except TypeError as exc:
+        raise DDFFInputError(what) from exc
+    for i, b in enumerate(out):
+        if not isinstance(b, kind):
+            raise DDFFInputError(f"{name}[{i}] must be a {kind.__name__}, got {type(b).__name__}")
+    return out
+
+
 @dataclass(frozen=True)
 class FeedbackDesign:
     """PID in series with second-order IIR filters, the paper's C(z) (Sect. II-C).
+
+    Optionally followed by low-pass filters (``lowpasses``; none by default).
 
     The defaults (:data:`ddff.paper.DEFAULT_PID`, :data:`ddff.paper.DEFAULT_NOTCHES`,
     :data:`ddff.paper.DEFAULT_PID_PREWARP_HZ`) come from a random search over the eight
@@ -283,11 +390,15 @@ class FeedbackDesign:
     prewarp_hz : float or None
         Prewarping frequency of the PID (default ``DEFAULT_PID_PREWARP_HZ``, 1000 Hz,
         near the crossover).
+    lowpasses : tuple of LowPass
+        Low-pass filters in series after the notches (default none), each discretized
+        by :func:`lowpass_tf`.
 
     Raises
     ------
     DDFFInputError
-        A ``pid`` that is not a PID, a notch that is not a Notch, a bad ``prewarp_hz``.
+        A ``pid`` that is not a PID, a notch that is not a Notch, a low-pass that is not
+        a LowPass, a bad ``prewarp_hz``.
 
     Examples
     --------
@@ -310,25 +421,18 @@ class FeedbackDesign:
     pid: PID = field(default_factory=_default_pid)
     notches: tuple[Notch, ...] = field(default_factory=_default_notches)
     prewarp_hz: float | None = DEFAULT_PID_PREWARP_HZ
+    lowpasses: tuple[LowPass, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.pid, PID):
             raise DDFFInputError(f"pid must be a PID, got {type(self.pid).__name__}")
-        if isinstance(self.notches, (str, bytes)):
-            raise DDFFInputError(f"notches must be a sequence of Notch, got {type(self.notches).__name__}")
-        try:
-            notches = tuple(self.notches)
-        except TypeError as exc:
-            raise DDFFInputError(f"notches must be a sequence of Notch, got {type(self.notches).__name__}") from exc
-        for i, n in enumerate(notches):
-            if not isinstance(n, Notch):
-                raise DDFFInputError(f"notches[{i}] must be a Notch, got {type(n).__name__}")
-        object.__setattr__(self, "notches", notches)
+        object.__setattr__(self, "notches", _blocks_of("notches", self.notches, Notch))
+        object.__setattr__(self, "lowpasses", _blocks_of("lowpasses", self.lowpasses, LowPass))
         if self.prewarp_hz is not None:
             object.__setattr__(self, "prewarp_hz", positive_float("prewarp_hz", self.prewarp_hz))
 
     def blocks(self, dt: float) -> tuple[DiscreteTF, ...]:
-        """The discrete blocks in series: the PID, then each notch.
+        """The discrete blocks in series: the PID, then each notch, then each low-pass.
 
         Parameters
         ----------
@@ -339,7 +443,11 @@ class FeedbackDesign:
         -------
         tuple of DiscreteTF
         """
-        return (pid_tf(self.pid, dt, prewarp_hz=self.prewarp_hz),) + tuple(notch_tf(n, dt) for n in self.notches)
+        return (
+            (pid_tf(self.pid, dt, prewarp_hz=self.prewarp_hz),)
+            + tuple(notch_tf(n, dt) for n in self.notches)
+            + tuple(lowpass_tf(lp, dt) for lp in self.lowpasses)
+        )
 
     def discretize(self, dt: float) -> DiscreteTF:
         """C(z) at sample time ``dt`` as one transfer function (the blocks' product).

@@ -16,10 +16,10 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
-from scipy import signal
+from scipy import linalg, signal
 
 from . import paper
-from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._checks import as_coefficients, as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import renamed_function
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, tustin_constant
@@ -27,15 +27,18 @@ from .systems import DelayedSystem, DiscreteTF, tustin_constant
 __all__ = [
     "Mode",
     "ModalPlant",
+    "TFPlant",
     "thiran",
     "dead_time_tf",
     "dead_time_filter",
     "DeadTimeMethod",
+    "DiscretizationMethod",
     "TABLE2_MODES",
     "modal_columns",
 ]
 
 DeadTimeMethod = Literal["thiran", "integer+thiran", "pade", "integer"]
+DiscretizationMethod = Literal["tustin", "zoh"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +84,10 @@ class ModalPlant:
     inertia_kgm2 : float
         Moment of inertia J in kg m^2.
     dead_time_s : float
-        Equivalent dead time L in seconds (>= 0).
+        Dead time L in seconds (>= 0): for the Tustin model (the default of
+        :meth:`discretize`, and the paper's) the *equivalent* dead time, transport delay
+        plus the ZOH's half sample; for ``discretize(method="zoh")``, which has the
+        hold inside, the transport delay only (the Tustin L minus ``dt/2``).
     modes : tuple of Mode
         Vibration modes, any number (zero allowed).
 
@@ -176,8 +182,9 @@ class ModalPlant:
         dead_time: DeadTimeMethod = "integer+thiran",
         thiran_order: int = 1,
         pade_order: int = 2,
+        method: DiscretizationMethod = "tustin",
     ) -> DelayedSystem:
-        """Discretize eq. (1) with Tustin and a dead-time approximant.
+        """Discretize eq. (1) with Tustin (or the exact ZOH) and a dead-time approximant.
 
         Parameters
         ----------
@@ -201,14 +208,40 @@ class ModalPlant:
         thiran_order, pade_order : int
             Orders of the approximants (``thiran_order`` applies to both Thiran
             methods).
+        method : {"tustin", "zoh"}
+            ``"tustin"`` (default, the paper's): each term of eq. (1) by Tustin. The
+            hold is then not in the rational part, so ``dead_time_s`` is the
+            *equivalent* dead time, the transport delay plus the ZOH's half sample.
+            ``"zoh"``: the exact step-invariant (zero-order-hold) discretization of
+            each term (rigid body ``K/s^2 -> K dt^2/2 (z^-1 + z^-2) / (1 - z^-1)^2``,
+            each mode from the matrix exponential of its second-order state space),
+            summed. The hold is inside the rational part (strictly proper: one whole
+            sample of delay), so **with method='zoh' set dead_time_s to the
+            computation/transport delay, i.e. the Tustin L minus dt/2** (Table II's
+            29.49 us at 20 us: 19.49 us). ``prewarp`` applies to Tustin only: under
+            ``"zoh"`` it must be ``"modes"`` (the default) or ``None``.
 
         Returns
         -------
         DelayedSystem
             ``.delay_free`` is ``P~'(z)``, ``.full`` is ``P~(z)``; shared between calls
             with equal arguments (it is immutable).
+
+        Raises
+        ------
+        DDFFInputError
+            For an unknown ``method``, a numeric ``prewarp`` with ``method="zoh"``, or
+            an invalid ``dt``, ``prewarp`` or dead-time option.
+
+        Examples
+        --------
+        >>> from ddff import ModalPlant
+        >>> dt = 20e-6
+        >>> zoh = ModalPlant(dead_time_s=29.49e-6 - dt / 2).discretize(dt, method="zoh")
+        >>> zoh.delay_free.delay_samples, zoh.delay_free.order
+        (1, 6)
         """
-        key = (self, positive_float("dt", dt), prewarp, dead_time, thiran_order, pade_order)
+        key = (self, positive_float("dt", dt), prewarp, dead_time, thiran_order, pade_order, method)
         try:
             hash(key)
         except TypeError:  # an argument of a wrong type: the uncached path names it
@@ -223,8 +256,22 @@ def _discretize(
     dead_time: DeadTimeMethod,
     thiran_order: int,
     pade_order: int,
+    method: DiscretizationMethod = "tustin",
 ) -> DelayedSystem:
     """The work of :meth:`ModalPlant.discretize` (``dt`` already checked)."""
+    if method == "zoh":
+        if not (prewarp is None or (isinstance(prewarp, str) and prewarp == "modes")):
+            raise DDFFInputError(
+                f"prewarp applies to method='tustin' only; with method='zoh' leave it 'modes' or None, got {prewarp!r}"
+            )
+        total = DiscreteTF([0.0, 0.5 * dt**2, 0.5 * dt**2], [1.0, -2.0, 1.0], dt)  # exact ZOH of 1/s^2
+        for m in plant.modes:
+            total = total + _zoh_mode(m, dt)
+        delay_free = total * plant.gain
+        dead = dead_time_tf(plant.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order)
+        return DelayedSystem(delay_free, dead, plant.dead_time_s)
+    if not (isinstance(method, str) and method == "tustin"):
+        raise DDFFInputError(f"method must be 'tustin' or 'zoh', got {method!r}")
     c_plain = 2.0 / dt
     if prewarp is not None and prewarp != "modes":
         c_plain = tustin_constant(positive_float("prewarp", prewarp), dt)
@@ -241,12 +288,331 @@ def _discretize(
 _discretize_cached = functools.lru_cache(maxsize=64)(_discretize)
 
 
+def _zoh_mode(m: Mode, dt: float) -> DiscreteTF:
+    """Exact ZOH of ``k / (s^2 + 2 zeta w s + w^2)`` from its state space.
+
+    States ``(y, y'/w)``: ``A = w [[0, 1], [-1, -2 zeta]]``, ``B = (0, 1/w)``, well
+    scaled for the matrix exponential at any ``w dt``; ``expm([[A dt, e_2], [0, 0]])``
+    gives ``Phi = e^{A dt}`` and ``Gamma = (dt / w) x`` its last column, without the
+    cancellation of the closed form ``1 - e^{-zeta w dt} cos(...)`` at small ``w dt``.
+    ``H(z) = C (z I - Phi)^{-1} Gamma`` with ``C = (k, 0)``.
+    """
+    w, zeta = m.omega_rad_s, m.damping
+    tau = w * dt
+    aug = np.array([[0.0, tau, 0.0], [-tau, -2.0 * zeta * tau, 1.0], [0.0, 0.0, 0.0]])
+    e = linalg.expm(aug)
+    phi = e[:2, :2]
+    g = e[:2, 2] * (dt / w)
+    b1 = g[0]
+    b2 = phi[0, 1] * g[1] - phi[1, 1] * g[0]
+    den = [1.0, -(phi[0, 0] + phi[1, 1]), math.exp(-2.0 * zeta * tau)]  # det Phi = e^{tr(A) dt}
+    return DiscreteTF(m.coefficient * np.array([0.0, b1, b2]), den, dt)
+
+
 def _tustin_mode(m: Mode, c: float, dt: float) -> DiscreteTF:
     w, z = m.omega_rad_s, m.damping
     a = np.array([1.0, -2.0, 1.0]) * c**2  # c^2 (1 - z^-1)^2
     b = np.array([1.0, 0.0, -1.0]) * (2.0 * z * w * c)  # 2 zeta w c (1 - z^-2)
     d = np.array([1.0, 2.0, 1.0]) * w**2  # w^2 (1 + z^-1)^2
     return DiscreteTF(m.coefficient * np.array([1.0, 2.0, 1.0]), a + b + d, dt)
+
+
+@dataclass(frozen=True)
+class TFPlant:
+    """A plant given as a transfer function, in s or in z, plus a dead time.
+
+    The general counterpart of :class:`ModalPlant` for a plant that is not eq. (1):
+    an identified or vendor-supplied rational model. ``P(s) = num(s)/den(s) e^{-Ls}``
+    (``domain="s"``), or the delay-free sampled model ``P~'(z) = num(z^-1)/den(z^-1)``
+    at the sample time ``dt`` with the dead time kept apart (``domain="z"``).
+
+    Parameters
+    ----------
+    num, den : tuple of float
+        ``domain="s"``: coefficients in descending powers of s
+        (``(2.0,), (1.0, 0.0, 0.0)`` is ``2/s^2``); the model must be proper (degree of
+        ``num`` <= degree of ``den``) with ``den[0] != 0``; leading zeros of ``num`` are
+        dropped. ``domain="z"``: coefficients of ``z^-k``, k = 0, 1, ... (as
+        :class:`~ddff.systems.DiscreteTF`), ``den[0] != 0``; leading zeros of ``num``
+        are whole samples of delay. All finite, stored as tuples of float.
+    domain : {"s", "z"}
+        Whether ``num``/``den`` are continuous (s) or discrete (z^-1).
+    dead_time_s : float
+        Dead time L in seconds (>= 0), approximated at discretization like
+        :class:`ModalPlant`'s. What it means depends on the rational part: with a
+        Tustin model (``domain="s"``, ``method="tustin"``) the *equivalent* dead time
+        including the ZOH's half sample; with ``method="zoh"``, or a ``domain="z"``
+        model that already contains the hold, the computation/transport delay only.
+    dt : float or None
+        ``domain="z"``: the sample time in seconds ``num``/``den`` are for (required).
+        ``domain="s"``: must be None.
+
+    Raises
+    ------
+    DDFFInputError
+        Naming the field: an improper or non-finite ``num``/``den``, ``den[0] == 0``,
+        an all-zero ``num``, a ``domain`` other than "s"/"z", ``dt`` missing for "z" or
+        given for "s", a negative ``dead_time_s``.
+
+    Examples
+    --------
+    >>> from ddff import TFPlant
+    >>> k, dt = 1851.85, 20e-6
+    >>> rigid = TFPlant((k,), (1.0, 0.0, 0.0), dead_time_s=29.49e-6)          # K / s^2
+    >>> (rigid.discretize(dt).delay_free.num / (k * dt**2)).round(9).tolist()   # Tustin
+    [0.25, 0.5, 0.25]
+    >>> zoh = TFPlant((k,), (1.0, 0.0, 0.0), dead_time_s=29.49e-6 - dt / 2).discretize(dt, method="zoh")
+    >>> (zoh.delay_free.num / (k * dt**2)).round(9).tolist(), zoh.delay_free.den.tolist()
+    ([0.0, 0.5, 0.5], [1.0, -2.0, 1.0])
+    >>> sampled = TFPlant(tuple(zoh.delay_free.num), (1.0, -2.0, 1.0), "z", 19.49e-6, dt=dt)
+    >>> sampled.discretize(dt).delay_free.delay_samples
+    1
+    """
+
+    num: tuple[float, ...]
+    den: tuple[float, ...]
+    domain: Literal["s", "z"] = "s"
+    dead_time_s: float = 0.0
+    dt: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.domain, str) and self.domain in ("s", "z")):
+            raise DDFFInputError(f"domain must be 's' (continuous) or 'z' (discrete, z^-1), got {self.domain!r}")
+        num = as_coefficients("num", self.num)
+        den = as_coefficients("den", self.den)
+        if den[0] == 0.0:
+            what = "the leading (highest-power) coefficient" if self.domain == "s" else "the z^0 coefficient"
+            raise DDFFInputError(f"den[0] ({what}) must be nonzero, got den={den.tolist()}")
+        if not np.any(num):
+            raise DDFFInputError(f"num must not be all zero (a plant without gain), got num={num.tolist()}")
+        if self.domain == "s":
+            if self.dt is not None:
+                raise DDFFInputError(
+                    f"dt must be None for domain 's' (a continuous model; the sample time is given to "
+                    f"discretize), got dt={self.dt!r}"
+                )
+            num = num[np.flatnonzero(num)[0] :]
+            if num.size > den.size:
+                raise DDFFInputError(
+                    f"num/den must be proper in s: num has degree {num.size - 1} > den degree {den.size - 1} "
+                    "(an improper plant cannot be realised)"
+                )
+        else:
+            if self.dt is None:
+                raise DDFFInputError("dt is required for domain 'z': the sample time in seconds num/den are for")
+            object.__setattr__(self, "dt", positive_float("dt", self.dt))
+        object.__setattr__(self, "num", tuple(float(v) for v in num))
+        object.__setattr__(self, "den", tuple(float(v) for v in den))
+        object.__setattr__(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
+
+    @property
+    def order(self) -> int:
+        """Degree of the denominator (number of states of the delay-free part)."""
+        return len(self.den) - 1
+
+    # ------------------------------------------------------------ continuous time
+    def freqresp(self, freq_hz: object, *, with_dead_time: bool = True) -> np.ndarray:
+        """Frequency response of the plant, in its own units.
+
+        ``domain="s"``: the exact continuous ``P(j w) e^{-j w L}``. ``domain="z"``: the
+        discrete response ``P~'(e^{j w dt})`` at ``self.dt`` times the exact
+        ``e^{-j w L}`` (not a dead-time approximant), so it repeats above Nyquist
+        except for the delay factor.
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies in Hz, any shape, finite (a pole at s = 0 is infinite at 0 Hz).
+        with_dead_time : bool
+            Include ``e^{-j w L}``.
+
+        Returns
+        -------
+        ndarray of complex, same shape as ``freq_hz``
+        """
+        f = as_frequencies("freq_hz", freq_hz)
+        s = 2j * np.pi * f
+        if self.domain == "s":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                h = np.polyval(np.array(self.num), s) / np.polyval(np.array(self.den), s)
+        else:
+            h = DiscreteTF(self.num, self.den, self.dt).freqresp(f)  # type: ignore[arg-type]
+        if with_dead_time:
+            h = h * np.exp(-s * self.dead_time_s)
+        return h
+
+    def to_control(self) -> object:
+        """Delay-free model as a :class:`control.TransferFunction`.
+
+        Continuous (in s) for ``domain="s"``; discrete with ``dt`` for ``domain="z"``
+        (in positive powers of z, as python-control writes it).
+
+        Returns
+        -------
+        control.TransferFunction
+        """
+        if self.domain == "z":
+            return DiscreteTF(self.num, self.den, self.dt).to_control()  # type: ignore[arg-type]
+        import control
+
+        return control.tf(list(self.num), list(self.den))
+
+    # ------------------------------------------------------------ discretization
+    def discretize(
+        self,
+        dt: float,
+        *,
+        method: DiscretizationMethod | None = None,
+        prewarp: float | None = None,
+        dead_time: DeadTimeMethod = "integer+thiran",
+        thiran_order: int = 1,
+        pade_order: int = 2,
+    ) -> DelayedSystem:
+        """The sampled model ``P~(z) = P~'(z) * dead_time(z)`` at ``dt``.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds. For ``domain="z"`` it must equal ``self.dt``
+            (to 1e-9 relative).
+        method : {"tustin", "zoh"} or None
+            ``domain="s"`` only. ``None`` or ``"tustin"``: the bilinear map
+            ``s = c (1 - z^-1)/(1 + z^-1)`` substituted into ``num``/``den``;
+            ``dead_time_s`` is then the equivalent dead time (transport plus the
+            hold's half sample). ``"zoh"``: the exact step-invariant (zero-order-hold)
+            discretization, from the matrix exponential of a balanced state space;
+            the hold is inside the model (a strictly proper plant gets one whole
+            sample of delay, an exactly zero ``num[0]``), so ``dead_time_s`` should be
+            the transport delay only (the Tustin L minus ``dt/2``). ``domain="z"``:
+            must be None.
+        prewarp : float or None
+            Tustin only: ``None`` (default) is plain Tustin ``c = 2/dt``; a frequency
+            in Hz (below Nyquist) is matched exactly
+            (:func:`~ddff.systems.tustin_constant`). Must be None for ``"zoh"`` and for
+            ``domain="z"``.
+        dead_time : {"integer+thiran", "thiran", "pade", "integer"}
+            Approximant of ``e^{-L s}``, as :meth:`ModalPlant.discretize`
+            (:func:`dead_time_tf`).
+        thiran_order, pade_order : int
+            Orders of the approximants.
+
+        Returns
+        -------
+        DelayedSystem
+            ``.delay_free`` is ``P~'(z)``, ``.full`` is ``P~(z)``, ``.dead_time_s`` is
+            ``self.dead_time_s``; shared between calls with equal arguments (it is
+            immutable).
+
+        Raises
+        ------
+        DDFFInputError
+            An unknown ``method``, a ``prewarp`` with ``"zoh"``, ``method``/``prewarp``
+            for ``domain="z"``, ``dt`` different from ``self.dt`` for ``domain="z"``,
+            or a bad dead-time option.
+
+        Examples
+        --------
+        >>> from ddff import TFPlant
+        >>> p = TFPlant((1000.0,), (1.0, 1000.0))                   # 1000 / (s + 1000)
+        >>> g = p.discretize(1e-4, method="zoh").delay_free
+        >>> g.num.round(6).tolist(), g.den.round(6).tolist()
+        ([0.0, 0.095163], [1.0, -0.904837])
+        """
+        key = (self, positive_float("dt", dt), method, prewarp, dead_time, thiran_order, pade_order)
+        try:
+            hash(key)
+        except TypeError:  # an argument of a wrong type: the uncached path names it
+            return _tf_discretize(*key)
+        return _tf_discretize_cached(*key)
+
+
+def _tf_discretize(
+    plant: TFPlant,
+    dt: float,
+    method: DiscretizationMethod | None,
+    prewarp: float | None,
+    dead_time: DeadTimeMethod,
+    thiran_order: int,
+    pade_order: int,
+) -> DelayedSystem:
+    """The work of :meth:`TFPlant.discretize` (``dt`` already checked)."""
+    if plant.domain == "z":
+        for name, value in (("method", method), ("prewarp", prewarp)):
+            if value is not None:
+                raise DDFFInputError(
+                    f"{name}={value!r} is not applicable to domain 'z' (num/den are already discrete); leave it None"
+                )
+        assert plant.dt is not None
+        if not math.isclose(dt, plant.dt, rel_tol=1e-9, abs_tol=0.0):
+            raise DDFFInputError(
+                f"dt = {dt!r} s differs from the TFPlant's dt = {plant.dt!r} s: a domain 'z' model is "
+                "only valid at the sample time its coefficients are for"
+            )
+        delay_free = DiscreteTF(plant.num, plant.den, dt)
+    elif method is None or (isinstance(method, str) and method == "tustin"):
+        c = tustin_constant(prewarp, dt)
+        delay_free = _tustin_tf(np.array(plant.num), np.array(plant.den), c, dt)
+    elif isinstance(method, str) and method == "zoh":
+        if prewarp is not None:
+            raise DDFFInputError(f"prewarp applies to method='tustin' only; leave it None with 'zoh', got {prewarp!r}")
+        delay_free = _zoh_tf(np.array(plant.num), np.array(plant.den), dt)
+    else:
+        raise DDFFInputError(f"method must be None, 'tustin' or 'zoh', got {method!r}")
+    dead = dead_time_tf(plant.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order)
+    return DelayedSystem(delay_free, dead, plant.dead_time_s)
+
+
+_tf_discretize_cached = functools.lru_cache(maxsize=64)(_tf_discretize)
+
+
+def _tustin_tf(num: np.ndarray, den: np.ndarray, c: float, dt: float) -> DiscreteTF:
+    """Substitute ``s = c (1 - z^-1)/(1 + z^-1)`` into ``num(s)/den(s)`` (descending powers).
+
+    ``s^(n-i)`` times ``(1 + z^-1)^n`` is ``c^(n-i) (1 - z^-1)^(n-i) (1 + z^-1)^i``;
+    both polynomials are divided by ``c^n`` (their ratio is unchanged) so that no
+    power of ``c`` overflows.
+    """
+    n = den.size - 1
+    b = np.concatenate([np.zeros(n + 1 - num.size), num])
+    bz, az = np.zeros(n + 1), np.zeros(n + 1)
+    for i in range(n + 1):
+        term = np.polynomial.polynomial.polymul(
+            np.polynomial.polynomial.polypow([1.0, -1.0], n - i), np.polynomial.polynomial.polypow([1.0, 1.0], i)
+        ) * c ** (-i)
+        bz += b[i] * term
+        az += den[i] * term
+    return DiscreteTF(bz, az, dt)
+
+
+def _zoh_tf(num: np.ndarray, den: np.ndarray, dt: float) -> DiscreteTF:
+    """Exact ZOH of ``num(s)/den(s)`` (descending powers, proper).
+
+    Poles: ``den(z^-1) = prod (1 - e^{p_i dt} z^-1)`` over the roots ``p_i`` of ``den``
+    (a pole at s = 0 maps exactly to z = 1). Numerator: ``num(z^-1)`` is the first
+    ``n + 1`` terms of ``den(z^-1) h(z^-1)``, with the Markov parameters ``h_0 = D``,
+    ``h_k = C Phi^(k-1) Gamma`` from the matrix exponential of a balanced state space
+    (``scipy.signal.cont2discrete``'s ``ss2tf`` step loses ~1e-7 on a rigid body with
+    lightly damped modes; this keeps the continuous model's own accuracy). A strictly
+    proper plant has ``D = 0``: ``num[0]`` is exactly 0, the hold's sample of delay.
+    """
+    n = den.size - 1
+    if n == 0:
+        return DiscreteTF([num[-1] / den[0]], [1.0], dt)
+    a, b, c, d = signal.tf2ss(num, den)
+    a_bal, (scale, _) = linalg.matrix_balance(a, permute=False, separate=True)
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = a_bal * dt
+    aug[:n, n:] = b / scale[:, None] * dt
+    e = linalg.expm(aug)
+    phi, x = e[:n, :n], e[:n, n:]
+    c_bal = c * scale[None, :]
+    h = np.zeros(n + 1)
+    h[0] = d[0, 0] if num.size == den.size else 0.0
+    for k in range(1, n + 1):
+        h[k] = (c_bal @ x)[0, 0]
+        x = phi @ x
+    az = np.real(np.poly(np.exp(np.roots(den) * dt)))
+    return DiscreteTF(np.convolve(az, h)[: n + 1], az, dt)
 
 
 def modal_columns(s: np.ndarray, modes: np.ndarray) -> np.ndarray:
@@ -289,9 +655,7 @@ def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
     n = integer("order", order, minimum=1)
     d = finite_float("delay_samples", delay_samples)
     if d <= n - 1:
-        raise DDFFInputError(
-            f"delay_samples must exceed order - 1 = {n - 1} for a stable Thiran filter, got {d}"
-        )
+        raise DDFFInputError(f"delay_samples must exceed order - 1 = {n - 1} for a stable Thiran filter, got {d}")
     a = np.ones(n + 1)
     for k in range(1, n + 1):
         prod = 1.0

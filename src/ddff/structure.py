@@ -27,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal
+from ._checks import as_signal, finite_float, integer
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 
-__all__ = ["FeedforwardStructure", "check_structure", "STRUCTURE_RTOL"]
+__all__ = ["FeedforwardStructure", "check_structure", "point_to_point", "STRUCTURE_RTOL"]
 
 #: Largest relative residual of a structure check that is accepted: loose enough for
 #: signals logged in float32 or filtered by another implementation (~1e-7), tight enough
@@ -233,3 +233,38 @@ def check_structure(
                 f"G_r {name} - G {'u' if name == 'u_ff' else 's'} r (accepted up to {rtol:g}){hint}"
             )
     return out
+
+
+def point_to_point(stroke: float, move_samples: int, n_samples: int) -> np.ndarray:
+    """A minimum-jerk point-to-point trajectory ``x``: rest at 0, rest at ``stroke`` after ``move_samples``.
+
+    ``x[k] = stroke (10 t^3 - 15 t^4 + 6 t^5)``, ``t = k / move_samples`` clipped to
+    ``[0, 1]``: position, velocity and acceleration are continuous, so an acceleration
+    feedforward ``K Delta^2 x / T_s^2`` has no steps. ``ddff simulate`` drives the
+    ``"filters"`` structure with it (a condition's stroke and target settling time).
+
+    Parameters
+    ----------
+    stroke : float
+        Final position, in the axis' unit.
+    move_samples : int
+        Samples from the start to the end of the move (>= 1).
+    n_samples : int
+        Length of the signal (>= 1).
+
+    Returns
+    -------
+    ndarray, shape (n_samples,)
+
+    Examples
+    --------
+    >>> from ddff.structure import point_to_point
+    >>> x = point_to_point(1.0, 4, 6)
+    >>> [round(float(v), 4) for v in x]
+    [0.0, 0.1035, 0.5, 0.8965, 1.0, 1.0]
+    """
+    stroke = finite_float("stroke", stroke)
+    m = integer("move_samples", move_samples, minimum=1)
+    n = integer("n_samples", n_samples, minimum=1)
+    t = np.clip(np.arange(n) / m, 0.0, 1.0)
+    return stroke * t**3 * (10.0 + t * (-15.0 + 6.0 * t))

@@ -38,7 +38,7 @@ from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
-from ._twin_step import SampledTwin, TwinStepper, quantize, sample_twin
+from ._twin_step import SampledTwin, TwinStepper, delay_line_ss, quantize, sample_twin
 from .errors import DDFFInputError
 from .paper import SAMPLE_TIME_S, TABLE2_MODES, TABLE2_PLANT
 from .plant import ModalPlant, Mode
@@ -561,24 +561,7 @@ class GalvoTwin:
             Shapes (n + m + 1, n + m + 1), (n + m + 1, 1), (2, n + m + 1), (2, 1).
         """
         mm = self.sampled
-        n, (m, _) = mm.n_states, mm.delay
-        nd = m + 1
-        a = np.zeros((n + nd, n + nd))
-        b = np.zeros((n + nd, 1))
-        a[:n, :n] = mm.phi
-        # u[k-m-1] is delay-line entry m (0-based), u[k-m] is entry m-1 or u[k] if m == 0
-        a[:n, n + m] += mm.gamma_old
-        if m == 0:
-            b[:n, 0] += mm.gamma_new
-        else:
-            a[:n, n + m - 1] += mm.gamma_new
-        b[n, 0] = 1.0
-        for i in range(1, nd):
-            a[n + i, n + i - 1] = 1.0
-        c = np.zeros((2, n + nd))
-        c[0, :n] = mm.c_mot
-        c[1, :n] = mm.c_mir
-        return a, b, c, np.zeros((2, 1))
+        return delay_line_ss(mm.phi, mm.gamma_old, mm.gamma_new, mm.delay[0], np.vstack([mm.c_mot, mm.c_mir]))
 
     def to_control(self) -> Any:
         """:meth:`linear_ss` as a :class:`control.StateSpace` (outputs y_mot, y_mir).
