@@ -191,3 +191,29 @@ def test_simulate_design_validate_on_the_axis_twin_is_exact(tmp_path, capsys):
     capsys.readouterr()
     assert main(["validate", "--config", str(cfg), "--fa", str(fa), "--data", str(run1)]) == 0
     assert "the prediction holds" in capsys.readouterr().out
+
+
+def test_units_reach_fa_json_and_the_c_header(tmp_path, capsys):
+    """[axis] unit / command_unit: FA.json records them, the C header and the printout use them."""
+    import json
+
+    from ddff.errors import FAFileError
+    from ddff.fafile import load_fa
+
+    cfg = tmp_path / "stage.toml"
+    cfg.write_text(STAGE.replace('unit = "m"', 'unit = "m"\ncommand_unit = "N"'))
+    run0, fa, header = tmp_path / "run0.csv", tmp_path / "fa.json", tmp_path / "fa.h"
+    assert main(["simulate", "--config", str(cfg), "--condition", "M1", "--out", str(run0)]) == 0
+    assert main(["design", "--config", str(cfg), "--data", str(run0), "--condition", "M1", "--out", str(fa)]) == 0
+    doc = load_fa(fa).doc
+    assert (doc["unit"], doc["command_unit"]) == ("m", "N")
+    assert main(["export", str(fa), "--format", "c", "--out", str(header)]) == 0
+    text = header.read_text()
+    assert "in m, u_aff in N." in text and " N/m); prefer double" in text
+    assert text.isascii()  # µ is written u in the header
+    # a hostile unit in a hand-edited FA.json is refused (it would end the C comment)
+    bad = json.loads(fa.read_text())
+    bad["unit"] = "m */ int x; /*"
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(FAFileError, match="field 'unit'"):
+        load_fa(tmp_path / "bad.json")

@@ -7,7 +7,9 @@
 * ```bash / ```sh / ```console blocks run line by line (a trailing backslash continues
   a line) with ``bash -c``, with the venv's ``bin`` first on ``PATH`` (so ``ddff`` is
   the installed console script and ``python`` this interpreter); a nonzero exit fails.
-  In ```console blocks only the ``$ `` lines are commands; the rest is output.
+  In ```console blocks only the ``$ `` lines are commands; the rest is their output,
+  and it must be what the command prints now (stderr, then stdout; trailing blanks
+  ignored): a pasted transcript cannot go stale.
 * All blocks of one file share a fresh temporary working directory, so a file written
   by one block can be read by a later one, and nothing is written into the repository.
 * ```text blocks and blocks without a language are not code (output samples, file
@@ -162,6 +164,32 @@ def shell_commands(block: Block) -> list[str]:
     return out
 
 
+def console_outputs(block: Block) -> list[list[str]]:
+    """The pasted output of each command of a console block (lines up to the next ``$ ``)."""
+    outs: list[list[str]] = []
+    continued = False
+    for raw in block.code.splitlines():
+        if raw.startswith("$ ") or continued:
+            if not continued:
+                outs.append([])
+            continued = raw.rstrip().endswith("\\")
+            continue
+        if outs:
+            outs[-1].append(raw.rstrip())
+    return [o[: len(o) - next((i for i, v in enumerate(reversed(o)) if v), len(o))] for o in outs]
+
+
+def _same_output(block: Block, cmd: str, expected: list[str], out: str, err: str) -> None:
+    got = [line.rstrip() for line in (err + out).splitlines()]
+    while got and not got[-1]:
+        got.pop()
+    if got != expected:
+        import difflib
+
+        diff = "\n".join(difflib.unified_diff(expected, got, "pasted", "printed now", lineterm=""))
+        raise AssertionError(f"{block.id}: the output pasted under `{cmd}` is not what it prints now:\n{diff}")
+
+
 def _old_names_fail() -> None:
     """Inside ``warnings.catch_warnings()``: a deprecated ddff name raises."""
     warnings.filterwarnings(
@@ -236,7 +264,9 @@ class FileRun:
 
     def _run_shell(self, block: Block) -> None:
         env = _environment()
-        for cmd in shell_commands(block):
+        commands = shell_commands(block)
+        expected = console_outputs(block) if block.lang in CONSOLE else [None] * len(commands)
+        for cmd, pasted in zip(commands, expected, strict=True):
             t0 = time.perf_counter()
             argv = _plain_ddff_command(cmd)
             if argv is not None:
@@ -250,6 +280,8 @@ class FileRun:
                         f"(cwd: a fresh temporary directory)\n--- stdout (tail) ---\n{out[-3000:]}\n"
                         f"--- stderr (tail) ---\n{err[-3000:]}"
                     )
+                if pasted is not None:
+                    _same_output(block, cmd, pasted, out, err)
                 continue
             proc = subprocess.run(
                 ["bash", "-c", cmd],
@@ -266,6 +298,8 @@ class FileRun:
                     f"(cwd: a fresh temporary directory; bash -c {shlex.quote(cmd)})\n"
                     f"--- stdout (tail) ---\n{proc.stdout[-3000:]}\n--- stderr (tail) ---\n{proc.stderr[-3000:]}"
                 )
+            if pasted is not None:
+                _same_output(block, cmd, pasted, proc.stdout, proc.stderr)
 
 
     def _run_ddff(self, argv: list[str]) -> tuple[int, str, str]:

@@ -367,8 +367,11 @@ def test_text_file_named_mat(tmp_path):
 
 @pytest.mark.parametrize(
     "value, kind",
-    [({"a": 1.0, "b": 2.0}, "a struct (fields a, b)"), (np.array([1.0, "x"], dtype=object), "a cell array"),
-     ("hello", "text")],
+    [
+        ({"a": 1.0, "b": 2.0}, "a struct (fields a, b)"),
+        (np.array([1.0, "x"], dtype=object), "a cell array"),
+        ("hello", "text"),
+    ],
 )
 def test_mat_struct_cell_and_string(tmp_path, value, kind):
     p = tmp_path / "run.mat"
@@ -489,8 +492,18 @@ def test_fa_taps_must_match_rho(tmp_path, fa_doc):
 
 
 @pytest.mark.parametrize(
-    "key", ["condition_number", "condition_number_normal", "measured_rms_rad", "predicted_rms_rad", "stroke_rad",
-            "peak_u_aff_v", "r_prime_peak_rad", "predicted_settling_s", "cost_rad2"],
+    "key",
+    [
+        "condition_number",
+        "condition_number_normal",
+        "measured_rms_rad",
+        "predicted_rms_rad",
+        "stroke_rad",
+        "peak_u_aff_v",
+        "r_prime_peak_rad",
+        "predicted_settling_s",
+        "cost_rad2",
+    ],
 )
 @pytest.mark.parametrize("bad", ["0.1", [0.1], False, {}])
 def test_fa_number_fields(tmp_path, fa_doc, key, bad):
@@ -518,8 +531,14 @@ def test_fa_order(tmp_path, fa_doc, value):
 
 @pytest.mark.parametrize(
     "value, part",
-    [([24], "field 'window'"), ([124, 24], "M_st <= M_ed"), ([24.0, 124], "field 'window[0]'"),
-     ([24, True], "field 'window[1]'"), ([-1, 124], "field 'window[0]'"), ("24:124", "field 'window'")],
+    [
+        ([24], "field 'window'"),
+        ([124, 24], "M_st <= M_ed"),
+        ([24.0, 124], "field 'window[0]'"),
+        ([24, True], "field 'window[1]'"),
+        ([-1, 124], "field 'window[0]'"),
+        ("24:124", "field 'window'"),
+    ],
 )
 def test_fa_window(tmp_path, fa_doc, value, part):
     with pytest.raises(FAFileError) as info:
@@ -527,16 +546,28 @@ def test_fa_window(tmp_path, fa_doc, value, part):
     _one_line(info, part)
 
 
-@pytest.mark.parametrize("value, part", [(None, "expected a list of numbers"), ([0.0] * 3, "expected 125 numbers"),
-                                         ([0.0] * 124 + ["x"], "field 'predicted_error_rad[124]'")])
+@pytest.mark.parametrize(
+    "value, part",
+    [
+        (None, "expected a list of numbers"),
+        ([0.0] * 3, "expected 125 numbers"),
+        ([0.0] * 124 + ["x"], "field 'predicted_error_rad[124]'"),
+    ],
+)
 def test_fa_predicted_error(tmp_path, fa_doc, value, part):
     with pytest.raises(FAFileError) as info:
         load_fa(_write(tmp_path, _edit(fa_doc, "predicted_error_rad", value)))
     _one_line(info, part)
 
 
-@pytest.mark.parametrize("value, part", [("run0.csv", "field 'provenance'"), ({"data": 3}, "field 'provenance.data'"),
-                                         ({"data": None}, "expected a string")])
+@pytest.mark.parametrize(
+    "value, part",
+    [
+        ("run0.csv", "field 'provenance'"),
+        ({"data": 3}, "field 'provenance.data'"),
+        ({"data": None}, "expected a string"),
+    ],
+)
 def test_fa_provenance(tmp_path, fa_doc, value, part):
     with pytest.raises(FAFileError) as info:
         load_fa(_write(tmp_path, _edit(fa_doc, "provenance", value)))
@@ -612,7 +643,9 @@ def test_fa_exports_round_trip_bit_exactly(tmp_path, fa_doc):
 def test_c_header_with_missing_optional_fields(fa_doc):
     required = {k: fa_doc[k] for k in ("dt_s", "basis", "order", "rho", "fir_taps")}
     header = fa_to_c_header(FAFile(required))
-    assert "condition number ?" in header and "window ?..?" in header and "Predicted window RMS ? urad" in header
+    assert (
+        "condition number ?" in header and "window ?..?" in header and "Predicted window RMS ? (measured ?)" in header
+    )
     assert "nan" not in header
 
 
@@ -645,8 +678,27 @@ def test_exports_revalidate_an_edited_doc(fa_doc):
         fa_to_csv({"rho": [1.0]})
 
 
-_ODD_VALUES = ["x", "", True, None, [], [1.0, "a"], [[1.0]], {}, {"a": 1}, -1, 0, 1e308, -1e308, 10**400, 0.5, 7,
-               [0.0] * 8, [24, 124], "*/"]
+_ODD_VALUES = [
+    "x",
+    "",
+    True,
+    None,
+    [],
+    [1.0, "a"],
+    [[1.0]],
+    {},
+    {"a": 1},
+    -1,
+    0,
+    1e308,
+    -1e308,
+    10**400,
+    0.5,
+    7,
+    [0.0] * 8,
+    [24, 124],
+    "*/",
+]
 
 
 def test_fa_any_field_any_value_raises_only_fa_file_errors(tmp_path, fa_doc):
@@ -706,8 +758,10 @@ def test_config_not_utf8_and_directory(tmp_path):
         (("thiran_order = 1", "thiran_order = 0"), ["plant.discretization.thiran_order", "1..64", "got 0"]),
         (("pade_order = 2", "pade_order = -3"), ["plant.discretization.pade_order", "got -3"]),
         (("thiran_order = 1", "thiran_order = 5"), ["plant.discretization.thiran_order", "Thiran"]),
-        (("settling_samples = 24", "settling_samples = 1" + "0" * 30), ["conditions.C1.settling_samples",
-                                                                          "reasonable size"]),
+        (
+            ("settling_samples = 24", "settling_samples = 1" + "0" * 30),
+            ["conditions.C1.settling_samples", "reasonable size"],
+        ),
         (("seed = 0", "seed = -1"), ["twin.seed", ">= 0"]),
     ],
 )

@@ -200,11 +200,15 @@ def _design(args: argparse.Namespace) -> int:
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
     }
-    written(lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance), out)
+    units = {"unit": cfg.unit, "command_unit": cfg.command_unit}
+    written(
+        lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance, **units),
+        out,
+    )
     doc = load_fa(out).doc
     st = doc["predicted_settling_s"]
     missing = "r_prime or u_mff" if paper_structure else "fa_input"
-    peak = f"{doc['peak_u_aff_v']:.3f} V" if r_prime is not None else f"n/a (no {missing} column)"
+    peak = f"{doc['peak_u_aff_v']:.3f} {cfg.command_unit}" if r_prime is not None else f"n/a (no {missing} column)"
     print(
         f"F_a designed from {args.data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
         f"N = {order}, {basis} basis)"
@@ -275,7 +279,7 @@ def _validate(args: argparse.Namespace) -> int:
     print(f"validation run {args.data} against the prediction of {args.fa}")
     print(v.summary(unit=cfg.unit))
     if png is not None:
-        written(lambda: plot_validation(v, png), png, flag="--png")
+        written(lambda: plot_validation(v, png, unit=cfg.unit), png, flag="--png")
         print(f"wrote {png}")
     return 0
 

@@ -64,6 +64,7 @@ def _template() -> str:
         f"dt_s = {v(paper.SAMPLE_TIME_S):<22}# control period T_s",
         '# unit = "rad"                # position unit of every signal and printed figure ("m" for a stage)',
         f"# band = {v(paper.SETTLING_BAND_RAD):<20}# settling band +-band, in that unit (default: the paper's)",
+        '# command_unit = "V"          # unit of the commands u ("N" or "A" for a stage)',
         "",
         "[plant]                      # design model P~(s), eq. (1)",
         '# form = "modal"              # or "tf": num, den (descending powers of s; z^-1 coefficients with',
@@ -183,6 +184,9 @@ class AxisConfig:
     feedforward : dict
         ``[feedforward]``: ``{"structure": "paper"}`` or ``"filters"`` with the
         ``reference``, ``feedforward`` and ``fa_input`` filters (``num``/``den``, z^-1).
+    command_unit : str
+        The unit of the commands ``u`` (``[axis] command_unit``, default ``"V"``; ``"N"``
+        or ``"A"`` for a stage): printed figures and FA.json.
     """
 
     name: str
@@ -199,6 +203,7 @@ class AxisConfig:
     band: float = paper.SETTLING_BAND_RAD
     controller_raw: dict[str, Any] | None = None
     feedforward: dict[str, Any] = field(default_factory=lambda: {"structure": "paper"})
+    command_unit: str = "V"
 
     def model(self) -> DelayedSystem:
         """The discrete design model P~ / P~'."""
@@ -698,8 +703,10 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     axis = top.table("axis")
     name = axis.get("name", str, "axis")
     unit = axis.get("unit", str, "rad")
-    if not unit.strip() or any(not c.isprintable() for c in unit) or len(unit) > 16:
-        raise ConfigError(f'{source}: axis.unit: expected a short unit name such as "rad" or "m", got {unit!r}')
+    command_unit = axis.get("command_unit", str, "V")
+    for key, value, eg in (("unit", unit, '"rad" or "m"'), ("command_unit", command_unit, '"V", "A" or "N"')):
+        if not value.strip() or any(not c.isprintable() for c in value) or len(value) > 16 or "*/" in value:
+            raise ConfigError(f"{source}: axis.{key}: expected a short unit name such as {eg}, got {value!r}")
     band = axis.number("band", paper.SETTLING_BAND_RAD, positive=True)
     dt = axis.number("dt_s", positive=True)
     if not DT_RANGE_S[0] <= dt <= DT_RANGE_S[1]:
@@ -763,7 +770,21 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     twin = _twin_overrides(twin_t)
     top.done()
     return AxisConfig(
-        name, dt, plant, disc, feedback, conditions, order, basis, twin, source, unit, band, controller_raw, feedforward
+        name,
+        dt,
+        plant,
+        disc,
+        feedback,
+        conditions,
+        order,
+        basis,
+        twin,
+        source,
+        unit,
+        band,
+        controller_raw,
+        feedforward,
+        command_unit,
     )
 
 
@@ -900,7 +921,13 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     """
     fb = cfg.feedback
     doc: dict[str, Any] = {
-        "axis": {"name": cfg.name, "dt_s": float(cfg.dt), "unit": cfg.unit, "band": float(cfg.band)},
+        "axis": {
+            "name": cfg.name,
+            "dt_s": float(cfg.dt),
+            "unit": cfg.unit,
+            "command_unit": cfg.command_unit,
+            "band": float(cfg.band),
+        },
         "plant": _plant_to_dict(cfg),
         "feedback": dict(cfg.controller_raw)
         if fb is None

@@ -10,13 +10,20 @@ FA.json (SI units)::
      "peak_u_aff_v": f|null, "r_prime_peak_rad": f|null, "rho0": [...],
      "cost_rad2": f, "cost0_rad2": f, "predicted_error_rad": [M_ed+1 floats],
      "provenance": {"data": str, "data_sha256": str, "config": str, "created_utc": str,
-                    "command": str}}
+                    "command": str},
+     "unit": str, "command_unit": str}
+
+``unit`` and ``command_unit`` (optional, default ``"rad"`` and ``"V"``) name the
+position unit and the command unit of the axis (``[axis] unit`` / ``command_unit``):
+the fields ending in ``_rad`` and ``_v`` are in these units (the names are the paper
+axis'), ``fir_taps`` in command unit per position unit.
 
 ``predicted_error_rad`` is ``Y_r - y_hat(rho*)`` over t = 0..M_ed (``Y_r`` =
 ``stroke_rad``), what the next run with F_a active should measure.
 
 ``rho`` is in the design's basis; ``fir_taps`` are the equivalent FIR taps
-``u_aff(t) = sum_k fir_taps[k] r'(t - k)`` in V/rad that a DSP implements.
+``u_aff(t) = sum_k fir_taps[k] r'(t - k)`` in V/rad (command unit per position unit)
+that a DSP implements.
 
 Validation (:func:`load_fa`, and :class:`FAFile` for a document built by hand): every
 field above is checked for its type and range, and every failure is one
@@ -163,6 +170,8 @@ def fa_document(
     r_prime: object = None,
     band_rad: float = SETTLING_BAND_RAD,
     provenance: dict[str, Any] | None = None,
+    unit: str = "rad",
+    command_unit: str = "V",
 ) -> dict[str, Any]:
     """The FA.json document of a design (see the module docstring for the schema).
 
@@ -180,6 +189,8 @@ def fa_document(
         Settling band for ``predicted_settling_s`` (default +-13.2 urad).
     provenance : dict of str to str, optional
         Where the design came from (data file and its hash, config, command...).
+    unit, command_unit : str
+        The position and command units of the axis (default ``"rad"`` and ``"V"``).
 
     Returns
     -------
@@ -209,6 +220,8 @@ def fa_document(
             "r_prime_peak_rad": None if r_prime is None else float(np.max(np.abs(np.asarray(r_prime, dtype=float)))),
             "predicted_error_rad": pred_err.tolist(),
             "provenance": prov,
+            "unit": unit,
+            "command_unit": command_unit,
         }
     )
     return _check_doc(doc, "the FA.json document of the design", DDFFInputError)  # save_fa writes what load_fa reads
@@ -222,6 +235,8 @@ def save_fa(
     r_prime: object = None,
     band_rad: float = SETTLING_BAND_RAD,
     provenance: dict[str, Any] | None = None,
+    unit: str = "rad",
+    command_unit: str = "V",
 ) -> Path:
     """Write ``design`` as FA.json at ``path`` (atomically); :func:`load_fa` reads it back.
 
@@ -231,7 +246,7 @@ def save_fa(
         The design to store.
     path : str or Path
         The FA.json file to write.
-    stroke_rad, r_prime, band_rad, provenance
+    stroke_rad, r_prime, band_rad, provenance, unit, command_unit
         See :func:`fa_document`.
 
     Returns
@@ -253,7 +268,15 @@ def save_fa(
     >>> bool(np.array_equal(fa.rho, d.rho)), fa.dt
     (True, 2e-05)
     """
-    doc = fa_document(design, stroke_rad=stroke_rad, r_prime=r_prime, band_rad=band_rad, provenance=provenance)
+    doc = fa_document(
+        design,
+        stroke_rad=stroke_rad,
+        r_prime=r_prime,
+        band_rad=band_rad,
+        provenance=provenance,
+        unit=unit,
+        command_unit=command_unit,
+    )
     return write_atomic(Path(path), json.dumps(doc, indent=2) + "\n")
 
 
@@ -409,7 +432,7 @@ def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) 
             raise error(f"{label}: required field {key!r} is missing")
     d["dt_s"] = _number(d["dt_s"], "dt_s", label, error, positive=True)
     if d["basis"] not in ("fir", "difference"):
-        raise error(f"{label}: field 'basis': expected \"fir\" or \"difference\", got {_show(d['basis'])}")
+        raise error(f'{label}: field \'basis\': expected "fir" or "difference", got {_show(d["basis"])}')
     n = _count(d["order"], "order", label, error) + 1
     for key in ("rho", "fir_taps"):
         d[key] = _numbers(d[key], key, n, label, error)
@@ -432,6 +455,11 @@ def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) 
     for key in ("version", "format"):
         if key in d and not isinstance(d[key], str):
             raise error(f"{label}: field {key!r}: expected a string, got {_show(d[key])}")
+    for key in ("unit", "command_unit"):
+        if key in d:
+            v = d[key]
+            if not (isinstance(v, str) and v.strip() and len(v) <= 16 and v.isprintable() and "*/" not in v):
+                raise error(f'{label}: field {key!r}: expected a short unit name such as "m", got {_show(v)}')
     if "provenance" in d:
         prov = d["provenance"]
         if not isinstance(prov, dict):
@@ -597,27 +625,29 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
     prov = d.get("provenance", {})
     low = prefix.lower()
     window = d.get("window", ["?", "?"])
+    unit, cu = d.get("unit", "rad"), d.get("command_unit", "V")
     rp = d.get("r_prime_peak_rad")
     if isinstance(rp, (int, float)) and math.isfinite(rp):
         with np.errstate(over="ignore"):
             bound32 = 2.0**-24 * rp * float(np.sum(np.abs(taps)))
             bound64 = 2.0**-53 * rp * float(np.sum(np.abs(taps)))
         rounding = (
-            f" * Worst-case rounding of u_aff from the taps alone (sum|tap| * max|r'| * eps):\n"
-            f" *   double {_fmt(bound64, '.2e')} V, float {_fmt(bound32, '.2e')} V. The taps alternate in sign\n"
-            f" *   (sum|tap| = {np.sum(np.abs(taps)):.3e} V/rad); prefer double accumulation.\n"
+            f" * Worst-case rounding of u_aff from the taps alone (sum|tap| * max|input| * eps):\n"
+            f" *   double {_fmt(bound64, '.2e')} {cu}, float {_fmt(bound32, '.2e')} {cu}. The taps alternate in sign\n"
+            f" *   (sum|tap| = {np.sum(np.abs(taps)):.3e} {cu}/{unit}); prefer double accumulation.\n"
         )
     else:
         rounding = ""
     lines = [
         f"/* ddff additive feedforward F_a(z) = sum_k taps[k] z^-k  (FIR, N = {d['order']})",
-        " * u_aff[t] = sum_{k=0}^{N} taps[k] * r_prime[t-k];  r' in rad, u_aff in V.",
+        f" * u_aff[t] = sum_{{k=0}}^{{N}} taps[k] * s[t-k];  s = F_a's input (r' in the paper) in {unit}, "
+        f"u_aff in {cu}.",
         f" * Ts = {fa.dt!r} s.  Designed by ddff {_c_comment(d.get('version', '?'))} ({d['basis']} basis, "
         f"window {window[0]}..{window[1]}).",
         f" * Data: {_c_comment(prov.get('data', '?'))} (sha256 {_c_comment(prov.get('data_sha256', '?'))[:16]}...)",
         f" * Config: {_c_comment(prov.get('config', '?'))}; created {_c_comment(prov.get('created_utc', '?'))}",
-        f" * Predicted window RMS {_urad(d.get('predicted_rms_rad'))} urad "
-        f"(measured {_urad(d.get('measured_rms_rad'))} urad); "
+        f" * Predicted window RMS {_si(d.get('predicted_rms_rad'), unit)} "
+        f"(measured {_si(d.get('measured_rms_rad'), unit)}); "
         f"condition number {_fmt(d.get('condition_number'), '.3g')}",
         rounding.rstrip("\n") if rounding else " *",
         " */",
@@ -641,5 +671,8 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _urad(v: Any) -> str:
-    return _fmt(v * 1e6, ".3f") if isinstance(v, (int, float)) and not isinstance(v, bool) else "?"
+def _si(v: Any, unit: str) -> str:
+    from .units import format_si
+
+    text = format_si(v, unit) if isinstance(v, (int, float)) and not isinstance(v, bool) else "?"
+    return text.replace("µ", "u")  # the header stays ASCII

@@ -328,7 +328,7 @@ def write_figures(
     }
 
 
-def plot_validation(validation: Any, path: str | Path, *, title: str = "") -> Path:
+def plot_validation(validation: Any, path: str | Path, *, title: str = "", unit: str = "rad") -> Path:
     """Predicted against measured error of a validation run (``ddff validate --png``).
 
     Parameters
@@ -339,25 +339,32 @@ def plot_validation(validation: Any, path: str | Path, *, title: str = "") -> Pa
         PNG file to write.
     title : str
         Figure title (default: the verdict).
+    unit : str
+        The axis' position unit (default ``"rad"``); the plot uses the SI prefix that
+        shows the band as 1..999.
 
     Returns
     -------
     Path
     """
+    from .units import si_prefix
+
     plt = _plt()
     v = validation
+    scale, prefix = si_prefix(v.band_rad)
+    k, u = 1.0 / scale, f"{prefix}{unit}"
     t = np.arange(v.predicted_error.size) * v.dt * MS
     fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
-    ax[0].plot(t, v.measured_error * URAD, color="tab:blue", label="measured, with F_a")
-    ax[0].plot(t, v.predicted_error * URAD, "k--", label="predicted by the design")
-    band = v.band_rad * URAD
-    ax[0].axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{band:.3g} µrad")
+    ax[0].plot(t, v.measured_error * k, color="tab:blue", label="measured, with F_a")
+    ax[0].plot(t, v.predicted_error * k, "k--", label="predicted by the design")
+    band = v.band_rad * k
+    ax[0].axhspan(-band, band, color="tab:green", alpha=0.12, label=f"±{band:.3g} {u}")
     ax[0].axvspan(v.window[0] * v.dt * MS, v.window[1] * v.dt * MS, color="grey", alpha=0.08, label="window")
     ax[0].set_ylim(-5 * band, 5 * band)
-    ax[0].set_ylabel("Y_r − y_mot [µrad]")
+    ax[0].set_ylabel(f"Y_r − y_mot [{u}]")
     ax[0].legend(fontsize=7, loc="lower right")
-    ax[1].plot(t, (v.measured_error - v.predicted_error) * URAD, color="tab:red")
-    ax[1].set_ylabel("measured − predicted [µrad]")
+    ax[1].plot(t, (v.measured_error - v.predicted_error) * k, color="tab:red")
+    ax[1].set_ylabel(f"measured − predicted [{u}]")
     ax[1].set_xlabel("time [ms]")
     ax[0].set_title(title or ("prediction holds" if v.holds else "prediction does NOT hold"))
     return _save(fig, Path(path))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["format_si"]
+__all__ = ["format_si", "si_prefix"]
 
 _PREFIXES = ((1e-15, "f"), (1e-12, "p"), (1e-9, "n"), (1e-6, "µ"), (1e-3, "m"), (1.0, ""), (1e3, "k"), (1e6, "M"))
 
@@ -38,11 +38,35 @@ def format_si(value: float, unit: str, *, digits: int = 3) -> str:
     v = float(value)
     if v == 0.0 or not math.isfinite(v):
         return f"{v:g} {unit}"
-    mag = abs(v)
+    scale, prefix = si_prefix(v, digits=digits)
+    x = float(f"{v / scale:.{digits}g}")  # rounded first: 0.9996 -> 1.00, not 1.000
+    decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(x)))))
+    return f"{x:.{decimals}f} {prefix}{unit}"
+
+
+def si_prefix(value: float, *, digits: int = 3) -> tuple[float, str]:
+    """The SI prefix :func:`format_si` uses for ``value``: ``(scale, prefix)``, ``value / scale`` in 1..999.
+
+    Parameters
+    ----------
+    value : float
+        A nonzero finite value in the base unit.
+    digits : int
+        Significant digits it will be shown with (default 3: 999.5e-9 gets "µ").
+
+    Returns
+    -------
+    (float, str)
+
+    Examples
+    --------
+    >>> from ddff.units import si_prefix
+    >>> si_prefix(13.2e-6), si_prefix(2.5e-9)
+    ((1e-06, 'µ'), (1e-09, 'n'))
+    """
+    mag = abs(float(value))
     scale, prefix = _PREFIXES[0]
     for s, p in _PREFIXES:
         if mag >= s * (1 - 0.5 * 10.0**-digits):  # 999.5 n rounds to 1.00 µ
             scale, prefix = s, p
-    x = float(f"{v / scale:.{digits}g}")  # rounded first: 0.9996 -> 1.00, not 1.000
-    decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(x)))))
-    return f"{x:.{decimals}f} {prefix}{unit}"
+    return scale, prefix
