@@ -34,7 +34,7 @@ import functools
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
@@ -73,6 +73,7 @@ from .systems import (
 
 __all__ = [
     "AdditiveFFDesign",
+    "ConstrainedDesign",
     "BatchDesign",
     "PredictionAccuracyWarning",
     "apply_prediction_filter",
@@ -274,6 +275,110 @@ class AdditiveFFDesign:
 
 
 @dataclass(frozen=True, eq=False)
+class ConstrainedDesign(AdditiveFFDesign):
+    """Result of the safe design (:func:`design_additive_ff` with outputs, weights, effort or limits).
+
+    Everything of :class:`AdditiveFFDesign` (``predict()`` is the motor position), plus
+    the prediction of every measured signal over the whole record.
+
+    Attributes
+    ----------
+    rho, rho0, basis, window, dt, r, y0, y_s, cost, cost0
+        As :class:`AdditiveFFDesign` (``cost`` is the motor's predicted window cost at
+        ``rho``, whatever the weights).
+    condition_number, condition_number_normal
+        Of the stacked, column-equilibrated least-squares matrix that was solved, and of
+        the motor's ``W^T W``.
+    signals : dict of str to (ndarray, ndarray)
+        ``name -> (v_0, v_S)`` over the whole record: ``"y_mot"``, and ``"y_mir"`` /
+        ``"u"`` when measured (``v_hat(rho) = v_0 + [Psi_i v_S] (rho - rho_0)``).
+    weights : dict of str to float
+        Weight of each output in the cost.
+    fa_input : ndarray or None
+        F_a's input over the record (``r'`` in the paper's structure).
+    effort : float
+        The effort weight used (``lambda`` of ``|u_aff|^2``).
+    effort_curve : EffortCurve or None
+        The trade-off ``effort="auto"`` chose from.
+    limits : DesignLimits or None
+        The limits imposed.
+    feasible : bool
+        False when the limits could not all be met (the least-squares optimum is used).
+    active : dict of str to int
+        Active limits by kind (``"u_limit"``, ``"band:y_mir"`` ...) and count.
+    violations : dict of str to float
+        Worst violation per kind when infeasible.
+    step : float
+        Fraction of the step from ``rho0`` taken (guarded iteration; 1 without).
+    rho_ls : ndarray
+        The least-squares optimum (with effort, before limits and step).
+    """
+
+    signals: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    weights: dict[str, float] = field(default_factory=dict)
+    fa_input: np.ndarray | None = None
+    effort: float = 0.0
+    effort_curve: Any = None
+    limits: Any = None
+    feasible: bool = True
+    active: dict[str, int] = field(default_factory=dict)
+    violations: dict[str, float] = field(default_factory=dict)
+    step: float = 1.0
+    rho_ls: np.ndarray | None = None
+
+    def predict_signal(self, name: str, rho: object = None) -> np.ndarray:
+        """Predicted ``name`` (``"y_mot"``, ``"y_mir"``, ``"u"``) over the whole record.
+
+        Parameters
+        ----------
+        name : str
+            A key of :attr:`signals`.
+        rho : array_like, optional
+            Parameters; default the design's.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        if name not in self.signals:
+            raise DDFFInputError(f"{name!r} was not measured in the run (known: {', '.join(self.signals)})")
+        p = self.rho if rho is None else _as_rho("rho", rho, self.basis.size)
+        v0, v_s = self.signals[name]
+        return v0 + self.basis.apply(v_s) @ (p - self.rho0)
+
+    def predict_u(self, rho: object = None) -> np.ndarray:
+        """Predicted plant input ``u_hat(rho)`` over the whole record (needs the ``u`` column).
+
+        Parameters
+        ----------
+        rho : array_like, optional
+            Parameters; default the design's.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        return self.predict_signal("u", rho)
+
+    def u_aff_signal(self, rho: object = None) -> np.ndarray:
+        """``u_aff = F_a(rho) s`` over the record (exact: a known filter on a known signal).
+
+        Parameters
+        ----------
+        rho : array_like, optional
+            Parameters; default the design's.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        if self.fa_input is None:
+            raise DDFFInputError("F_a's input was not given (fa_input=)")
+        p = self.rho if rho is None else _as_rho("rho", rho, self.basis.size)
+        return self.basis.apply(self.fa_input) @ p
+
+
+@dataclass(frozen=True, eq=False)
 class BatchDesign:
     """Result of :func:`design_additive_ff_batch`: one design per run (row).
 
@@ -449,9 +554,7 @@ def _resolve_models(
     return delayed, c
 
 
-def prediction_filter(
-    model: DelayedSystem, controller: DiscreteTF, fa0: DiscreteTF | None = None
-) -> DiscreteTF:
+def prediction_filter(model: DelayedSystem, controller: DiscreteTF, fa0: DiscreteTF | None = None) -> DiscreteTF:
     """The filter ``y_0 -> y_S = P~' (I + C P~ + F_a(rho_0) P~')^{-1} y_0`` of eq. (10).
 
     With ``P~' = B_n/A_n``, dead time ``B_d/A_d``, ``C = B_c/A_c``, ``F_a = B_f/A_f``::
@@ -596,10 +699,9 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     phase; its causal inverse then grows without bound and amplifies rounding and
     noise. The bounded (two-sided) inverse is the same signal for data that start at
     rest and end settled, so poles outside the unit circle are run backwards in time
-    from the end of the record, started in steady state for its last value. Its
-    error at M_ed is about ``|p|^-(len(y0) - 1 - M_ed)`` times how far the record's
-    tail is from constant; a :class:`PredictionAccuracyWarning` says when that
-    exceeds 1e-6.
+    from the end of the record, started in steady state for its last value. How much
+    the record's end still matters is measured on the design's prediction, not bounded
+    from the poles (:func:`warn_end_effect`).
 
     Parameters
     ----------
@@ -624,18 +726,78 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     outside = poles[np.abs(poles) > 1.0]
     if outside.size == 0:
         return filt.filter(y0[..., : m_ed + 1], name="y0")  # causal: later samples do not matter
+    return _two_sided(filt, y0, outside, poles[np.abs(poles) < 1.0])[..., : m_ed + 1]
+
+
+def end_effect_delta(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.ndarray, float] | None:
+    """How much the record's end still moves ``y_S`` (None for a causal filter or no tail).
+
+    The two-sided inverse starts its backward recursion as if the record stayed at its
+    last value. Run from the record cut ``h`` samples (half the tail) shorter, it differs
+    by ``delta``; its anti-causal part decays by ``q = |p|^-h`` over those samples, so the
+    full record still carries about ``delta * q / (1 - q)``.
+
+    Returns
+    -------
+    (delta, factor) or None
+        ``delta`` over t = 0..M_ed (shape of ``y0`` but M_ed + 1 samples) and
+        ``q / (1 - q)``.
+    """
+    poles = filt.poles()
+    outside = poles[np.abs(poles) > 1.0]
     tail = y0.shape[-1] - 1 - m_ed
-    decay = float(np.min(np.abs(outside)) ** (-tail))
-    if decay > _TAIL_TOL:
-        need = int(np.ceil(np.log(1.0 / _TAIL_TOL) / np.log(np.min(np.abs(outside)))))
-        warnings.warn(
-            f"{label}rho0 makes the prediction operator non-minimum phase (zero radius "
-            f"{np.min(np.abs(outside)):.4f}); the {tail} samples recorded after M_ed leave an end "
-            f"effect of {decay:.1e}: record at least {need} samples after M_ed",
-            PredictionAccuracyWarning,
-            stacklevel=3,
-        )
+    half = tail // 2
+    if outside.size == 0 or half < 1:
+        return None
     inside = poles[np.abs(poles) < 1.0]
+    full = _two_sided(filt, y0, outside, inside)[..., : m_ed + 1]
+    short = _two_sided(filt, y0[..., : y0.shape[-1] - half], outside, inside)[..., : m_ed + 1]
+    q = float(np.min(np.abs(outside))) ** (-half)
+    return full - short, (q / (1.0 - q) if q < 1.0 else math.inf)
+
+
+def warn_end_effect(
+    filt: DiscreteTF,
+    y0: np.ndarray,
+    psi: Basis,
+    step: np.ndarray,
+    window: tuple[int, int],
+    stroke: np.ndarray,
+    label: str = "",
+) -> None:
+    """:class:`PredictionAccuracyWarning` when the record's end moves ``y_hat`` by more than 1e-6 of the stroke.
+
+    The effect is measured on the prediction itself, ``Q_delta (rho - rho_0)`` over the
+    window (:func:`end_effect_delta`): a slowly decaying end effect is nearly constant
+    over the window, and ``F_a(1) = 0`` removes constants, so a record may be far shorter
+    than a bound on the poles asks.
+    """
+    m_st, m_ed = window
+    found = end_effect_delta(filt, y0, m_ed)
+    if found is None:
+        return
+    delta, factor = found
+    rows = psi.apply_rows(np.atleast_2d(delta), m_st)
+    effect = np.max(np.abs(rows @ np.atleast_2d(step)[:, :, None])[..., 0], axis=-1) * factor
+    rel = float(np.max(effect / np.maximum(np.abs(np.atleast_1d(stroke)), 1e-300)))
+    if not rel > _TAIL_TOL:
+        return
+    poles = filt.poles()
+    radius = float(np.min(np.abs(poles[np.abs(poles) > 1.0])))
+    tail = y0.shape[-1] - 1 - m_ed
+    more = math.log(rel / _TAIL_TOL) / math.log(radius) if math.isfinite(rel) else math.inf
+    need = f"at least {tail + math.ceil(more)}" if math.isfinite(more) else "more"
+    warnings.warn(
+        f"{label}rho0 makes the prediction operator non-minimum phase (zero radius {radius:.4f}); the {tail} "
+        f"samples recorded after M_ed still move the prediction in the window by {rel:.1e} of the stroke "
+        f"(measured by cutting the record {tail // 2} samples shorter): record {need} samples after M_ed",
+        PredictionAccuracyWarning,
+        stacklevel=4,
+    )
+
+
+def _two_sided(filt: DiscreteTF, y0: np.ndarray, outside: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """The bounded inverse: poles outside the unit circle run backwards from the record's end."""
     d = filt.delay_samples
     b = filt.num[d:]
     zeros = filt.zeros()
@@ -653,7 +815,7 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     y = signal.sosfilt(sos, v, axis=-1)
     if d:
         y = np.concatenate([np.zeros(y.shape[:-1] + (d,)), y[..., : y.shape[-1] - d]], axis=-1)
-    return y[..., : m_ed + 1]
+    return y
 
 
 def _check_stable(sys: DiscreteTF, what: str) -> None:
@@ -711,6 +873,13 @@ def design_additive_ff(
     basis: Any = None,
     rho0: object = None,
     structure: FeedforwardStructure | None = None,
+    outputs: dict[str, object] | None = None,
+    weights: dict[str, float] | None = None,
+    u: object = None,
+    fa_input: object = None,
+    effort: float | str | None = None,
+    limits: Any = None,
+    rho0_miss_rms: float | None = None,
 ) -> AdditiveFFDesign:
     """Design the additive FF ``F_a(z, rho)`` from one measured run (paper Sect. III).
 
@@ -745,11 +914,37 @@ def design_additive_ff(
         ``s = G_s x`` (:mod:`ddff.structure`), instead of ``model``/``model_delay_free``
         (the paper's, ``FeedforwardStructure.paper(model)``). ``fir_coefficients`` are then
         the taps of F_a applied to its input ``s``.
+    outputs : dict of str to array_like, optional
+        Further measured outputs of the same run, e.g. ``{"y_mir": y_mir}``: predicted
+        exactly like ``y_mot`` and, with a weight, part of the cost (the safe design,
+        :mod:`ddff.constrained`).
+    weights : dict of str to float, optional
+        Weight of each output in the cost: ``"motor"`` (``y_mot``), ``"mirror"``
+        (``y_mir``) or a key of ``outputs``. Default 1 for the motor and for every output
+        given.
+    u : array_like, optional
+        The measured plant input: predicted as ``u_hat(rho)``, needed by the command
+        limits.
+    fa_input : array_like, optional
+        F_a's input signal of the run (``r'`` in the paper's structure): the effort term
+        and ``u_aff``.
+    effort : float, "auto" or None
+        Weight ``lambda`` of ``|u_aff|^2`` over the record; ``"auto"``: the largest weight
+        whose predicted RMS stays within :data:`ddff.constrained.AUTO_EFFORT_RMS_INCREASE`
+        of the optimum's (the knee). None: no effort term.
+    limits : DesignLimits, optional
+        Command, slew and settling limits (:class:`ddff.constrained.DesignLimits`).
+    rho0_miss_rms : float, optional
+        With ``rho0``: the RMS over the window of how far the run made with ``rho0``
+        missed its prediction. The step from ``rho0`` is shrunk to what the data support
+        (guarded iteration, ``docs/design.md``).
 
     Returns
     -------
     AdditiveFFDesign
-        ``.rho``, ``.predict(rho)``, ``.cost``, ``.condition_number``, ``.u_aff(r')``.
+        ``.rho``, ``.predict(rho)``, ``.cost``, ``.condition_number``, ``.u_aff(r')``; a
+        :class:`ConstrainedDesign` when any of ``outputs``, ``weights``, ``u``,
+        ``fa_input``, ``effort``, ``limits``, ``rho0_miss_rms`` is given.
 
     Raises
     ------
@@ -793,8 +988,151 @@ def design_additive_ff(
     psi = _resolve_basis(basis, order, predictor.dt)
     win = _design_window(window, r_arr.size, psi.size)
     p0 = np.zeros((1, psi.size)) if rho0 is None else _as_rho("rho0", rho0, psi.size)[None, :]
+    extras = (outputs, weights, u, fa_input, effort, limits, rho0_miss_rms)
+    if any(v is not None for v in extras):
+        return _design_safe(
+            r_arr,
+            y_arr,
+            predictor,
+            c,
+            psi,
+            win,
+            p0[0],
+            outputs=outputs,
+            weights=weights,
+            u=u,
+            fa_input=fa_input,
+            effort=effort,
+            limits=limits,
+            rho0_miss_rms=rho0_miss_rms,
+        )
     groups = [((predictor, c), np.array([0]))]
     return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0).design(0)
+
+
+def _filter_for(predictor: Any, ctrl: DiscreteTF, fa0: DiscreteTF | None, label: str = "") -> DiscreteTF:
+    """The prediction filter of one (model or structure, controller, rho0)."""
+    try:
+        if isinstance(predictor, DelayedSystem):
+            return prediction_filter(predictor, ctrl, fa0)
+        return structure_prediction_filter(predictor, ctrl, fa0)
+    except UnstableLoopError as exc:
+        raise UnstableLoopError(f"{label}{exc}") from exc
+
+
+_OUTPUT_ALIASES = {"motor": "y_mot", "mirror": "y_mir"}
+
+
+def _design_safe(
+    r_arr: np.ndarray,
+    y_arr: np.ndarray,
+    predictor: Any,
+    ctrl: DiscreteTF,
+    psi: Basis,
+    win: tuple[int, int],
+    p0: np.ndarray,
+    *,
+    outputs: dict[str, object] | None,
+    weights: dict[str, float] | None,
+    u: object,
+    fa_input: object,
+    effort: float | str | None,
+    limits: Any,
+    rho0_miss_rms: float | None,
+) -> ConstrainedDesign:
+    """The safe design of one run: every signal through the one prediction filter, then the QP."""
+    from .constrained import DesignLimits, check_signal, design_constrained, warn_infeasible
+
+    m = r_arr.size
+    m_st, m_ed = win
+    check_learning_runs(r_arr[None, :], y_arr[None, :], win)
+    sig: dict[str, np.ndarray] = {"y_mot": y_arr}
+    if outputs is not None:
+        if not isinstance(outputs, dict):
+            raise DDFFInputError(f"outputs must be a dict of name to signal, e.g. {{'y_mir': y_mir}}, got {outputs!r}")
+        for name, v in outputs.items():
+            if not isinstance(name, str) or name in ("y_mot", "u"):
+                raise DDFFInputError(
+                    f"outputs: {name!r} is not a name for a further output (y_mot and u have their own)"
+                )
+            sig[name] = check_signal(f"outputs[{name!r}]", v, m)
+    if u is not None:
+        sig["u"] = check_signal("u", u, m)
+    w: dict[str, float] = {k: 1.0 for k in sig if k != "u"}
+    if weights is not None:
+        if not isinstance(weights, dict):
+            raise DDFFInputError(f"weights must be a dict such as {{'motor': 1.0, 'mirror': 1.0}}, got {weights!r}")
+        w = {}
+        for key, value in weights.items():
+            name = _OUTPUT_ALIASES.get(key, key)
+            if name not in sig or name == "u":
+                known = ", ".join(
+                    ["motor"]
+                    + (["mirror"] if "y_mir" in sig else [])
+                    + [k for k in sig if k not in ("y_mot", "y_mir", "u")]
+                )
+                raise DDFFInputError(f"weights: {key!r} is not a measured output (known: {known})")
+            wv = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+            if not (math.isfinite(wv) and wv >= 0.0):
+                raise DDFFInputError(f"weights[{key!r}] must be a number >= 0, got {value!r}")
+            if wv > 0.0:
+                w[name] = wv
+        if not w:
+            raise DDFFInputError("weights: at least one output needs a weight > 0")
+    s_in = None if fa_input is None else check_signal("fa_input", fa_input, m)
+    if limits is not None and not isinstance(limits, DesignLimits):
+        raise DDFFInputError(f"limits must be a ddff.DesignLimits, got {type(limits).__name__}")
+    fa0 = psi.tf(p0, predictor.dt) if np.any(p0) else None
+    filt = _filter_for(predictor, ctrl, fa0)
+    names = list(sig)
+    stack = np.vstack([sig[k] for k in names])
+    stack_s = apply_prediction_filter(filt, stack, m - 1)
+    signals = {k: (sig[k], stack_s[i]) for i, k in enumerate(names)}
+    outs = {k: (w[k], sig[k], signals[k][1]) for k in names if k in w}
+    sol = design_constrained(
+        psi,
+        win,
+        r_arr,
+        outs,
+        p0,
+        u=signals.get("u"),
+        fa_input=s_in,
+        effort=effort,
+        limits=limits,
+        rho0_miss_rms=rho0_miss_rms,
+    )
+    warn_infeasible(sol)
+    if np.any(np.abs(filt.poles()) > 1.0):
+        warn_end_effect(filt, y_arr, psi, sol.rho - p0, win, np.array([r_arr[m_ed]]))
+    ys = signals["y_mot"][1]
+    wmot = psi.apply_rows(ys[: m_ed + 1], m_st)
+    e0 = r_arr[m_st : m_ed + 1] - y_arr[m_st : m_ed + 1]
+    res = e0 - wmot @ (sol.rho - p0)
+    return ConstrainedDesign(
+        rho=sol.rho,
+        rho0=p0,
+        basis=psi,
+        window=win,
+        dt=predictor.dt,
+        r=np.array(r_arr[: m_ed + 1]),
+        y0=np.array(y_arr[: m_ed + 1]),
+        y_s=np.array(ys[: m_ed + 1]),
+        cost=float(res @ res),
+        cost0=float(e0 @ e0),
+        condition_number=sol.condition_number,
+        condition_number_normal=float(condition_number_normal(np.linalg.qr(wmot, mode="r"))),
+        signals=signals,
+        weights={next((a for a, b in _OUTPUT_ALIASES.items() if b == k), k): v for k, v in w.items()},
+        fa_input=s_in,
+        effort=sol.effort,
+        effort_curve=sol.curve,
+        limits=limits,
+        feasible=sol.feasible,
+        active=sol.active,
+        violations=sol.violations,
+        step=sol.step,
+        rho_ls=sol.rho_ls,
+    )
 
 
 def _resolve_structure(
@@ -934,6 +1272,7 @@ def _design(
     m_st, m_ed = window
     check_learning_runs(r_arr, y, window)
     y_s = np.empty((n_runs, m_ed + 1))
+    nmp: list[tuple[DiscreteTF, np.ndarray, str]] = []  # filters whose end effect is checked after the solve
     for (predictor, ctrl), idx in groups:
         for p_row, sub in _split_by_rows(p0, idx):
             fa0 = psi.tf(p_row, dt) if np.any(p_row) else None
@@ -948,6 +1287,8 @@ def _design(
             whole = sub.size == n_runs  # no fancy-index copy for a batch of one group
             ys = apply_prediction_filter(filt, y if whole else y[sub], m_ed, label=label)
             y_s[slice(None) if whole else sub] = ys
+            if np.any(np.abs(filt.poles()) > 1.0):
+                nmp.append((filt, sub, label))
     r_win, y_win = r_arr[:, : m_ed + 1], y[:, : m_ed + 1]
     g = psi.dc_gains()
     hp = reflector(g)[0]
@@ -957,6 +1298,8 @@ def _design(
     if bad.size:
         i = int(bad[0])
         _check_rank(bool(zero_column[i]), float(cond[i]), where=f"run {i} (of {n_runs}): " if n_runs > 1 else "")
+    for filt, sub, label in nmp:
+        warn_end_effect(filt, y[sub], psi, rho[sub] - p0[sub], window, r_arr[sub, m_ed], label=label)
     return BatchDesign(
         rho=rho,
         rho0=p0,

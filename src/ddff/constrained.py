@@ -1,0 +1,420 @@
+"""The safe design: every measured output and the command predicted, effort, limits, guarded steps.
+
+The prediction of eq. (11) is not special to the motor position. In the loop
+``u = C (r - y_mot) + u_ff + F_a s`` every signal ``v`` of the loop that is an LTI function
+of the commands -- the motor and mirror positions, the plant input ``u`` -- is
+``v = H_v S (C G_r + G_u + F_a G_s) x`` for its own ``H_v`` (``P_mot``, ``P_mir``, ``1``), and
+all SISO operators commute, so the same prediction filter turns its measurement into
+``v_S = H_v S s`` and ``v_hat(rho) = v_0 + [Psi_i v_S] (rho - rho_0)`` exactly
+(``docs/design.md``, "Every output and the command"). ``u_aff = F_a(rho) s`` needs no
+prediction at all: it is the filter applied to a known signal.
+
+:func:`design_constrained` minimises ::
+
+    sum_o w_o |Y_r - y_hat_o(rho)|^2 over the window  +  lambda |u_aff(rho)|^2 over the record
+
+subject to ``sum rho = 0`` and, as chosen (:class:`DesignLimits`), ``|u_hat| <= u_limit``
+and ``|u_hat_k - u_hat_{k-1}| <= slew_limit dt`` over the whole record and
+``|Y_r - y_hat_o| <= band`` from the target time to ``M_ed`` (settling as a constraint),
+each limit with a margin kept for the prediction's miss. The least-squares part is
+factored once (QR of the stacked, column-equilibrated matrix, null-space form); in
+``v = R (theta - theta_LS)`` the problem is ``min |v|^2`` subject to the transformed
+limits, a projection solved by DAQP (a dense dual active-set QP solver:
+``benchmarks/README.md`` has the comparison with Clarabel and OSQP). Without an active
+limit ``v = 0`` is returned without calling the solver: the result *is* the least
+squares optimum.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._checks import as_signal, finite_float, nonnegative_float, positive_float
+from ._lstsq import RANK_TOL, reflector
+from .basis import Basis
+from .errors import DDFFInputError, DDFFWarning, RankDeficientError
+
+__all__ = [
+    "DesignLimits",
+    "EffortCurve",
+    "design_constrained",
+    "AUTO_EFFORT_RMS_INCREASE",
+    "CONSTRAINT_MARGIN",
+    "U_MARGIN",
+]
+
+#: ``effort="auto"``: the largest effort weight whose predicted window RMS (weighted over
+#: the outputs) is at most this much above the least-squares optimum's.
+AUTO_EFFORT_RMS_INCREASE = 0.10
+#: Default fraction of each limit (command, slew, band) kept in reserve for the miss of
+#: the prediction (noise, friction, the unmodelled): the design aims at 90 % of it.
+CONSTRAINT_MARGIN = 0.10
+#: Default fraction of the command and slew limits kept for the prediction's miss.
+U_MARGIN = 0.03
+#: Effort weights tried by ``effort="auto"``, relative to the scale of the data.
+_EFFORT_GRID = np.logspace(-10.0, 2.0, 49)
+
+
+@dataclass(frozen=True)
+class DesignLimits:
+    """Hard limits of the safe design, in the axis' units.
+
+    Parameters
+    ----------
+    u_limit : float or None
+        ``|u_hat_k| <= u_limit`` for every sample of the record (the amplifier's
+        limit, command unit); needs the measured command ``u``. None: no limit.
+    u_aff_limit : float or None
+        ``|u_aff_k| <= u_aff_limit``: the authority of the additive feedforward (command
+        unit). Exact (``u_aff`` is F_a on a known signal), so without margin; needs
+        ``fa_input``.
+    slew_limit : float or None
+        ``|u_hat_k - u_hat_{k-1}| <= slew_limit * dt`` (command unit per second).
+    band : float or None
+        Settling as a constraint: ``|Y_r - y_hat_o,k| <= band`` for every output in the
+        cost, from ``settle_from`` to ``M_ed`` (position unit).
+    settle_from : int or None
+        First sample of the settling constraint (default ``M_st``, the target time).
+    margin : float
+        Fraction of the band kept for the prediction's miss (default
+        :data:`CONSTRAINT_MARGIN`): the design aims at ``(1 - margin)`` of it.
+    u_margin : float
+        The same for ``u_limit`` and ``slew_limit`` (default :data:`U_MARGIN`): smaller,
+        because the model feedforward alone may already use most of the range.
+    """
+
+    u_limit: float | None = None
+    u_aff_limit: float | None = None
+    slew_limit: float | None = None
+    band: float | None = None
+    settle_from: int | None = None
+    margin: float = CONSTRAINT_MARGIN
+    u_margin: float = U_MARGIN
+
+    def __post_init__(self) -> None:
+        for name in ("u_limit", "u_aff_limit", "slew_limit", "band"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, positive_float(name, v))
+        if self.settle_from is not None and (
+            isinstance(self.settle_from, bool) or not isinstance(self.settle_from, (int, np.integer))
+        ):
+            raise DDFFInputError(f"settle_from must be a sample index (int) or None, got {self.settle_from!r}")
+        for name in ("margin", "u_margin"):
+            m = nonnegative_float(name, getattr(self, name))
+            if not m < 1.0:
+                raise DDFFInputError(f"{name} must be in [0, 1), got {m!r}")
+            object.__setattr__(self, name, m)
+
+    @property
+    def any(self) -> bool:
+        """True when at least one limit is set."""
+        return any(v is not None for v in (self.u_limit, self.u_aff_limit, self.slew_limit, self.band))
+
+
+@dataclass(frozen=True, eq=False)
+class EffortCurve:
+    """The trade-off ``effort="auto"`` chose from: one entry per effort weight tried.
+
+    Attributes
+    ----------
+    weight : ndarray
+        The effort weights ``lambda`` (position unit^2 per command unit^2).
+    rms : ndarray
+        Predicted weighted window RMS of the outputs (position unit).
+    peak_u_aff : ndarray
+        Peak ``|u_aff|`` over the record (command unit).
+    chosen : int
+        Index of the weight chosen.
+    """
+
+    weight: np.ndarray
+    rms: np.ndarray
+    peak_u_aff: np.ndarray
+    chosen: int
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """What :func:`design_constrained` returns to the design (private fields, documented)."""
+
+    rho: np.ndarray
+    rho_ls: np.ndarray
+    effort: float
+    curve: EffortCurve | None
+    condition_number: float
+    feasible: bool
+    active: dict[str, int] = field(default_factory=dict)
+    violations: dict[str, float] = field(default_factory=dict)
+    step: float = 1.0
+
+
+def _rows(psi: Basis, v: np.ndarray) -> np.ndarray:
+    return psi.apply_rows(v, 0)
+
+
+def design_constrained(
+    psi: Basis,
+    window: tuple[int, int],
+    r: np.ndarray,
+    outputs: dict[str, tuple[float, np.ndarray, np.ndarray]],
+    rho0: np.ndarray,
+    *,
+    u: tuple[np.ndarray, np.ndarray] | None = None,
+    fa_input: np.ndarray | None = None,
+    effort: float | str | None = None,
+    limits: DesignLimits | None = None,
+    rho0_miss_rms: float | None = None,
+) -> Solution:
+    """Solve the safe design from the predicted signals (see the module docstring).
+
+    Parameters
+    ----------
+    psi : Basis
+        The basis of F_a.
+    window : (int, int)
+        ``(M_st, M_ed)``.
+    r : ndarray, shape (M,)
+        The reference: the target of every output.
+    outputs : dict of str to (weight, v0, v_S)
+        Each output in the cost: its weight, its measurement and its ``v_S`` (shape (M,)).
+    rho0 : ndarray
+        Parameters active during the run.
+    u : (u0, u_S) or None
+        The measured command and its ``u_S`` (needed by ``u_limit`` and ``slew_limit``).
+    fa_input : ndarray or None
+        F_a's input signal over the record (needed by the effort term).
+    effort : float, "auto" or None
+        Weight ``lambda`` of ``|u_aff|^2`` (None or 0: none).
+    limits : DesignLimits or None
+        The hard limits.
+    rho0_miss_rms : float or None
+        RMS over the window of the last prediction's measured miss (guarded iteration).
+
+    Returns
+    -------
+    Solution
+    """
+    limits = limits or DesignLimits()
+    m_st, m_ed = window
+    n = psi.size
+    g = psi.dc_gains()
+    hp, k = reflector(g)
+    z = hp[:, :k]
+    # the least-squares rows of the outputs, b - A theta
+    blocks_a, blocks_b = [], []
+    q_full: dict[str, np.ndarray] = {}
+    for name, (w, v0, v_s) in outputs.items():
+        q = _rows(psi, v_s)
+        q_full[name] = q
+        e0 = r - v0
+        b = e0 + q @ rho0
+        sw = math.sqrt(w)
+        blocks_a.append(sw * (q[m_st : m_ed + 1] @ z))
+        blocks_b.append(sw * b[m_st : m_ed + 1])
+    a_out = np.vstack(blocks_a)
+    b_out = np.concatenate(blocks_b)
+    s_rows = None if fa_input is None else _rows(psi, fa_input) @ z
+    if effort not in (None, 0, 0.0) and s_rows is None:
+        raise DDFFInputError("effort needs F_a's input signal (fa_input=: r' in the paper's structure)")
+
+    def solve_ls(lam: float) -> tuple[np.ndarray, float]:
+        a = a_out if lam == 0.0 else np.vstack([a_out, math.sqrt(lam) * s_rows])
+        b = b_out if lam == 0.0 else np.concatenate([b_out, np.zeros(s_rows.shape[0])])
+        scale = np.linalg.norm(a, axis=0)
+        if np.any(scale == 0.0):
+            raise RankDeficientError("a basis function has no response in the data (a zero column)")
+        qa, ra = np.linalg.qr(a / scale)
+        sv = np.linalg.svd(ra, compute_uv=False)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+        if not cond < RANK_TOL:
+            raise RankDeficientError(f"the design is rank deficient (condition number {cond:.3g})")
+        theta = np.linalg.solve(ra, qa.T @ b) / scale
+        return theta, cond
+
+    lam, curve = 0.0, None
+    if effort == "auto":
+        if s_rows is None:
+            raise DDFFInputError("effort='auto' needs F_a's input signal (fa_input=: r' in the paper's structure)")
+        base = float(np.sum(a_out**2)) / max(float(np.sum(s_rows**2)), 1e-300)
+        weights = _EFFORT_GRID * base
+        rms, peaks = [], []
+        for lw in weights:
+            th = solve_ls(float(lw))[0]
+            res = b_out - a_out @ th
+            rms.append(math.sqrt(float(res @ res) / a_out.shape[0]))
+            peaks.append(float(np.max(np.abs(s_rows @ th))))
+        rms_a = np.array(rms)
+        ok = np.flatnonzero(rms_a <= (1.0 + AUTO_EFFORT_RMS_INCREASE) * rms_a[0])
+        chosen = int(ok[-1])
+        lam = float(weights[chosen])
+        curve = EffortCurve(weights, rms_a, np.array(peaks), chosen)
+    elif effort not in (None, 0, 0.0):
+        lam = nonnegative_float("effort", effort)
+    theta_ls, cond = solve_ls(lam)
+    rho_ls = z @ theta_ls
+    # limits as lo <= G theta <= hi
+    g_rows, lo, hi, kinds = [], [], [], []
+    keep, keep_u = 1.0 - limits.margin, 1.0 - limits.u_margin
+    if limits.u_aff_limit is not None:
+        if s_rows is None:
+            raise DDFFInputError("u_aff_limit needs F_a's input signal (fa_input=: r' in the paper's structure)")
+        g_rows.append(s_rows)
+        lo.append(np.full(s_rows.shape[0], -limits.u_aff_limit))
+        hi.append(np.full(s_rows.shape[0], limits.u_aff_limit))
+        kinds += ["u_aff_limit"] * s_rows.shape[0]
+    if limits.u_limit is not None or limits.slew_limit is not None:
+        if u is None:
+            raise DDFFInputError("u_limit and slew_limit need the measured command u (the 'u' column)")
+        u0, u_s = u
+        qu = _rows(psi, u_s)
+        c = u0 - qu @ rho0
+        gu = qu @ z
+        if limits.u_limit is not None:
+            lim = keep_u * limits.u_limit
+            g_rows.append(gu)
+            lo.append(-lim - c)
+            hi.append(lim - c)
+            kinds += ["u_limit"] * gu.shape[0]
+        if limits.slew_limit is not None:
+            lim = keep_u * limits.slew_limit * psi.dt
+            g_rows.append(np.diff(gu, axis=0))
+            dc = np.diff(c)
+            lo.append(-lim - dc)
+            hi.append(lim - dc)
+            kinds += ["slew_limit"] * (gu.shape[0] - 1)
+    if limits.band is not None:
+        first = m_st if limits.settle_from is None else int(limits.settle_from)
+        if not 0 <= first <= m_ed:
+            raise DDFFInputError(f"settle_from must be within 0..M_ed = {m_ed}, got {first}")
+        band = keep * limits.band
+        for name, (_, v0, _) in outputs.items():
+            q = q_full[name][first : m_ed + 1]
+            braw = (r - v0 + q_full[name] @ rho0)[first : m_ed + 1]  # e(theta) = braw - q z theta
+            g_rows.append(q @ z)
+            lo.append(braw - band)
+            hi.append(braw + band)
+            kinds += [f"band:{name}"] * q.shape[0]
+    rho = rho_ls
+    feasible, active, violations = True, {}, {}
+    if g_rows:
+        gm = np.vstack(g_rows)
+        lo_a, hi_a = np.concatenate(lo), np.concatenate(hi)
+        at_ls = gm @ theta_ls
+        tol = 1e-12 * np.maximum(1.0, np.abs(hi_a - lo_a))
+        if np.any(at_ls > hi_a + tol) or np.any(at_ls < lo_a - tol):
+            theta, feasible, act = _project(gm, lo_a, hi_a, theta_ls, a_out, lam, s_rows)
+            if feasible:
+                rho = z @ theta
+                for kind, flag in zip(kinds, act, strict=True):
+                    if flag:
+                        active[kind] = active.get(kind, 0) + 1
+            else:
+                over = np.maximum(at_ls - hi_a, lo_a - at_ls)
+                for kind, o in zip(kinds, over, strict=True):
+                    if o > 0:
+                        violations[kind] = max(violations.get(kind, 0.0), float(o))
+    step = 1.0
+    if rho0_miss_rms is not None and np.any(rho0):
+        step = _guarded_step(a_out, b_out, z, rho0, rho, finite_float("rho0_miss_rms", rho0_miss_rms), outputs)
+        rho = rho0 + step * (rho - rho0)
+    if k < n:
+        rho = rho - (rho @ g) * g / (g @ g)
+    return Solution(rho, rho_ls, lam, curve, cond, feasible, active, violations, step)
+
+
+def _project(
+    gm: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    theta_ls: np.ndarray,
+    a_out: np.ndarray,
+    lam: float,
+    s_rows: np.ndarray | None,
+) -> tuple[np.ndarray, bool, np.ndarray]:
+    """``min |R (theta - theta_LS)|^2`` subject to ``lo <= G theta <= hi`` (DAQP)."""
+    import daqp
+
+    a = a_out if lam == 0.0 or s_rows is None else np.vstack([a_out, math.sqrt(lam) * s_rows])
+    scale = np.linalg.norm(a, axis=0)
+    rs = np.linalg.qr(a / scale, mode="r")  # R of the equilibrated matrix: theta = theta_LS + D R^-1 v
+    # G D R^-1, each row normalised
+    gt = np.linalg.solve(rs.T, (gm / scale[None, :]).T).T
+    shift = gm @ theta_ls
+    norms = np.linalg.norm(gt, axis=1)
+    norms = np.where(norms == 0.0, 1.0, norms)
+    a_qp = np.ascontiguousarray(gt / norms[:, None])
+    hi_qp = (hi - shift) / norms
+    lo_qp = (lo - shift) / norms
+    kdim = gt.shape[1]
+    x, _, exitflag, info = daqp.solve(
+        np.eye(kdim),
+        np.zeros(kdim),
+        a_qp,
+        np.ascontiguousarray(hi_qp),
+        np.ascontiguousarray(lo_qp),
+        np.zeros(hi_qp.size, dtype=np.intc),
+        primal_tol=1e-9,
+    )
+    if exitflag < 1:
+        return theta_ls, False, np.zeros(hi.size, dtype=bool)
+    v = np.asarray(x, dtype=float)
+    theta = theta_ls + np.linalg.solve(rs, v) / scale
+    lam_d = np.asarray(info["lam"], dtype=float)
+    return theta, True, lam_d != 0.0
+
+
+def _guarded_step(
+    a_out: np.ndarray,
+    b_out: np.ndarray,
+    z: np.ndarray,
+    rho0: np.ndarray,
+    rho: np.ndarray,
+    miss_rms: float,
+    outputs: dict[str, Any],
+) -> float:
+    """The fraction of the step ``rho0 -> rho`` the data support (guarded iteration).
+
+    The predicted gain is only as good as the prediction, and the last run measured how
+    good that is: it missed its prediction by ``miss_rms`` (window RMS). The predicted
+    gain of the full step, as a drop of the (weight-averaged) window RMS, must exceed that
+    miss, or no step is taken; when it does, the step is shrunk to ``G / (G + E)``
+    (``G`` the predicted drop of the cost, ``E`` the miss's energy over the window): the
+    full step when the gain dwarfs the miss, half of it when they are equal.
+    """
+    theta0, theta1 = z.T @ rho0, z.T @ rho
+    j0 = float(np.sum((b_out - a_out @ theta0) ** 2))
+    j1 = float(np.sum((b_out - a_out @ theta1) ** 2))
+    w_sum = sum(float(w) for w, _, _ in outputs.values())
+    n_rows = a_out.shape[0] / max(len(outputs), 1)
+    norm = n_rows * w_sum  # J / norm is a weight-averaged mean square over the window
+    gain_rms = math.sqrt(j0 / norm) - math.sqrt(max(j1, 0.0) / norm)
+    if not gain_rms > miss_rms:
+        return 0.0
+    gain, e_miss = j0 - j1, norm * miss_rms**2
+    return gain / (gain + e_miss)
+
+
+def warn_infeasible(sol: Solution, unit: str = "") -> None:
+    """A :class:`DDFFWarning` naming the limits the design could not meet (the LS optimum is used)."""
+    if not sol.feasible:
+        worst = ", ".join(f"{k} by {v:.3g}{unit}" for k, v in sol.violations.items())
+        warnings.warn(
+            f"the limits cannot all be met with this basis and data; the least-squares optimum is used, "
+            f"violating {worst or 'them'}",
+            DDFFWarning,
+            stacklevel=3,
+        )
+
+
+def check_signal(name: str, value: object, m: int) -> np.ndarray:
+    """``value`` as a finite signal of ``m`` samples, naming ``name``."""
+    arr = as_signal(name, value)
+    if arr.size != m:
+        raise DDFFInputError(f"{name} must have the {m} samples of r, got {arr.size}")
+    return arr
