@@ -19,6 +19,8 @@ FIGS = [
     "9_with_fa",
     "10_emot",
     "11_prediction",
+    "_safe",
+    "_effort",
 ]
 METRIC_KEYS = {"rms_motor_rad", "rms_mirror_rad", "settling_motor_s", "settling_mirror_s"}
 
@@ -70,7 +72,7 @@ def test_files_table_and_figures(out):
     doc = json.loads((out / "results.json").read_text())
     # every twin cell is what results.json holds (the paper's columns are constants)
     for c in doc["conditions"]:
-        for label, key in (("w/o", "without"), ("w/", "with")):
+        for label, key in (("w/o", "without"), ("w/", "with"), ("safe", "safe")):
             row = next(ln for ln in table.splitlines() if ln.startswith(f"| {c['name']} | {label} |"))
             cells = [x.strip() for x in row.strip("|").split("|")]
             assert cells[2].split(" ")[0] == f"{c[key]['rms_motor_rad'] * 1e6:.2f}"
@@ -137,3 +139,19 @@ def test_report_renders_in_headless_chromium(out, tmp_path):
     ]
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
     assert f"<title>loaded {len(FIGS)} of {len(FIGS)}</title>" in dom
+
+
+def test_safe_design_beside_the_paper(out):
+    """Issue 14: results.json per condition has "safe" beside "with"; on the default twin the
+    safe design meets spec (motor and mirror) with peak |u| <= 12 V and |u_aff| <= 3 V, cuts
+    the window RMS >= 50 % against the model FF alone, and the run on the twin saturating at
+    12 V gives the same metrics (the limit is never reached)."""
+    doc = json.loads((out / "results.json").read_text())
+    for c in doc["conditions"]:
+        s, w, wo = c["safe"], c["with"], c["without"]
+        assert "peak_u_v" in w and w["peak_u_v"] > 12.0  # the paper's design asks more than the amplifier has
+        assert s["meets_spec_motor"] and s["meets_spec_mirror"], c["name"]
+        assert s["peak_u_v"] <= 12.0 and s["peak_u_aff_v"] <= 3.0 * (1 + 1e-9)
+        assert s["rms_motor_rad"] <= 0.5 * wo["rms_motor_rad"] and s["rms_mirror_rad"] <= 0.5 * wo["rms_mirror_rad"]
+        assert s["saturated"]["max_abs_diff_y_mot_rad"] == 0.0
+        assert s["saturated"]["rms_motor_rad"] == s["rms_motor_rad"]

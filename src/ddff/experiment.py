@@ -20,7 +20,7 @@ import numpy as np
 from ._checks import integer, positive_float
 from .additive import AdditiveFFDesign, design_additive_ff
 from .deadbeat import DeadbeatFF
-from .errors import DDFFInputError
+from .errors import DDFFInputError, DDFFWarning
 from .feedback import default_feedback
 from .metrics import PositioningMetrics, error_spectrum
 from .paper import FIR_ORDER, SAMPLE_TIME_S
@@ -73,6 +73,15 @@ class ExperimentSettings:
         :func:`run_experiment` builds the twin, e.g. ``{"encoder_noise_rms_rad": 0.0}``
         (SI units as in TwinParams); unknown fields are rejected there. Ignored when
         a ``twin`` is passed to :func:`run_experiment`.
+    safe : bool, default True
+        Also design and validate ddff's safe design (:mod:`ddff.constrained`) from each
+        learning run, beside the paper's.
+    u_limit_v, u_aff_limit_v : float, default 12.0 and 3.0
+        The safe design's limits on the whole command and on ``u_aff`` (V); its
+        validation is run twice, the second time with the twin saturating at
+        ``u_limit_v``.
+    effort : "auto" or float, default "auto"
+        The safe design's effort weight.
 
     Raises
     ------
@@ -87,8 +96,18 @@ class ExperimentSettings:
     conditions: tuple[str, ...] = ("C1", "C2", "C3")
     model_dead_time: str = "integer+thiran"
     twin_overrides: dict[str, Any] = field(default_factory=dict)
+    safe: bool = True
+    u_limit_v: float = 12.0
+    u_aff_limit_v: float = 3.0
+    effort: Any = "auto"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "u_limit_v", positive_float("u_limit_v", self.u_limit_v))
+        object.__setattr__(self, "u_aff_limit_v", positive_float("u_aff_limit_v", self.u_aff_limit_v))
+        if not isinstance(self.safe, bool):
+            raise DDFFInputError(f"safe must be True or False, got {self.safe!r}")
+        if self.effort != "auto":
+            object.__setattr__(self, "effort", positive_float("effort", self.effort) if self.effort else 0.0)
         object.__setattr__(self, "dt", positive_float("dt", self.dt))
         object.__setattr__(self, "order", integer("order", self.order, minimum=1))
         object.__setattr__(self, "seed", integer("seed", self.seed, minimum=0))
@@ -111,7 +130,18 @@ class ExperimentSettings:
             "conditions": list(self.conditions),
             "model_dead_time": self.model_dead_time,
             "twin_overrides": dict(self.twin_overrides),
+            "safe": self.safe,
+            "u_limit_v": self.u_limit_v,
+            "u_aff_limit_v": self.u_aff_limit_v,
+            "effort": self.effort,
         }
+
+    def limits(self) -> Any:
+        """The safe design's :class:`~ddff.constrained.DesignLimits` (command, u_aff, the band)."""
+        from .constrained import DesignLimits
+        from .paper import SETTLING_BAND_RAD
+
+        return DesignLimits(u_limit=self.u_limit_v, u_aff_limit=self.u_aff_limit_v, band=SETTLING_BAND_RAD)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,6 +165,12 @@ class ConditionResult:
         in 0.5-1.2 kHz (Sect. IV-C); :func:`ddff.metrics.error_spectrum`.
     error_peak_hz_with : float
         The same peak frequency in the validation run.
+    safe_design : ConstrainedDesign or None
+        ddff's safe design from the same learning run (``settings.safe``).
+    safe_validation, safe_saturated : LoopRun or None
+        Its validation run, and the same run on the twin saturating at the limit.
+    safe_motor, safe_mirror : PositioningMetrics or None
+        Metrics of the safe design's validation run.
     """
 
     condition: Condition
@@ -149,6 +185,11 @@ class ConditionResult:
     error_peak_hz_without: float = math.nan
     error_band_share_without: float = math.nan
     error_peak_hz_with: float = math.nan
+    safe_design: Any = None
+    safe_validation: Any = None
+    safe_saturated: Any = None
+    safe_motor: PositioningMetrics | None = None
+    safe_mirror: PositioningMetrics | None = None
 
     @property
     def predicted_error(self) -> np.ndarray:
@@ -172,7 +213,8 @@ class ConditionResult:
 
         c, d = self.condition, self.design
         m_st, m_ed = c.window
-        return {
+        with_ = {**metrics(self.with_motor, self.with_mirror), "peak_u_v": float(np.max(np.abs(self.validation.u)))}
+        out: dict[str, Any] = {
             "name": c.name,
             "stroke_rad": c.stroke_rad,
             "target_settling_s": c.target_settling_s,
@@ -180,7 +222,7 @@ class ConditionResult:
             "rho": d.rho.tolist(),
             "fir_taps": (d.fir_coefficients if d.fir_coefficients is not None else d.rho).tolist(),
             "without": metrics(self.without_motor, self.without_mirror),
-            "with": metrics(self.with_motor, self.with_mirror),
+            "with": with_,
             "predicted_rms_motor_rad": d.predicted_rms,
             "condition_number": d.condition_number,
             "condition_number_normal": d.condition_number_normal,
@@ -190,6 +232,30 @@ class ConditionResult:
             "error_band_share_without": self.error_band_share_without,
             "error_peak_hz_with": self.error_peak_hz_with,
         }
+        if self.safe_design is not None:
+            sd, sv, ss = self.safe_design, self.safe_validation, self.safe_saturated
+            sat_m, sat_n = c.evaluate(ss.y_mot), c.evaluate(ss.y_mir)
+            out["safe"] = {
+                **metrics(self.safe_motor, self.safe_mirror),
+                "peak_u_v": float(np.max(np.abs(sv.u))),
+                "peak_u_aff_v": float(np.max(np.abs(sv.u_aff))),
+                "rho": sd.rho.tolist(),
+                "fir_taps": (sd.fir_coefficients if sd.fir_coefficients is not None else sd.rho).tolist(),
+                "predicted_rms_motor_rad": sd.predicted_rms,
+                "predicted_peak_u_v": float(np.max(np.abs(sd.predict_u()))),
+                "effort": sd.effort,
+                "active_limits": dict(sd.active),
+                "feasible": bool(sd.feasible),
+                "saturated": {
+                    "rms_motor_rad": sat_m.rms_rad,
+                    "rms_mirror_rad": sat_n.rms_rad,
+                    "settling_motor_s": sat_m.settling_s,
+                    "settling_mirror_s": sat_n.settling_s,
+                    "max_abs_diff_y_mot_rad": float(np.max(np.abs(ss.y_mot - sv.y_mot))),
+                    "peak_u_v": float(np.max(np.abs(ss.u))),
+                },
+            }
+        return out
 
 
 def run_condition(
@@ -243,6 +309,9 @@ def run_condition(
         rng=settings.seed + 1,
     )
     peak_without, share_without = error_spectrum(learning.e_mot, dt=condition.dt)
+    safe: dict[str, Any] = {}
+    if settings.safe:
+        safe = _run_safe(condition, ff, learning, model=model, controller=controller, twin=twin, settings=settings)
     return ConditionResult(
         condition=condition,
         ff=ff,
@@ -256,7 +325,57 @@ def run_condition(
         error_peak_hz_without=peak_without,
         error_band_share_without=share_without,
         error_peak_hz_with=error_spectrum(validation.e_mot, dt=condition.dt)[0],
+        **safe,
     )
+
+
+def _run_safe(
+    condition: Condition,
+    ff: DeadbeatFF,
+    learning: Any,
+    *,
+    model: DelayedSystem,
+    controller: DiscreteTF,
+    twin: Any,
+    settings: ExperimentSettings,
+) -> dict[str, Any]:
+    """The safe design from the learning run, its validation run, and the same on the saturating twin."""
+    import warnings
+
+    from .loop import simulate_loop
+    from .twin import GalvoTwin
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DDFFWarning)  # an infeasible design is reported in results.json
+        design = design_additive_ff(
+            ff.r,
+            learning.y_mot,
+            model=model,
+            controller=controller,
+            window=condition.window,
+            order=settings.order,
+            basis=settings.basis,
+            outputs={"y_mir": learning.y_mir},
+            u=learning.u,
+            fa_input=ff.r_prime,
+            effort=settings.effort,
+            limits=settings.limits(),
+        )
+    kw = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime, "fa": design.tf(), "rng": settings.seed + 1}
+    validation = simulate_loop(twin, controller, **kw)
+    saturating = (
+        GalvoTwin(dataclasses.replace(twin.params, u_limit_v=settings.u_limit_v), dt=twin.dt)
+        if isinstance(twin, GalvoTwin)
+        else twin
+    )
+    saturated = simulate_loop(saturating, controller, **kw)
+    return {
+        "safe_design": design,
+        "safe_validation": validation,
+        "safe_saturated": saturated,
+        "safe_motor": condition.evaluate(validation.y_mot),
+        "safe_mirror": condition.evaluate(validation.y_mir),
+    }
 
 
 def run_experiment(

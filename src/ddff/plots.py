@@ -288,6 +288,55 @@ def plot_identification(result: Any, path: str | Path, *, full: Any = None, titl
     return _save(fig, Path(path))
 
 
+def fig_safe(results: Sequence[ConditionResult], path: Path) -> Path:
+    """The paper's design against ddff's safe design: motor and mirror errors, and the command u."""
+    plt = _plt()
+    fig, ax = plt.subplots(2, len(results), figsize=(3.6 * len(results), 5.5), squeeze=False)
+    band = SETTLING_BAND_RAD * URAD
+    for j, res in enumerate(results):
+        c = res.condition
+        for run, label, ls in ((res.validation, "paper", "-"), (res.safe_validation, "safe", "--")):
+            t = np.arange(run.y_mot.size) * c.dt * MS
+            ax[0, j].plot(t, (c.stroke_rad - run.y_mot) * URAD, ls=ls, color="tab:blue", label=f"motor, {label}")
+            ax[0, j].plot(t, (c.stroke_rad - run.y_mir) * URAD, ls=ls, color="tab:purple", label=f"mirror, {label}")
+            ax[1, j].plot(t, run.u, ls=ls, color="tab:red" if label == "paper" else "tab:green", label=f"u, {label}")
+        ax[0, j].axhspan(-band, band, color="tab:green", alpha=0.12)
+        ax[0, j].set_ylim(-4 * band, 4 * band)
+        lim = 12.0
+        for sign in (-1, 1):
+            ax[1, j].axhline(sign * lim, color="k", ls=":", lw=1)
+        for a in ax[:, j]:
+            a.axvline(c.target_settling_s * MS, color="red", ls=":", lw=1.2)
+        ax[0, j].set_title(f"{c.name}: stroke {c.stroke_rad * 1e3:g} mrad")
+        ax[0, j].set_ylabel("error [µrad]")
+        ax[1, j].set_ylabel("command u [V]")
+        ax[1, j].set_xlabel("time [ms]")
+    ax[0, 0].legend(fontsize=6, loc="lower right")
+    ax[1, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("The paper's design vs ddff's safe design (dotted: the 12 V limit)")
+    return _save(fig, path)
+
+
+def fig_effort(results: Sequence[ConditionResult], path: Path) -> Path:
+    """The effort trade-off of the safe design: predicted RMS against peak |u_aff|, the knee chosen."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for res in results:
+        curve = res.safe_design.effort_curve
+        if curve is None:
+            continue
+        col = _color(res.condition.name)
+        ax.plot(curve.peak_u_aff, curve.rms * URAD, "-", color=col, label=res.condition.name)
+        k = curve.chosen
+        ax.plot(curve.peak_u_aff[k], curve.rms[k] * URAD, "o", color=col, mfc="none", ms=9)
+    ax.set_xscale("log")
+    ax.set_xlabel("peak |u_aff| of the unconstrained solution [V]")
+    ax.set_ylabel("predicted window RMS, motor and mirror [µrad]")
+    ax.set_title("Effort weight: the largest within +10 % of the optimum's RMS (circles)")
+    ax.legend()
+    return _save(fig, path)
+
+
 def write_figures(
     results: Sequence[ConditionResult], out_dir: Path, *, model: Any, twin: Any
 ) -> dict[str, Path]:
@@ -325,6 +374,14 @@ def write_figures(
         "9": _positions(results, out_dir / "fig9_with_fa.png", with_fa=True, number=9),
         "10": fig10_emot(results, out_dir / "fig10_emot.png"),
         "11": fig11_prediction(results, out_dir / "fig11_prediction.png"),
+        **(
+            {
+                "safe": fig_safe(results, out_dir / "fig_safe.png"),
+                "effort": fig_effort(results, out_dir / "fig_effort.png"),
+            }
+            if results and all(r.safe_design is not None for r in results)
+            else {}
+        ),
     }
 
 

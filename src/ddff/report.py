@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ._io import write_atomic
 from .experiment import ConditionResult, ExperimentSettings
 from .metrics import SETTLING_BAND_RAD
@@ -89,12 +91,14 @@ def table4_markdown(results: Sequence[ConditionResult]) -> str:
     ]
     for res in results:
         name = res.condition.name
-        rows = (
+        rows = [
             ("w/o", res.without_motor, res.without_mirror, None, None, False),
             ("w/", res.with_motor, res.with_mirror, res.without_motor, res.without_mirror, True),
-        )
+        ]
+        if res.safe_motor is not None:
+            rows.append(("safe", res.safe_motor, res.safe_mirror, res.without_motor, res.without_mirror, None))
         for label, mot, mir, mot0, mir0, with_fa in rows:
-            paper = PAPER_TABLE4.get((name, with_fa))
+            paper = PAPER_TABLE4.get((name, with_fa)) if with_fa is not None else None
             p_rms = f"{paper.rms_motor_rad * 1e6:.2f} / {paper.rms_mirror_rad * 1e6:.2f}" if paper else "—"
             p_st = (
                 f"{paper.settling_motor_s * 1e3:.2f} / {paper.settling_mirror_s * 1e3:.2f}" if paper else "—"
@@ -110,6 +114,17 @@ def table4_markdown(results: Sequence[ConditionResult]) -> str:
     lengths = sorted({r.condition.window_length * r.condition.dt * 1e3 for r in results})
     band = results[0].with_motor.band_rad if results else SETTLING_BAND_RAD
     lines.append("")
+    safe = [r for r in results if r.safe_design is not None]
+    if safe:
+        peaks = ", ".join(
+            f"{r.condition.name} {np.max(np.abs(r.validation.u)):.1f} / {np.max(np.abs(r.safe_validation.u)):.1f} V"
+            for r in safe
+        )
+        lines.append("")
+        lines.append(
+            "w/: the paper's design (motor error only, unconstrained); safe: ddff's design (motor and mirror, "
+            f"effort, |u| and |u_aff| limits, settling as a constraint). Peak |u| paper / safe: {peaks}."
+        )
     lines.append(
         f"Twin (left) vs the paper's real galvano scanner (right). Target settling times: {targets}; "
         f"settling band ±{band * 1e6:.3g} µrad; RMS over the window M_st..M_ed "
