@@ -20,12 +20,7 @@ from ddff.errors import DDFFInputError
 def work(tmp_path_factory):
     d = tmp_path_factory.mktemp("axis")
     assert main(["init", str(d / "axis.toml")]) == 0
-    assert (
-        main(
-            ["simulate", "--config", str(d / "axis.toml"), "--condition", "C3", "--out", str(d / "run0.csv")]
-        )
-        == 0
-    )
+    assert main(["simulate", "--config", str(d / "axis.toml"), "--condition", "C3", "--out", str(d / "run0.csv")]) == 0
     args = ["design", "--config", str(d / "axis.toml"), "--data", str(d / "run0.csv"), "--condition", "C3"]
     assert main([*args, "--out", str(d / "fa.json")]) == 0
     return d
@@ -285,24 +280,58 @@ def test_bad_input_one_line_no_output(work, capsys, args, match):
     assert not list(work.glob(".*.tmp"))
 
 
-def test_iteration_with_rho0_lowers_rms_in_c1(work, capsys):
-    """Issue acceptance (documented in docs/walkthrough.md): on the default nonlinear
-    twin, C1, a second design from the run made with F_a(rho0) lowers the window RMS.
-    (In C2/C3 friction dominates the residual and it does not; the CLI says so.)"""
+@pytest.mark.parametrize("cond", ["C1", "C2", "C3"])
+def test_iteration_with_rho0_lowers_or_keeps_rms(work, capsys, cond):
+    """Issue 14 acceptance: on the default nonlinear twin, a second (guarded) design from the
+    run made with F_a(rho0) lowers or keeps the window RMS in each of C1-C3: it steps only as
+    far as the last prediction's miss allows (here: not at all, friction and noise dominate),
+    and the next run differs from the last by its noise only (2 % of the RMS)."""
     cfg = str(work / "axis.toml")
     w = lambda name: str(work / name)  # noqa: E731
-    assert main(["simulate", "--config", cfg, "--condition", "C1", "--out", w("c1r0.csv")]) == 0
-    assert main(["design", "--config", cfg, "--data", w("c1r0.csv"), "--condition", "C1", "--out", w("c1f0.json")]) == 0
-    assert main(["simulate", "--config", cfg, "--condition", "C1", "--fa", w("c1f0.json"), "--out", w("c1r1.csv")]) == 0
+    assert main(["simulate", "--config", cfg, "--condition", cond, "--out", w(f"{cond}r0.csv")]) == 0
+    assert (
+        main(
+            ["design", "--config", cfg, "--data", w(f"{cond}r0.csv"), "--condition", cond, "--out", w(f"{cond}f0.json")]
+        )
+        == 0
+    )
+    assert (
+        main(
+            ["simulate", "--config", cfg, "--condition", cond, "--fa", w(f"{cond}f0.json"), "--out", w(f"{cond}r1.csv")]
+        )
+        == 0
+    )
     capsys.readouterr()
-    assert main(["design", "--config", cfg, "--data", w("c1r1.csv"), "--condition", "C1", "--rho0", w("c1f0.json"),
-                 "--out", w("c1f1.json")]) == 0
+    assert (
+        main(
+            [
+                "design",
+                "--config",
+                cfg,
+                "--data",
+                w(f"{cond}r1.csv"),
+                "--condition",
+                cond,
+                "--rho0",
+                w(f"{cond}f0.json"),
+                "--out",
+                w(f"{cond}f1.json"),
+            ]
+        )
+        == 0
+    )
     said = capsys.readouterr()
-    assert "iteration" in said.out and "warning: rho0 makes the prediction operator non-minimum phase" in said.err
-    assert main(["simulate", "--config", cfg, "--condition", "C1", "--fa", w("c1f1.json"), "--out", w("c1r2.csv")]) == 0
-    cond = load_config(cfg).condition("C1")
-    rms = [cond.evaluate(load_run(w(f), dt=20e-6)["y_mot"]).rms_rad for f in ("c1r0.csv", "c1r1.csv", "c1r2.csv")]
-    assert rms[2] < rms[1] < 0.5 * rms[0]
+    assert "iteration" in said.out
+    assert (
+        main(
+            ["simulate", "--config", cfg, "--condition", cond, "--fa", w(f"{cond}f1.json"), "--out", w(f"{cond}r2.csv")]
+        )
+        == 0
+    )
+    c = load_config(cfg).condition(cond)
+    runs = (f"{cond}r0.csv", f"{cond}r1.csv", f"{cond}r2.csv")
+    rms = [c.evaluate(load_run(w(f), dt=20e-6)["y_mot"]).rms_rad for f in runs]
+    assert rms[2] <= 1.02 * rms[1] and rms[1] < 0.5 * rms[0]
 
 
 SIM = ["simulate", "--config", "{w}/axis.toml", "--condition", "C1"]
@@ -381,8 +410,22 @@ def test_design_verifies_the_logged_commands_against_the_structure(work, tmp_pat
     assert len(err) == 1 and re.search(match, err[0]) and not (tmp_path / "fa.json").exists()
     f32 = tmp_path / "f32.csv"  # logged in float32: accepted
     save_run(f32, {k: v.astype(np.float32).astype(float) for k, v in run.signals.items() if k != "t"}, dt=run.dt)
-    assert main(["design", "--config", str(work / "axis.toml"), "--data", str(f32), "--condition", "C3",
-                 "--out", str(tmp_path / "ok.json")]) == 0
+    assert (
+        main(
+            [
+                "design",
+                "--config",
+                str(work / "axis.toml"),
+                "--data",
+                str(f32),
+                "--condition",
+                "C3",
+                "--out",
+                str(tmp_path / "ok.json"),
+            ]
+        )
+        == 0
+    )
 
 
 def test_validate_compares_prediction_and_measurement(work, tmp_path, capsys):
@@ -394,8 +437,9 @@ def test_validate_compares_prediction_and_measurement(work, tmp_path, capsys):
     assert main([*sim, "--out", str(tmp_path / "with_fa.csv")]) == 0
     capsys.readouterr()
     png = tmp_path / "val.png"
-    assert main(["validate", "--config", cfg, "--fa", fa, "--data", str(tmp_path / "with_fa.csv"),
-                 "--png", str(png)]) == 0
+    assert (
+        main(["validate", "--config", cfg, "--fa", fa, "--data", str(tmp_path / "with_fa.csv"), "--png", str(png)]) == 0
+    )
     out = capsys.readouterr().out
     assert "the prediction holds" in out and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["validate", "--config", cfg, "--fa", fa, "--data", str(work / "run0.csv")]) == 0
@@ -449,11 +493,15 @@ def test_feedback_as_sos_or_tf_coefficients(tmp_path):
     base = parse_config(tomllib.loads(TEMPLATE))
     c = base.controller()
     pid, n1, n2 = base.feedback.blocks(base.dt)
-    sos = [[float(v) for v in np.r_[b.num, np.zeros(3 - b.num.size), b.den, np.zeros(3 - b.den.size)]]
-           for b in (pid, n1, n2)]
+    sos = [
+        [float(v) for v in np.r_[b.num, np.zeros(3 - b.num.size), b.den, np.zeros(3 - b.den.size)]]
+        for b in (pid, n1, n2)
+    ]
     start, end = TEMPLATE.index("[feedback]"), TEMPLATE.index("[design]")
-    for block in (f'[feedback]\nform = "sos"\nsos = {sos!r}\n\n',
-                  f'[feedback]\nform = "tf"\nnum = {c.num.tolist()!r}\nden = {c.den.tolist()!r}\n\n'):
+    for block in (
+        f'[feedback]\nform = "sos"\nsos = {sos!r}\n\n',
+        f'[feedback]\nform = "tf"\nnum = {c.num.tolist()!r}\nden = {c.den.tolist()!r}\n\n',
+    ):
         cfg = parse_config(tomllib.loads(TEMPLATE[:start] + block + TEMPLATE[end:]))
         got = cfg.controller()
         np.testing.assert_allclose(got.freqresp([10.0, 1e3, 5e3]), c.freqresp([10.0, 1e3, 5e3]), rtol=1e-9)

@@ -51,6 +51,7 @@ from .axis_twin import AxisTwin, axis_twin
 from .basis import Basis, custom_basis, difference_basis, fir_basis
 from .closedloop import PlantStepper, SampledPlant, closed_loop_poles, closed_loop_ss
 from .config import AxisConfig, load_config
+from .constrained import DesignLimits
 from .data import MeasuredRun, load_run, save_run
 from .deadbeat import DEFAULT_SHAPING_BANDS, Band, DeadbeatFF, deadbeat_ff, min_settling_samples
 from .errors import (
@@ -100,6 +101,7 @@ __all__ = [
     "write_frf",
     "AxisConfig",
     "AxisTwin",
+    "DesignLimits",
     "axis_twin",
     "ConditionResult",
     "ExperimentSettings",

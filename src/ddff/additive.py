@@ -1100,6 +1100,7 @@ def _design_safe(
         effort=effort,
         limits=limits,
         rho0_miss_rms=rho0_miss_rms,
+        dt=predictor.dt,
     )
     warn_infeasible(sol)
     if np.any(np.abs(filt.poles()) > 1.0):

@@ -7,8 +7,11 @@ import datetime as _dt
 import hashlib
 import math
 import shlex
+import warnings
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ._cliutil import (
     CLIError,
@@ -23,7 +26,7 @@ from ._cliutil import (
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
-from .errors import DDFFInputError, UnstableLoopError
+from .errors import DDFFInputError, DDFFWarning, UnstableLoopError
 from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
@@ -127,11 +130,15 @@ def _design(args: argparse.Namespace) -> int:
     from .fafile import load_fa, save_fa
 
     input_file(args.config, flag="--config")
-    input_file(args.data, flag="--data")
+    datas = list(args.data)
+    for path in datas:
+        input_file(path, flag="--data")
     if args.rho0:
         input_file(args.rho0, flag="--rho0")
     out = output_file(args.out)
-    distinct_files([("--out", out)], [("--config", args.config), ("--data", args.data), ("--rho0", args.rho0)])
+    distinct_files(
+        [("--out", out)], [("--config", args.config), *[("--data", p) for p in datas], ("--rho0", args.rho0)]
+    )
     cfg = from_flag("--config", load_config, args.config)
     window, cond = _parse_window(args.window, cfg, args.condition)
     order = args.order if args.order is not None else cfg.order
@@ -151,7 +158,8 @@ def _design(args: argparse.Namespace) -> int:
                 f"--rho0 {args.rho0}: designed for sample time {fa0.dt} s; the config's axis.dt_s is {cfg.dt} s"
             )
         rho0 = fa0.rho
-    run = from_flag("--data", load_run, args.data, dt=cfg.dt)
+    run = _mean_run([from_flag("--data", load_run, p, dt=cfg.dt) for p in datas], datas)
+    args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
     model = cfg.model()
     paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
     if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):
@@ -177,25 +185,31 @@ def _design(args: argparse.Namespace) -> int:
                 f"--data {args.data}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
                 "the config's [feedforward] filters (docs/checks.md)"
             ) from exc
-    with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
-        models = {"model": model} if paper_structure else {"structure": cfg.structure()}
-        d = design_additive_ff(
-            run["r"],
-            run["y_mot"],
-            controller=cfg.controller(),
-            window=window,
-            order=order,
-            basis=basis,
-            rho0=rho0,
-            **models,
-        )
-    stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
     r_prime = run.get("r_prime") if paper_structure else run.get("fa_input")  # F_a's input: peak |u_aff|
     if paper_structure and r_prime is None and run.get("u_mff") is not None:
         r_prime = model.delay_free.filter(run["u_mff"])
+    safe, notes = _safe_options(cfg, run, r_prime, window, fa0)
+    with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
+        models = {"model": model} if paper_structure else {"structure": cfg.structure()}
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", DDFFWarning)
+            d = design_additive_ff(
+                run["r"],
+                run["y_mot"],
+                controller=cfg.controller(),
+                window=window,
+                order=order,
+                basis=basis,
+                rho0=rho0,
+                **models,
+                **safe,
+            )
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
     provenance = {
         "data": str(args.data),
-        "data_sha256": hashlib.sha256(Path(args.data).read_bytes()).hexdigest(),
+        "data_sha256": " ".join(hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in datas),
         "config": str(args.config),
         "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
@@ -222,9 +236,10 @@ def _design(args: argparse.Namespace) -> int:
     )
     print(f"  conditioning {d.condition_number:.3g} (paper's normal matrix {d.condition_number_normal:.3g})")
     print(f"  peak u_aff   {peak}")
+    _print_safe(d, cfg, notes)
     if run.ignored:
         print(f"  note: ignored columns {', '.join(run.ignored)}")
-    if fa0 is not None:
+    if fa0 is not None and not safe:
         miss = fa0.prediction_miss_rms(run["y_mot"], d.window)
         if miss is not None:
             gain = d.measured_rms - d.predicted_rms
@@ -239,6 +254,111 @@ def _design(args: argparse.Namespace) -> int:
                 )
     print(f"wrote {out}")
     return 0
+
+
+def _mean_run(runs: list[Any], paths: list[str]) -> Any:
+    """One run, or the mean of several runs of the same move (made with the same F_a)."""
+    from .data import MeasuredRun
+
+    if len(runs) == 1:
+        return runs[0]
+    first = runs[0]
+    scale = float(np.max(np.abs(first["r"]))) or 1.0
+    for path, other in zip(paths[1:], runs[1:], strict=True):
+        if other.n_samples != first.n_samples or float(np.max(np.abs(other["r"] - first["r"]))) > 1e-9 * scale:
+            raise CLIError(
+                f"--data {path}: not the move of --data {paths[0]} (another r or length); several --data are "
+                "averaged and must be runs of the same move made with the same F_a"
+            )
+    names = [k for k in first.signals if all(k in r.signals for r in runs)]
+    mean = {k: np.mean([r[k] for r in runs], axis=0) for k in names}
+    return MeasuredRun(mean, first.dt, source=f"mean of {len(runs)} runs", meta=dict(first.meta))
+
+
+def _safe_options(cfg: AxisConfig, run: Any, fa_input: Any, window: tuple[int, int], fa0: Any) -> tuple[dict, list]:
+    """The keyword arguments of the safe design from the config and what the run holds, and notes."""
+    from .constrained import DesignLimits
+
+    sd = cfg.safe_design
+    if sd["method"] != "safe":
+        return {}, []
+    notes: list[str] = []
+    w = {k: v for k, v in sd["weights"].items() if v > 0}
+    opts: dict[str, Any] = {}
+    if "mirror" in w:
+        if run.get("y_mir") is not None:
+            opts["outputs"] = {"y_mir": run["y_mir"]}
+        else:
+            w.pop("mirror")
+            notes.append("no y_mir column: the mirror is not in the cost")
+    if not w:
+        raise CLIError("design.weights: only the mirror has a weight and the run has no y_mir column")
+    opts["weights"] = w
+    act = sd["actuator"]
+    u = run.get("u")
+    if u is not None:
+        opts["u"] = u
+    elif act["u_limit_v"] is not None or act["slew_limit_v_per_s"] is not None:
+        notes.append("no u column: the command limits of [actuator] are not applied")
+    if fa_input is not None:
+        opts["fa_input"] = fa_input
+        opts["effort"] = sd["effort"] or None
+    elif sd["effort"] or act["u_aff_limit_v"] is not None:
+        notes.append("no F_a input (r_prime, u_mff or fa_input column): no effort term, no u_aff limit")
+    limits = DesignLimits(
+        u_limit=act["u_limit_v"] if u is not None else None,
+        u_aff_limit=act["u_aff_limit_v"] if fa_input is not None else None,
+        slew_limit=act["slew_limit_v_per_s"] if u is not None else None,
+        band=cfg.band if sd["settling"] else None,
+        margin=sd["margin"],
+    )
+    opts["limits"] = limits
+    if fa0 is not None:
+        miss = fa0.prediction_miss_rms(run["y_mot"], window)
+        if miss is not None:
+            opts["rho0_miss_rms"] = miss
+    return opts, notes
+
+
+def _print_safe(d: Any, cfg: AxisConfig, notes: list[str]) -> None:
+    """What the safe design did: its outputs, limits, what is active, the iteration step."""
+    from .additive import ConstrainedDesign
+
+    if not isinstance(d, ConstrainedDesign):
+        print("  design       the paper's (motor error only, unconstrained): design.method = 'paper'")
+        return
+    u, cu = cfg.unit, cfg.command_unit
+    lim = d.limits
+    parts = [" + ".join(d.weights)]
+    parts.append(f"effort {d.effort:.3g}" + (" (auto)" if d.effort_curve is not None else ""))
+    if lim is not None:
+        if lim.u_limit is not None:
+            parts.append(f"|u| <= {lim.u_limit:g} {cu}")
+        if lim.u_aff_limit is not None:
+            parts.append(f"|u_aff| <= {lim.u_aff_limit:g} {cu}")
+        if lim.slew_limit is not None:
+            parts.append(f"slew <= {lim.slew_limit:g} {cu}/s")
+        if lim.band is not None:
+            parts.append(f"settled inside +-{format_si(lim.band, u)} from M_st")
+    print(f"  design       safe: {', '.join(parts)}")
+    active = ", ".join(f"{k} ({n})" for k, n in d.active.items()) or "none"
+    print(f"  limits       {'active: ' + active if d.feasible else 'NOT all met: ' + ', '.join(d.violations)}")
+    if "u" in d.signals:
+        print(f"  predicted    peak |u| {np.max(np.abs(d.predict_u())):.3f} {cu}")
+    if "y_mir" in d.signals:
+        e = d.r - d.predict_signal("y_mir")[: d.r.size]
+        m_st, m_ed = d.window
+        print(f"  predicted    mirror window RMS {format_si(float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2))), u)}")
+    if np.any(d.rho0):
+        if d.step == 0.0:
+            print(
+                "  iteration    no step: the predicted gain is within the miss of the last prediction; F_a is "
+                "rho0 unchanged (a run cannot show it better)"
+            )
+        else:
+            print(f"  iteration    step {d.step:.2f} of the way from rho0 (shrunk by the last prediction's miss)")
+    for n in notes:
+        print(f"  note: {n}")
 
 
 # ----------------------------------------------------------------------------- export
@@ -304,7 +424,12 @@ def add_parser(sub: Any) -> None:
 
     p = sub.add_parser("design", help="design F_a from a measured run")
     p.add_argument("--config", required=True)
-    p.add_argument("--data", required=True, help="run file: .csv, .npz or .mat with columns r, y_mot, ...")
+    p.add_argument(
+        "--data",
+        required=True,
+        action="append",
+        help="run file: .csv, .npz or .mat with columns r, y_mot, ...; repeat for runs of the same move (averaged)",
+    )
     p.add_argument("--window", help="M_st:M_ed, inclusive sample indices (default: the condition's)")
     p.add_argument("--condition", help="condition whose window (and stroke) to use")
     p.add_argument("--order", type=int, help="N (default: the config's design.order)")

@@ -114,6 +114,16 @@ def _template() -> str:
         "[design]                     # the data-driven additive FF, Sect. III",
         f"order = {paper.FIR_ORDER:<21}# N: N + 1 FIR taps",
         'basis = "fir"                # "fir" (eq. (21)) or "difference" (same filters, better conditioned)',
+        'method = "safe"              # ddff\'s design (below); "paper": motor error only, unconstrained',
+        "weights = { motor = 1.0, mirror = 1.0 }  # outputs in the cost (mirror: when the run has y_mir)",
+        'effort = "auto"              # weight of |u_aff|^2: "auto" (the knee: +10 % RMS at most), a number, 0',
+        "settling = true              # settled inside the band from the target time (a constraint)",
+        "margin = 0.1                 # fraction of the band kept for the prediction's miss",
+        "",
+        "[actuator]                   # hard limits of the safe design (the run's u column is needed for u)",
+        f"u_limit_v = {v(12.0):<17}# |u| <= 12 V over the record (the model FF alone peaks at 11.5 V in C3)",
+        "u_aff_limit_v = 3.0          # |u_aff| <= 3 V: the additive FF is a correction",
+        "# slew_limit_v_per_s = 1e6   # |du/dt|",
     ]
     for i, (name, (stroke, n_s)) in enumerate(paper.CONDITIONS_TABLE1.items()):
         lines += [
@@ -187,6 +197,10 @@ class AxisConfig:
     command_unit : str
         The unit of the commands ``u`` (``[axis] command_unit``, default ``"V"``; ``"N"``
         or ``"A"`` for a stage): printed figures and FA.json.
+    safe_design : dict
+        ``[design]`` ``method`` (``"safe"``, the default, or ``"paper"``), ``weights``,
+        ``effort``, ``settling``, ``margin``, and the ``[actuator]`` limits
+        (``u_limit_v``, ``u_aff_limit_v``, ``slew_limit_v_per_s``; None when not set).
     """
 
     name: str
@@ -204,6 +218,16 @@ class AxisConfig:
     controller_raw: dict[str, Any] | None = None
     feedforward: dict[str, Any] = field(default_factory=lambda: {"structure": "paper"})
     command_unit: str = "V"
+    safe_design: dict[str, Any] = field(
+        default_factory=lambda: {
+            "method": "safe",
+            "weights": {"motor": 1.0, "mirror": 1.0},
+            "effort": "auto",
+            "settling": True,
+            "margin": 0.1,
+            "actuator": {"u_limit_v": None, "u_aff_limit_v": None, "slew_limit_v_per_s": None},
+        }
+    )
 
     def model(self) -> DelayedSystem:
         """The discrete design model P~ / P~'."""
@@ -669,6 +693,46 @@ def _plant(pl: _Table, dt: float, nyquist: str, source: str) -> tuple[ModalPlant
     return plant, disc
 
 
+def _safe_design(de: _Table, top: _Table) -> dict[str, Any]:
+    """``[design]`` method, weights, effort, settling, margin and the ``[actuator]`` limits."""
+    method = de.get("method", str, "safe")
+    if method not in ("safe", "paper"):
+        raise de.error(
+            f"design.method: expected 'safe' (ddff's) or 'paper' (motor only, unconstrained), got {method!r}"
+        )
+    weights = de.get("weights", dict, {"motor": 1.0, "mirror": 1.0})
+    for key, value in weights.items():
+        if key not in ("motor", "mirror"):
+            raise de.error(f"design.weights.{key}: unknown output (known: motor, mirror)")
+        if isinstance(value, bool) or not isinstance(value, _NUM) or not (math.isfinite(value) and value >= 0):
+            raise de.error(f"design.weights.{key}: expected a number >= 0, got {_short(value)}")
+    if not any(v > 0 for v in weights.values()):
+        raise de.error("design.weights: at least one weight must be > 0")
+    effort = de.get("effort", (str, *_NUM), "auto")
+    if isinstance(effort, str) and effort != "auto":
+        raise de.error(f"design.effort: expected 'auto' or a number >= 0, got {effort!r}")
+    if not isinstance(effort, str) and not effort >= 0:
+        raise de.error(f"design.effort: expected 'auto' or a number >= 0, got {effort!r}")
+    settling = de.get("settling", bool, True)
+    margin = de.number("margin", 0.1, minimum=0.0)
+    if not margin < 1.0:
+        raise de.error(f"design.margin: must be in [0, 1), got {margin!r}")
+    act = top.table("actuator", {})
+    limits: dict[str, float | None] = {}
+    for key in ("u_limit_v", "u_aff_limit_v", "slew_limit_v_per_s"):
+        limits[key] = act.number(key, positive=True) if key in act.data else None
+        act.used.add(key)
+    act.done()
+    return {
+        "method": method,
+        "weights": {k: float(v) for k, v in weights.items()},
+        "effort": effort if isinstance(effort, str) else float(effort),
+        "settling": settling,
+        "margin": margin,
+        "actuator": limits,
+    }
+
+
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     """Build an :class:`AxisConfig` from a parsed TOML document.
 
@@ -742,6 +806,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     basis = de.get("basis", str, "fir")
     if basis not in ("fir", "difference"):
         raise de.error(f"design.basis: expected 'fir' or 'difference', got {basis!r}")
+    safe = _safe_design(de, top)
     de.done()
 
     conds_t = top.table("conditions", {})
@@ -785,6 +850,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         controller_raw,
         feedforward,
         command_unit,
+        safe,
     )
 
 
@@ -945,7 +1011,15 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
                 else {}
             ),
         },
-        "design": {"order": int(cfg.order), "basis": cfg.basis},
+        "design": {
+            "order": int(cfg.order),
+            "basis": cfg.basis,
+            "method": cfg.safe_design["method"],
+            "weights": dict(cfg.safe_design["weights"]),
+            "effort": cfg.safe_design["effort"],
+            "settling": bool(cfg.safe_design["settling"]),
+            "margin": float(cfg.safe_design["margin"]),
+        },
         "conditions": {
             c.name: {
                 "stroke_rad": c.stroke_rad,
@@ -955,6 +1029,9 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
             for c in cfg.conditions.values()
         },
     }
+    act = {k: float(v) for k, v in cfg.safe_design["actuator"].items() if v is not None}
+    if act:
+        doc["actuator"] = act
     if cfg.feedforward.get("structure", "paper") != "paper":
         doc["feedforward"] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in cfg.feedforward.items()}
     if cfg.twin_settings:

@@ -170,6 +170,7 @@ def design_constrained(
     effort: float | str | None = None,
     limits: DesignLimits | None = None,
     rho0_miss_rms: float | None = None,
+    dt: float = 1.0,
 ) -> Solution:
     """Solve the safe design from the predicted signals (see the module docstring).
 
@@ -195,6 +196,8 @@ def design_constrained(
         The hard limits.
     rho0_miss_rms : float or None
         RMS over the window of the last prediction's measured miss (guarded iteration).
+    dt : float
+        Sample time in seconds (the slew limit is per second).
 
     Returns
     -------
@@ -220,6 +223,8 @@ def design_constrained(
     a_out = np.vstack(blocks_a)
     b_out = np.concatenate(blocks_b)
     s_rows = None if fa_input is None else _rows(psi, fa_input) @ z
+    if effort == "auto" and s_rows is None:
+        raise DDFFInputError("effort='auto' needs F_a's input signal (fa_input=: r' in the paper's structure)")
     if effort not in (None, 0, 0.0) and s_rows is None:
         raise DDFFInputError("effort needs F_a's input signal (fa_input=: r' in the paper's structure)")
 
@@ -282,7 +287,7 @@ def design_constrained(
             hi.append(lim - c)
             kinds += ["u_limit"] * gu.shape[0]
         if limits.slew_limit is not None:
-            lim = keep_u * limits.slew_limit * psi.dt
+            lim = keep_u * limits.slew_limit * dt
             g_rows.append(np.diff(gu, axis=0))
             dc = np.diff(c)
             lo.append(-lim - dc)
@@ -351,6 +356,10 @@ def _project(
     a_qp = np.ascontiguousarray(gt / norms[:, None])
     hi_qp = (hi - shift) / norms
     lo_qp = (lo - shift) / norms
+    # scale v so the bounds are of order one: DAQP's tolerances are absolute
+    # (the distance from v = 0 to the furthest violated constraint is the solution's scale)
+    unit = max(float(np.max(np.maximum(lo_qp, -hi_qp))), 1e-300)
+    hi_qp, lo_qp = hi_qp / unit, lo_qp / unit
     kdim = gt.shape[1]
     x, _, exitflag, info = daqp.solve(
         np.eye(kdim),
@@ -363,7 +372,7 @@ def _project(
     )
     if exitflag < 1:
         return theta_ls, False, np.zeros(hi.size, dtype=bool)
-    v = np.asarray(x, dtype=float)
+    v = np.asarray(x, dtype=float) * unit
     theta = theta_ls + np.linalg.solve(rs, v) / scale
     lam_d = np.asarray(info["lam"], dtype=float)
     return theta, True, lam_d != 0.0
