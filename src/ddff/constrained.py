@@ -368,7 +368,8 @@ def _project(
         np.ascontiguousarray(hi_qp),
         np.ascontiguousarray(lo_qp),
         np.zeros(hi_qp.size, dtype=np.intc),
-        primal_tol=1e-9,
+        primal_tol=1e-12,
+        dual_tol=1e-14,
     )
     if exitflag < 1:
         return theta_ls, False, np.zeros(hi.size, dtype=bool)
