@@ -11,7 +11,9 @@ FA.json (SI units)::
      "cost_rad2": f, "cost0_rad2": f, "predicted_error_rad": [M_ed+1 floats],
      "provenance": {"data": str, "data_sha256": str, "config": str, "created_utc": str,
                     "command": str},
-     "unit": str, "command_unit": str}
+     "unit": str, "command_unit": str,
+     "safe": {"weights", "effort", "feasible", "active", "step", "limits",
+              "predicted_peak_u_v", "predicted_rms_mirror_rad"}}   (the safe design only)
 
 ``unit`` and ``command_unit`` (optional, default ``"rad"`` and ``"V"``) name the
 position unit and the command unit of the axis (``[axis] unit`` / ``command_unit``):
@@ -224,7 +226,40 @@ def fa_document(
             "command_unit": command_unit,
         }
     )
+    safe = _safe_record(design)
+    if safe is not None:
+        doc["safe"] = safe
     return _check_doc(doc, "the FA.json document of the design", DDFFInputError)  # save_fa writes what load_fa reads
+
+
+def _safe_record(design: AdditiveFFDesign) -> dict[str, Any] | None:
+    """FA.json's ``"safe"`` object: what the safe design did (None for the paper's design)."""
+    from .additive import ConstrainedDesign
+
+    if not isinstance(design, ConstrainedDesign):
+        return None
+    lim = design.limits
+    out: dict[str, Any] = {
+        "weights": dict(design.weights),
+        "effort": float(design.effort),
+        "feasible": bool(design.feasible),
+        "active": {k: int(v) for k, v in design.active.items()},
+        "step": float(design.step),
+        "limits": {}
+        if lim is None
+        else {
+            k: getattr(lim, k)
+            for k in ("u_limit", "u_aff_limit", "slew_limit", "band", "margin", "u_margin")
+            if getattr(lim, k) is not None
+        },
+    }
+    if "u" in design.signals:
+        out["predicted_peak_u_v"] = float(np.max(np.abs(design.predict_u())))
+    if "y_mir" in design.signals:
+        m_st, m_ed = design.window
+        e = design.r - design.predict_signal("y_mir")[: design.r.size]
+        out["predicted_rms_mirror_rad"] = float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
+    return out
 
 
 def save_fa(
