@@ -240,7 +240,7 @@ def test_active_limits_solve_the_qp(run0, basis, fu, fa, effort, expect):
 
 # ------------------------------------------------------------------------ 4. infeasible
 def test_infeasible_limits_warn_and_return_the_least_squares_optimum(run0):
-    lim = DesignLimits(u_limit=0.9 * _peak(FF.u_mff))  # below the model FF's own peak
+    lim = DesignLimits(u_limit=0.7 * _peak(FF.u_mff))  # far below the model FF's own peak
     with pytest.warns(DDFFWarning, match="cannot all be met"):
         d = _design(run0, limits=lim)
     assert not d.feasible
@@ -420,3 +420,18 @@ def test_limits_do_not_depend_on_the_unit(run0, free, scale):
     # F_a maps r' to u_aff: both scaled alike, so rho is unchanged; 1e-6 is far above the
     # rounding (measured 1e-9 at scale 1e3) and far below the failure (2e-3 at 1e-3)
     np.testing.assert_allclose(d.rho, ref.rho, rtol=0, atol=1e-6 * _peak(ref.rho))
+
+
+def test_band_against_command_limit_keeps_the_limit_and_widens_the_band(run0, free):
+    """When the command limit and the settling band conflict, the amplifier wins: the band
+    is widened by the smallest factor (bisection to 2 %) that is feasible, the command limit
+    holds in the prediction, and the warning says so (not the least-squares fallback)."""
+    u_free = _peak(free.predict_u())
+    lim = DesignLimits(u_limit=0.97 * u_free, band=0.3e-6)  # a band far too narrow for this run
+    with pytest.warns(DDFFWarning, match="the limits are kept, the settling band is widened"):
+        d = _design(run0, limits=lim)
+    assert not d.feasible and d.violations["band"] > 1.0
+    assert _peak(d.predict_u()) <= (1 - lim.u_margin) * lim.u_limit * (1 + 1e-9)
+    # the widened band (plus the 2 % bisection tolerance) is feasible as a plain limit
+    wide = DesignLimits(u_limit=lim.u_limit, band=lim.band * d.violations["band"] * 1.02)
+    assert _design(run0, limits=wide).feasible

@@ -1041,7 +1041,7 @@ def _design_safe(
     rho0_miss_rms: float | None,
 ) -> ConstrainedDesign:
     """The safe design of one run: every signal through the one prediction filter, then the QP."""
-    from .constrained import DesignLimits, check_signal, design_constrained, warn_infeasible
+    from .constrained import DesignLimits, check_signal, design_constrained, estimate_noise_rms, warn_infeasible
 
     m = r_arr.size
     m_st, m_ed = win
@@ -1101,6 +1101,7 @@ def _design_safe(
         limits=limits,
         rho0_miss_rms=rho0_miss_rms,
         dt=predictor.dt,
+        noise_rms=estimate_noise_rms(y_arr, m_st) if limits is not None and limits.band is not None else None,
     )
     warn_infeasible(sol)
     if np.any(np.abs(filt.poles()) > 1.0):

@@ -46,6 +46,8 @@ __all__ = [
     "AUTO_EFFORT_RMS_INCREASE",
     "CONSTRAINT_MARGIN",
     "U_MARGIN",
+    "NOISE_MARGIN_SIGMAS",
+    "estimate_noise_rms",
 ]
 
 #: ``effort="auto"``: the largest effort weight whose predicted window RMS (weighted over
@@ -54,8 +56,11 @@ AUTO_EFFORT_RMS_INCREASE = 0.10
 #: Default fraction of each limit (command, slew, band) kept in reserve for the miss of
 #: the prediction (noise, friction, the unmodelled): the design aims at 90 % of it.
 CONSTRAINT_MARGIN = 0.10
+#: The band's margin is at least this many times the measurement noise's RMS: the
+#: prediction carries the learning run's noise, the validation run its own.
+NOISE_MARGIN_SIGMAS = 2.0
 #: Default fraction of the command and slew limits kept for the prediction's miss.
-U_MARGIN = 0.03
+U_MARGIN = 0.01
 #: Effort weights tried by ``effort="auto"``, relative to the scale of the data.
 _EFFORT_GRID = np.logspace(-10.0, 2.0, 49)
 
@@ -82,7 +87,9 @@ class DesignLimits:
         First sample of the settling constraint (default ``M_st``, the target time).
     margin : float
         Fraction of the band kept for the prediction's miss (default
-        :data:`CONSTRAINT_MARGIN`): the design aims at ``(1 - margin)`` of it.
+        :data:`CONSTRAINT_MARGIN`): the design aims at ``(1 - margin)`` of it, or less
+        when the run is noisy (:data:`NOISE_MARGIN_SIGMAS` times the noise, estimated
+        from the run by :func:`estimate_noise_rms`).
     u_margin : float
         The same for ``u_limit`` and ``slew_limit`` (default :data:`U_MARGIN`): smaller,
         because the model feedforward alone may already use most of the range.
@@ -171,6 +178,7 @@ def design_constrained(
     limits: DesignLimits | None = None,
     rho0_miss_rms: float | None = None,
     dt: float = 1.0,
+    noise_rms: float | None = None,
 ) -> Solution:
     """Solve the safe design from the predicted signals (see the module docstring).
 
@@ -198,6 +206,9 @@ def design_constrained(
         RMS over the window of the last prediction's measured miss (guarded iteration).
     dt : float
         Sample time in seconds (the slew limit is per second).
+    noise_rms : float or None
+        RMS of the measurement noise (position unit): the band's margin is at least
+        :data:`NOISE_MARGIN_SIGMAS` times it.
 
     Returns
     -------
@@ -265,7 +276,7 @@ def design_constrained(
     rho_ls = z @ theta_ls
     # limits as lo <= G theta <= hi
     g_rows, lo, hi, kinds = [], [], [], []
-    keep, keep_u = 1.0 - limits.margin, 1.0 - limits.u_margin
+    keep_u = 1.0 - limits.u_margin
     if limits.u_aff_limit is not None:
         if s_rows is None:
             raise DDFFInputError("u_aff_limit needs F_a's input signal (fa_input=: r' in the paper's structure)")
@@ -297,7 +308,9 @@ def design_constrained(
         first = m_st if limits.settle_from is None else int(limits.settle_from)
         if not 0 <= first <= m_ed:
             raise DDFFInputError(f"settle_from must be within 0..M_ed = {m_ed}, got {first}")
-        band = keep * limits.band
+        band = limits.band - max(limits.margin * limits.band, NOISE_MARGIN_SIGMAS * (noise_rms or 0.0))
+        if not band > 0.0:
+            band = 0.5 * limits.band * (1.0 - limits.margin)  # noise above the band: aim at half the band
         for name, (_, v0, _) in outputs.items():
             q = q_full[name][first : m_ed + 1]
             braw = (r - v0 + q_full[name] @ rho0)[first : m_ed + 1]  # e(theta) = braw - q z theta
@@ -320,10 +333,19 @@ def design_constrained(
                     if flag:
                         active[kind] = active.get(kind, 0) + 1
             else:
-                over = np.maximum(at_ls - hi_a, lo_a - at_ls)
-                for kind, o in zip(kinds, over, strict=True):
-                    if o > 0:
-                        violations[kind] = max(violations.get(kind, 0.0), float(o))
+                relaxed = _relax_band(gm, lo_a, hi_a, kinds, theta_ls, a_out, lam, s_rows)
+                if relaxed is not None:
+                    theta, act, band_scale = relaxed
+                    rho = z @ theta
+                    for kind, flag in zip(kinds, act, strict=True):
+                        if flag:
+                            active[kind] = active.get(kind, 0) + 1
+                    violations["band"] = band_scale
+                else:
+                    over = np.maximum(at_ls - hi_a, lo_a - at_ls)
+                    for kind, o in zip(kinds, over, strict=True):
+                        if o > 0:
+                            violations[kind] = max(violations.get(kind, 0.0), float(o))
     step = 1.0
     if rho0_miss_rms is not None and np.any(rho0):
         step = _guarded_step(a_out, b_out, z, rho0, rho, finite_float("rho0_miss_rms", rho0_miss_rms), outputs)
@@ -379,6 +401,56 @@ def _project(
     return theta, True, lam_d != 0.0
 
 
+#: Widest band (times the band asked for) the relaxation of an infeasible design tries.
+_MAX_BAND_SCALE = 64.0
+
+
+def _relax_band(
+    gm: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    kinds: list[str],
+    theta_ls: np.ndarray,
+    a_out: np.ndarray,
+    lam: float,
+    s_rows: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Hard limits kept, the settling band widened as little as needed (bisection on its scale).
+
+    When the command limits and the band cannot all be met, the amplifier wins: the
+    band rows are widened by the smallest factor (to 2 %) that makes the problem feasible.
+    None when there are no band rows or the hard limits alone cannot be met.
+    """
+    band = np.array([k.startswith("band:") for k in kinds])
+    if not band.any() or band.all():
+        return None
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+
+    def attempt(scale: float) -> tuple[np.ndarray, bool, np.ndarray]:
+        lo_s = np.where(band, centre - scale * half, lo)
+        hi_s = np.where(band, centre + scale * half, hi)
+        return _project(gm, lo_s, hi_s, theta_ls, a_out, lam, s_rows)
+
+    best = attempt(_MAX_BAND_SCALE)
+    if not best[1]:
+        hard = ~band
+        best = _project(gm[hard], lo[hard], hi[hard], theta_ls, a_out, lam, s_rows)
+        if not best[1]:
+            return None
+        act = np.zeros(band.size, dtype=bool)
+        act[hard] = best[2]
+        return best[0], act, math.inf
+    good, bad = _MAX_BAND_SCALE, 1.0
+    while good / bad > 1.02:
+        mid = math.sqrt(good * bad)
+        trial = attempt(mid)
+        if trial[1]:
+            good, best = mid, trial
+        else:
+            bad = mid
+    return best[0], best[2], good
+
+
 def _guarded_step(
     a_out: np.ndarray,
     b_out: np.ndarray,
@@ -411,15 +483,57 @@ def _guarded_step(
 
 
 def warn_infeasible(sol: Solution, unit: str = "") -> None:
-    """A :class:`DDFFWarning` naming the limits the design could not meet (the LS optimum is used)."""
-    if not sol.feasible:
-        worst = ", ".join(f"{k} by {v:.3g}{unit}" for k, v in sol.violations.items())
-        warnings.warn(
-            f"the limits cannot all be met with this basis and data; the least-squares optimum is used, "
-            f"violating {worst or 'them'}",
-            DDFFWarning,
-            stacklevel=3,
+    """A :class:`DDFFWarning` when the limits could not all be met, saying what was done instead.
+
+    Parameters
+    ----------
+    sol : Solution
+        The design's solution.
+    unit : str
+        Unit appended to the violations.
+    """
+    if sol.feasible:
+        return
+    scale = sol.violations.get("band")
+    if scale is not None:
+        what = (
+            "the settling band is dropped"
+            if not math.isfinite(scale)
+            else f"the settling band is widened x{scale:.3g} (the smallest that the limits allow)"
         )
+        msg = f"the command limits and the settling band cannot all be met: the limits are kept, {what}"
+    else:
+        worst = ", ".join(f"{k} by {v:.3g}{unit}" for k, v in sol.violations.items())
+        msg = (
+            "the limits cannot all be met with this basis and data; the least-squares optimum is used, "
+            f"violating {worst or 'them'}"
+        )
+    warnings.warn(msg, DDFFWarning, stacklevel=3)
+
+
+def estimate_noise_rms(y: np.ndarray, start: int) -> float:
+    """RMS of white measurement noise in ``y[start:]``, from its second differences (robust).
+
+    ``Delta^2`` of white noise of RMS ``s`` has RMS ``sqrt(6) s``; the motion's own second
+    difference is small at the sample rate of a servo, and the median absolute deviation
+    ignores what is left of it.
+
+    Parameters
+    ----------
+    y : ndarray
+        A measured position.
+    start : int
+        First sample used (the target time: the motion has ended).
+
+    Returns
+    -------
+    float
+    """
+    d = np.diff(np.asarray(y, dtype=float)[start:], n=2)
+    if d.size < 8:
+        return 0.0
+    mad = float(np.median(np.abs(d - np.median(d))))
+    return 1.4826 * mad / math.sqrt(6.0)
 
 
 def check_signal(name: str, value: object, m: int) -> np.ndarray:
