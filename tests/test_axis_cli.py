@@ -569,3 +569,27 @@ def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "fa_input does not follow the declared structure" in err and "--data" in err
     assert not (tmp_path / "bad.json").exists()
+
+
+def test_several_runs_of_one_move_are_averaged(work, capsys):
+    """Issue 14: --data repeated averages runs made with the same F_a (here: two noise seeds);
+    a run made with another F_a is refused with the difference against the noise."""
+    cfg = str(work / "axis.toml")
+    w = lambda name: str(work / name)  # noqa: E731
+    other = work / "seed5.toml"
+    other.write_text((work / "axis.toml").read_text().replace("seed = 0", "seed = 5"))
+    assert main(["simulate", "--config", cfg, "--condition", "C1", "--out", w("a0.csv")]) == 0
+    assert main(["simulate", "--config", str(other), "--condition", "C1", "--out", w("b0.csv")]) == 0
+    argv = ["design", "--config", cfg, "--condition", "C1", "--data", w("a0.csv"), "--data", w("b0.csv")]
+    assert main([*argv, "--out", w("fa.json")]) == 0
+    from ddff.fafile import load_fa
+
+    doc = load_fa(w("fa.json")).doc
+    assert len(doc["provenance"]["data_sha256"].split()) == 2
+    assert main(["simulate", "--config", cfg, "--condition", "C1", "--fa", w("fa.json"), "--out", w("a1.csv")]) == 0
+    capsys.readouterr()
+    bad = ["design", "--config", cfg, "--condition", "C1", "--data", w("a0.csv"), "--data", w("a1.csv")]
+    assert main([*bad, "--out", w("bad.json")]) == 2
+    err = capsys.readouterr().err
+    assert "runs averaged must be made with the same F_a" in err and "\n" not in err.strip()
+    assert not (work / "bad.json").exists()

@@ -270,6 +270,16 @@ def _mean_run(runs: list[Any], paths: list[str]) -> Any:
                 f"--data {path}: not the move of --data {paths[0]} (another r or length); several --data are "
                 "averaged and must be runs of the same move made with the same F_a"
             )
+    from .constrained import estimate_noise_rms
+
+    noise = max(estimate_noise_rms(r["y_mot"], 0) for r in runs)
+    for path, other in zip(paths[1:], runs[1:], strict=True):
+        diff = float(np.sqrt(np.mean((other["y_mot"] - first["y_mot"]) ** 2)))
+        if diff > 5.0 * math.sqrt(2.0) * noise + 1e-9 * scale:
+            raise CLIError(
+                f"--data {path}: its y_mot differs from --data {paths[0]}'s by {diff:.3g} RMS, far more than their "
+                f"noise ({noise:.3g} RMS): runs averaged must be made with the same F_a (and the same machine state)"
+            )
     names = [k for k in first.signals if all(k in r.signals for r in runs)]
     mean = {k: np.mean([r[k] for r in runs], axis=0) for k in names}
     return MeasuredRun(mean, first.dt, source=f"mean of {len(runs)} runs", meta=dict(first.meta))

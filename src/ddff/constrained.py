@@ -515,8 +515,7 @@ def estimate_noise_rms(y: np.ndarray, start: int) -> float:
     """RMS of white measurement noise in ``y[start:]``, from its second differences (robust).
 
     ``Delta^2`` of white noise of RMS ``s`` has RMS ``sqrt(6) s``; the motion's own second
-    difference is small at the sample rate of a servo, and the median absolute deviation
-    ignores what is left of it.
+    difference is small at the sample rate of a servo, and the largest 5 % are left out.
 
     Parameters
     ----------
@@ -532,8 +531,10 @@ def estimate_noise_rms(y: np.ndarray, start: int) -> float:
     d = np.diff(np.asarray(y, dtype=float)[start:], n=2)
     if d.size < 8:
         return 0.0
-    mad = float(np.median(np.abs(d - np.median(d))))
-    return 1.4826 * mad / math.sqrt(6.0)
+    # the RMS of the 95 % smallest: robust to what is left of the motion, and (unlike the
+    # median) not fooled by an encoder whose steps leave most differences exactly zero
+    a = np.sort(np.abs(d))[: max(1, int(0.95 * d.size))]
+    return float(np.sqrt(np.mean(a**2) / 6.0))
 
 
 def check_signal(name: str, value: object, m: int) -> np.ndarray:
