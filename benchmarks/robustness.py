@@ -91,6 +91,8 @@ RUNS = ("ff_only", "one_run", "two_runs")
 CONDITION_NAMES = ("C1", "C2", "C3")
 #: The limits of the safe design.
 SAFE_LIMITS = DesignLimits(u_limit=U_LIMIT_V, u_aff_limit=3.0, band=BAND_RAD)
+#: The safe design may raise N up to this when its limits cannot be met (the template's).
+MAX_ORDER = 15
 #: Message of the safe design's warning for limits it cannot meet.
 INFEASIBLE_TEXT = "cannot all be met"
 
@@ -142,6 +144,7 @@ def design_safe(
         limits=SAFE_LIMITS,
         rho0=rho0,
         rho0_miss_rms=rho0_miss_rms,
+        max_order=MAX_ORDER,
     )
 
 

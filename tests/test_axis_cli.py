@@ -531,7 +531,8 @@ def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
         f"[feedforward.feedforward]\nnum = {[k * v for v in d2]!r}\nden = [1.0]\n"
         "[feedforward.fa_input]\nnum = [1.0]\nden = [1.0]\n\n"
     )
-    text = TEMPLATE.replace("[twin]", block + "[twin]", 1)
+    # the paper's design: exactness of the structure is the point (the safe one adds limits)
+    text = TEMPLATE.replace("[twin]", block + "[twin]", 1).replace('method = "safe"', 'method = "paper"')
     cfg_path = tmp_path / "stage.toml"
     cfg_path.write_text(text)
     cfg = parse_config(tomllib.loads(text))

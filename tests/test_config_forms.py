@@ -217,3 +217,28 @@ def test_units_reach_fa_json_and_the_c_header(tmp_path, capsys):
     (tmp_path / "bad.json").write_text(json.dumps(bad))
     with pytest.raises(FAFileError, match="field 'unit'"):
         load_fa(tmp_path / "bad.json")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "words"),
+    [
+        ('method = "safe"', 'method = "best"', "design.method"),
+        ("max_order = 15", "max_order = 0", "design.max_order"),
+        ("weights = { motor = 1.0, mirror = 1.0 }", "weights = { motor = 0.0, mirror = 0.0 }", "design.weights"),
+        ("weights = { motor = 1.0, mirror = 1.0 }", "weights = { beam = 1.0 }", "design.weights.beam"),
+        ('effort = "auto"', 'effort = "max"', "design.effort"),
+        ("u_aff_limit_v = 3.0", "u_aff_limit_v = 0.0", "actuator.u_aff_limit_v"),
+        ("u_aff_limit_v = 3.0", "u_aff_limit_v = 3.0\nvolts = 1.0", "actuator.volts: unknown key"),
+    ],
+)
+def test_safe_design_keys_are_checked(old, new, words):
+    assert old in TEMPLATE, old
+    with pytest.raises(ConfigError, match=words):
+        _cfg(TEMPLATE.replace(old, new, 1))
+
+
+def test_safe_design_keys_round_trip():
+    cfg = _cfg(TEMPLATE)
+    assert cfg.safe_design["max_order"] == 15 and cfg.safe_design["actuator"]["u_limit_v"] == 12.0
+    again = parse_config(tomllib.loads(config_to_toml(cfg)), "again")
+    assert again.safe_design == cfg.safe_design

@@ -435,3 +435,47 @@ def test_band_against_command_limit_keeps_the_limit_and_widens_the_band(run0, fr
     # the widened band (plus the 2 % bisection tolerance) is feasible as a plain limit
     wide = DesignLimits(u_limit=lim.u_limit, band=lim.band * d.violations["band"] * 1.02)
     assert _design(run0, limits=wide).feasible
+
+
+def test_max_order_raises_n_only_when_the_limits_need_it():
+    """A plant of the spread (PlantSpread draw 1, seed 0: 5 % low gain) in C3 cannot meet
+    |u| <= 12 V and the band with N = 7; max_order lets the design try a richer F_a, which
+    meets them and, run on the twin saturating at 12 V, meets the spec (measured: N = 9).
+    Where N = 7 suffices (the default twin), max_order changes nothing."""
+    import dataclasses
+    import warnings
+
+    from ddff.spread import PlantSpread
+    from ddff.twin import GalvoTwin, TwinParams
+
+    model, c = ddff.ModalPlant().discretize(20e-6), ddff.default_feedback(20e-6)
+    cond = ddff.CONDITIONS["C3"]
+    ff = cond.design_ff(model, horizon=cond.window[1] + 61)
+    params = PlantSpread().draw(TwinParams(), 0, 1)
+    run = ddff.simulate_loop(GalvoTwin(params, dt=20e-6), c, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, rng=1)
+    lim = DesignLimits(u_limit=12.0, u_aff_limit=3.0, band=13.2e-6)
+    kw = dict(
+        model=model,
+        controller=c,
+        window=cond.window,
+        outputs={"y_mir": run.y_mir},
+        u=run.u,
+        fa_input=ff.r_prime,
+        effort="auto",
+        limits=lim,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ddff.DDFFWarning)
+        d7 = ddff.design_additive_ff(ff.r, run.y_mot, **kw)
+    assert not d7.feasible and d7.basis.order == 7
+    d = ddff.design_additive_ff(ff.r, run.y_mot, max_order=15, **kw)
+    assert d.feasible and 7 < d.basis.order <= 15
+    assert _peak(d.predict_u()) <= (1 - lim.u_margin) * 12.0 * (1 + 1e-9)
+    sat = GalvoTwin(dataclasses.replace(params, u_limit_v=12.0), dt=20e-6)
+    check = ddff.simulate_loop(sat, c, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=d.tf(), rng=2)
+    assert cond.evaluate(check.y_mot).meets_spec and cond.evaluate(check.y_mir).meets_spec
+    # an iteration starts from the richer F_a: rho0 of d.basis.size taps is accepted
+    with warnings.catch_warnings():  # (this run was not made with rho0: only the sizes matter here)
+        warnings.simplefilter("ignore")
+        again = ddff.design_additive_ff(ff.r, run.y_mot, max_order=15, rho0=d.rho, **kw)
+    assert again.basis.order >= d.basis.order  # (never below the rho0 it starts from)

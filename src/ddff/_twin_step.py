@@ -31,6 +31,7 @@ __all__ = [
     "sample_twin",
     "sample_delayed",
     "delay_line_ss",
+    "two_output_control",
     "quantize",
     "MAX_DELAY_SAMPLES",
 ]
@@ -305,6 +306,14 @@ def delay_line_ss(
     c = np.zeros((c_rows.shape[0], n + nd))
     c[:, :n] = c_rows
     return a, b, c, np.zeros((c_rows.shape[0], 1))
+
+
+def two_output_control(ss: tuple[np.ndarray, ...], dt: float) -> object:
+    """A twin's ``(A, B, C, D)`` as a :class:`control.StateSpace` with outputs y_mot, y_mir."""
+    import control
+
+    a, b, c, d = ss
+    return control.ss(a, b, c, d, dt, inputs=["u"], outputs=["y_mot", "y_mir"])
 
 
 def _one_sample(a: np.ndarray, bu: np.ndarray, gf_dt: np.ndarray, cm: _Continuous, dt: float, tb: float):

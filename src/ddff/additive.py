@@ -880,6 +880,7 @@ def design_additive_ff(
     effort: float | str | None = None,
     limits: Any = None,
     rho0_miss_rms: float | None = None,
+    max_order: int | None = None,
 ) -> AdditiveFFDesign:
     """Design the additive FF ``F_a(z, rho)`` from one measured run (paper Sect. III).
 
@@ -938,6 +939,10 @@ def design_additive_ff(
         With ``rho0``: the RMS over the window of how far the run made with ``rho0``
         missed its prediction. The step from ``rho0`` is shrunk to what the data support
         (guarded iteration, ``docs/design.md``).
+    max_order : int, optional
+        When the limits cannot all be met with ``order``, try a richer F_a, ``order + 2``,
+        ``order + 4`` ... up to ``max_order`` ("fir" and "difference" bases), and keep the
+        first that meets them (else the one that widens the band least). Default: no.
 
     Returns
     -------
@@ -987,8 +992,12 @@ def design_additive_ff(
         predictor, c = _resolve_structure(structure, model, model_delay_free, controller)
     psi = _resolve_basis(basis, order, predictor.dt)
     win = _design_window(window, r_arr.size, psi.size)
+    if max_order is not None and rho0 is not None and psi.kind in ("fir", "difference"):
+        n0 = int(np.size(rho0))
+        if psi.size < n0 <= integer("max_order", max_order, minimum=1) + 1:
+            psi = _resolve_basis(psi.kind, n0 - 1, predictor.dt)  # iterate from the richer F_a chosen before
     p0 = np.zeros((1, psi.size)) if rho0 is None else _as_rho("rho0", rho0, psi.size)[None, :]
-    extras = (outputs, weights, u, fa_input, effort, limits, rho0_miss_rms)
+    extras = (outputs, weights, u, fa_input, effort, limits, rho0_miss_rms, max_order)
     if any(v is not None for v in extras):
         return _design_safe(
             r_arr,
@@ -1005,6 +1014,7 @@ def design_additive_ff(
             effort=effort,
             limits=limits,
             rho0_miss_rms=rho0_miss_rms,
+            max_order=max_order,
         )
     groups = [((predictor, c), np.array([0]))]
     return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0).design(0)
@@ -1039,6 +1049,7 @@ def _design_safe(
     effort: float | str | None,
     limits: Any,
     rho0_miss_rms: float | None,
+    max_order: int | None = None,
 ) -> ConstrainedDesign:
     """The safe design of one run: every signal through the one prediction filter, then the QP."""
     from .constrained import DesignLimits, check_signal, design_constrained, estimate_noise_rms, warn_infeasible
@@ -1089,20 +1100,31 @@ def _design_safe(
     stack_s = apply_prediction_filter(filt, stack, m - 1)
     signals = {k: (sig[k], stack_s[i]) for i, k in enumerate(names)}
     outs = {k: (w[k], sig[k], signals[k][1]) for k in names if k in w}
-    sol = design_constrained(
-        psi,
-        win,
-        r_arr,
-        outs,
-        p0,
-        u=signals.get("u"),
-        fa_input=s_in,
-        effort=effort,
-        limits=limits,
-        rho0_miss_rms=rho0_miss_rms,
-        dt=predictor.dt,
-        noise_rms=estimate_noise_rms(y_arr, m_st) if limits is not None and limits.band is not None else None,
-    )
+    noise = estimate_noise_rms(y_arr, m_st) if limits is not None and limits.band is not None else None
+    kwargs = {
+        "u": signals.get("u"),
+        "fa_input": s_in,
+        "effort": effort,
+        "limits": limits,
+        "rho0_miss_rms": rho0_miss_rms,
+        "dt": predictor.dt,
+        "noise_rms": noise,
+        "u_noise_rms": estimate_noise_rms(sig["u"], m_st) if "u" in sig else None,
+    }
+    sol = design_constrained(psi, win, r_arr, outs, p0, **kwargs)
+    top = psi.order if max_order is None else max(psi.order, integer("max_order", max_order, minimum=1))
+    if top > psi.order and psi.kind not in ("fir", "difference"):
+        raise DDFFInputError(f"max_order needs the 'fir' or 'difference' basis, got {psi.kind!r}")
+    order = psi.order
+    while not sol.feasible and order + 2 <= top:
+        # a richer F_a: the same filters and more (rho0 padded with zeros is the same F_a)
+        order += 2
+        psi_n = _resolve_basis(psi.kind, order, predictor.dt)
+        p0_n = np.concatenate([p0, np.zeros(psi_n.size - p0.size)])
+        sol_n = design_constrained(psi_n, win, r_arr, outs, p0_n, **kwargs)
+        better = sol_n.feasible or sol_n.violations.get("band", math.inf) < sol.violations.get("band", math.inf)
+        if better:
+            sol, psi, p0 = sol_n, psi_n, p0_n
     warn_infeasible(sol)
     if np.any(np.abs(filt.poles()) > 1.0):
         warn_end_effect(filt, y_arr, psi, sol.rho - p0, win, np.array([r_arr[m_ed]]))

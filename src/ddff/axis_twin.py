@@ -29,7 +29,7 @@ import scipy.linalg
 from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
-from ._twin_step import delay_line_ss, quantize, sample_delayed
+from ._twin_step import delay_line_ss, quantize, sample_delayed, two_output_control
 from .errors import DDFFInputError
 from .plant import ModalPlant, TFPlant, dead_time_tf
 from .systems import DiscreteTF
@@ -207,10 +207,7 @@ class AxisTwin:
         -------
         control.StateSpace
         """
-        import control
-
-        a, b, c, d = self.linear_ss()
-        return control.ss(a, b, c, d, self.dt, inputs=["u"], outputs=["y_mot", "y_mir"])
+        return two_output_control(self.linear_ss(), self.dt)
 
 
 class _AxisStepper:

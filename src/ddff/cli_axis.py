@@ -148,6 +148,9 @@ def _design(args: argparse.Namespace) -> int:
     rho0, fa0 = None, None
     if args.rho0:
         fa0 = from_flag("--rho0", load_fa, args.rho0)
+        top = cfg.safe_design.get("max_order") or order
+        if fa0.doc["basis"] == basis and order < fa0.doc["order"] <= top:
+            order = fa0.doc["order"]  # a richer F_a the safe design chose: iterate from it
         if fa0.doc["basis"] != basis or fa0.doc["order"] != order:
             raise CLIError(
                 f"--rho0 {args.rho0}: designed with basis {fa0.doc['basis']!r}, N = {fa0.doc['order']}; "
@@ -323,6 +326,8 @@ def _safe_options(cfg: AxisConfig, run: Any, fa_input: Any, window: tuple[int, i
         margin=sd["margin"],
     )
     opts["limits"] = limits
+    if sd.get("max_order"):
+        opts["max_order"] = max(int(sd["max_order"]), 1)
     if fa0 is not None:
         miss = fa0.prediction_miss_rms(run["y_mot"], window)
         if miss is not None:
@@ -351,6 +356,8 @@ def _print_safe(d: Any, cfg: AxisConfig, notes: list[str]) -> None:
         if lim.band is not None:
             parts.append(f"settled inside +-{format_si(lim.band, u)} from M_st")
     print(f"  design       safe: {', '.join(parts)}")
+    if d.basis.order > cfg.order:
+        print(f"  order        N raised to {d.basis.order}: the limits could not be met with N = {cfg.order}")
     active = ", ".join(f"{k} ({n})" for k, n in d.active.items()) or "none"
     print(f"  limits       {'active: ' + active if d.feasible else 'NOT all met: ' + ', '.join(d.violations)}")
     if "u" in d.signals:

@@ -119,6 +119,7 @@ def _template() -> str:
         'effort = "auto"              # weight of |u_aff|^2: "auto" (the knee: +10 % RMS at most), a number, 0',
         "settling = true              # settled inside the band from the target time (a constraint)",
         "margin = 0.1                 # fraction of the band kept for the prediction's miss",
+        "max_order = 15               # limits not met with N: try N + 2, N + 4 ... up to this",
         "",
         "[actuator]                   # hard limits of the safe design (the run's u column is needed for u)",
         f"u_limit_v = {v(12.0):<17}# |u| <= 12 V over the record (the model FF alone peaks at 11.5 V in C3)",
@@ -199,7 +200,7 @@ class AxisConfig:
         or ``"A"`` for a stage): printed figures and FA.json.
     safe_design : dict
         ``[design]`` ``method`` (``"safe"``, the default, or ``"paper"``), ``weights``,
-        ``effort``, ``settling``, ``margin``, and the ``[actuator]`` limits
+        ``effort``, ``settling``, ``margin``, ``max_order``, and the ``[actuator]`` limits
         (``u_limit_v``, ``u_aff_limit_v``, ``slew_limit_v_per_s``; None when not set).
     """
 
@@ -226,6 +227,7 @@ class AxisConfig:
             "settling": True,
             "margin": 0.1,
             "actuator": {"u_limit_v": None, "u_aff_limit_v": None, "slew_limit_v_per_s": None},
+            "max_order": None,
         }
     )
 
@@ -714,6 +716,10 @@ def _safe_design(de: _Table, top: _Table) -> dict[str, Any]:
     if not isinstance(effort, str) and not effort >= 0:
         raise de.error(f"design.effort: expected 'auto' or a number >= 0, got {effort!r}")
     settling = de.get("settling", bool, True)
+    max_order = de.get("max_order", int, None) if "max_order" in de.data else None
+    de.used.add("max_order")
+    if max_order is not None and not 1 <= max_order <= 64:
+        raise de.error(f"design.max_order: expected an integer 1..64 (N of the richest F_a tried), got {max_order}")
     margin = de.number("margin", 0.1, minimum=0.0)
     if not margin < 1.0:
         raise de.error(f"design.margin: must be in [0, 1), got {margin!r}")
@@ -730,6 +736,7 @@ def _safe_design(de: _Table, top: _Table) -> dict[str, Any]:
         "settling": settling,
         "margin": margin,
         "actuator": limits,
+        "max_order": max_order,
     }
 
 
@@ -1019,6 +1026,7 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
             "effort": cfg.safe_design["effort"],
             "settling": bool(cfg.safe_design["settling"]),
             "margin": float(cfg.safe_design["margin"]),
+            **({"max_order": int(cfg.safe_design["max_order"])} if cfg.safe_design.get("max_order") else {}),
         },
         "conditions": {
             c.name: {

@@ -58,7 +58,7 @@ AUTO_EFFORT_RMS_INCREASE = 0.10
 CONSTRAINT_MARGIN = 0.10
 #: The band's margin is at least this many times the measurement noise's RMS: the
 #: prediction carries the learning run's noise, the validation run its own.
-NOISE_MARGIN_SIGMAS = 2.0
+NOISE_MARGIN_SIGMAS = 3.0
 #: Default fraction of the command and slew limits kept for the prediction's miss.
 U_MARGIN = 0.01
 #: Effort weights tried by ``effort="auto"``, relative to the scale of the data.
@@ -179,6 +179,7 @@ def design_constrained(
     rho0_miss_rms: float | None = None,
     dt: float = 1.0,
     noise_rms: float | None = None,
+    u_noise_rms: float | None = None,
 ) -> Solution:
     """Solve the safe design from the predicted signals (see the module docstring).
 
@@ -209,6 +210,9 @@ def design_constrained(
     noise_rms : float or None
         RMS of the measurement noise (position unit): the band's margin is at least
         :data:`NOISE_MARGIN_SIGMAS` times it.
+    u_noise_rms : float or None
+        RMS of the noise on the command (the controller's answer to measurement noise):
+        the command limit's margin is at least :data:`NOISE_MARGIN_SIGMAS` times it.
 
     Returns
     -------
@@ -292,7 +296,7 @@ def design_constrained(
         c = u0 - qu @ rho0
         gu = qu @ z
         if limits.u_limit is not None:
-            lim = keep_u * limits.u_limit
+            lim = limits.u_limit - max(limits.u_margin * limits.u_limit, NOISE_MARGIN_SIGMAS * (u_noise_rms or 0.0))
             g_rows.append(gu)
             lo.append(-lim - c)
             hi.append(lim - c)
@@ -347,7 +351,11 @@ def design_constrained(
                         if o > 0:
                             violations[kind] = max(violations.get(kind, 0.0), float(o))
     step = 1.0
-    if rho0_miss_rms is not None and np.any(rho0):
+    fails = False
+    if limits.band is not None:  # the run made with rho0 left the band: the spec, not the RMS, decides
+        first = m_st if limits.settle_from is None else int(limits.settle_from)
+        fails = any(float(np.max(np.abs(r - v0)[first : m_ed + 1])) > limits.band for _, v0, _ in outputs.values())
+    if rho0_miss_rms is not None and np.any(rho0) and not (fails and feasible):
         step = _guarded_step(a_out, b_out, z, rho0, rho, finite_float("rho0_miss_rms", rho0_miss_rms), outputs)
         rho = rho0 + step * (rho - rho0)
     if k < n:
@@ -462,6 +470,8 @@ def _guarded_step(
 ) -> float:
     """The fraction of the step ``rho0 -> rho`` the data support (guarded iteration).
 
+    (Not used when the run made with ``rho0`` left the settling band and the new design
+    meets every limit: then the full step is taken, the spec being what the band asks.)
     The predicted gain is only as good as the prediction, and the last run measured how
     good that is: it missed its prediction by ``miss_rms`` (window RMS). The predicted
     gain of the full step, as a drop of the (weight-averaged) window RMS, must exceed that

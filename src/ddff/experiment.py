@@ -82,6 +82,8 @@ class ExperimentSettings:
         ``u_limit_v``.
     effort : "auto" or float, default "auto"
         The safe design's effort weight.
+    max_order : int, default 15
+        The safe design may raise N up to this when its limits cannot be met with ``order``.
 
     Raises
     ------
@@ -100,10 +102,12 @@ class ExperimentSettings:
     u_limit_v: float = 12.0
     u_aff_limit_v: float = 3.0
     effort: Any = "auto"
+    max_order: int = 15
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "u_limit_v", positive_float("u_limit_v", self.u_limit_v))
         object.__setattr__(self, "u_aff_limit_v", positive_float("u_aff_limit_v", self.u_aff_limit_v))
+        object.__setattr__(self, "max_order", integer("max_order", self.max_order, minimum=1))
         if not isinstance(self.safe, bool):
             raise DDFFInputError(f"safe must be True or False, got {self.safe!r}")
         if self.effort != "auto":
@@ -134,6 +138,7 @@ class ExperimentSettings:
             "u_limit_v": self.u_limit_v,
             "u_aff_limit_v": self.u_aff_limit_v,
             "effort": self.effort,
+            "max_order": self.max_order,
         }
 
     def limits(self) -> Any:
@@ -360,6 +365,7 @@ def _run_safe(
             fa_input=ff.r_prime,
             effort=settings.effort,
             limits=settings.limits(),
+            max_order=settings.max_order,
         )
     kw = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime, "fa": design.tf(), "rng": settings.seed + 1}
     validation = simulate_loop(twin, controller, **kw)

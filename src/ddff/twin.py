@@ -38,7 +38,7 @@ from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
-from ._twin_step import SampledTwin, TwinStepper, delay_line_ss, quantize, sample_twin
+from ._twin_step import SampledTwin, TwinStepper, delay_line_ss, quantize, sample_twin, two_output_control
 from .errors import DDFFInputError
 from .paper import SAMPLE_TIME_S, TABLE2_MODES, TABLE2_PLANT
 from .plant import ModalPlant, Mode
@@ -570,10 +570,7 @@ class GalvoTwin:
         -------
         control.StateSpace
         """
-        import control
-
-        a, b, c, d = self.linear_ss()
-        return control.ss(a, b, c, d, self.dt, inputs=["u"], outputs=["y_mot", "y_mir"])
+        return two_output_control(self.linear_ss(), self.dt)
 
     def tf(self, output: Output = "y_mot") -> DiscreteTF:
         """Linear part ``u -> output`` as a :class:`DiscreteTF` (for FRFs and plots).
