@@ -24,7 +24,7 @@ __all__ = ["main"]
 
 #: Modules that add a sub-command: each has ``add_parser(subparsers)`` which registers
 #: its parser and sets ``func`` (returning the exit code) as the default.
-_COMMAND_MODULES: tuple[str, ...] = ("cli_axis", "cli_identify")
+_COMMAND_MODULES: tuple[str, ...] = ("cli_axis", "cli_identify", "cli_sweep")
 
 
 def _reproduce(args: argparse.Namespace) -> int:

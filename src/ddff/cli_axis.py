@@ -289,50 +289,12 @@ def _mean_run(runs: list[Any], paths: list[str]) -> Any:
 
 
 def _safe_options(cfg: AxisConfig, run: Any, fa_input: Any, window: tuple[int, int], fa0: Any) -> tuple[dict, list]:
-    """The keyword arguments of the safe design from the config and what the run holds, and notes."""
-    from .constrained import DesignLimits
-
-    sd = cfg.safe_design
-    if sd["method"] != "safe":
-        return {}, []
-    notes: list[str] = []
-    w = {k: v for k, v in sd["weights"].items() if v > 0}
-    opts: dict[str, Any] = {}
-    if "mirror" in w:
-        if run.get("y_mir") is not None:
-            opts["outputs"] = {"y_mir": run["y_mir"]}
-        else:
-            w.pop("mirror")
-            notes.append("no y_mir column: the mirror is not in the cost")
-    if not w:
-        raise CLIError("design.weights: only the mirror has a weight and the run has no y_mir column")
-    opts["weights"] = w
-    act = sd["actuator"]
-    u = run.get("u")
-    if u is not None:
-        opts["u"] = u
-    elif act["u_limit_v"] is not None or act["slew_limit_v_per_s"] is not None:
-        notes.append("no u column: the command limits of [actuator] are not applied")
-    if fa_input is not None:
-        opts["fa_input"] = fa_input
-        opts["effort"] = sd["effort"] or None
-    elif sd["effort"] or act["u_aff_limit_v"] is not None:
-        notes.append("no F_a input (r_prime, u_mff or fa_input column): no effort term, no u_aff limit")
-    limits = DesignLimits(
-        u_limit=act["u_limit_v"] if u is not None else None,
-        u_aff_limit=act["u_aff_limit_v"] if fa_input is not None else None,
-        slew_limit=act["slew_limit_v_per_s"] if u is not None else None,
-        band=cfg.band if sd["settling"] else None,
-        margin=sd["margin"],
-    )
-    opts["limits"] = limits
-    if sd.get("max_order"):
-        opts["max_order"] = max(int(sd["max_order"]), 1)
-    if fa0 is not None:
-        miss = fa0.prediction_miss_rms(run["y_mot"], window)
-        if miss is not None:
-            opts["rho0_miss_rms"] = miss
-    return opts, notes
+    """The safe design's keyword arguments (:meth:`AxisConfig.design_options`) and the CLI's notes."""
+    miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
+    try:
+        return cfg.design_options({k: run.get(k) for k in ("y_mir", "u")}, fa_input=fa_input, rho0_miss_rms=miss)
+    except DDFFInputError as exc:
+        raise CLIError(str(exc)) from exc
 
 
 def _print_safe(d: Any, cfg: AxisConfig, notes: list[str]) -> None:

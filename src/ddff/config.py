@@ -142,6 +142,15 @@ def _template() -> str:
         "# num = [1.0]                # [feedforward.feedforward] (u_ff = G_u x), [feedforward.fa_input] (s = G_s x)",
         "# den = [1.0]",
         "",
+        "[sweep]                      # `ddff sweep`: the spread of the plants drawn around the twin",
+        "freq_rel = 0.05              # each modal frequency +-5 % (uniform)",
+        "damping_rel = 0.3            # each damping +-30 % (uniform)",
+        "coefficient_rel = 0.05       # each modal gain +-5 % (uniform)",
+        "gain_rel = 0.05              # the overall gain +-5 % (uniform)",
+        "amp_bandwidth_hz = [8e3, 20e3]  # amplifier bandwidth (log-uniform)",
+        "dead_time_delta_s = 2e-6     # dead time: the twin's +-2 us (uniform)",
+        "friction_scale = [0.5, 2.0]  # Coulomb and viscous friction x0.5..2 (log-uniform)",
+        "",
         "[twin]                       # `ddff simulate` and `ddff measure-frf` only",
         'model = "galvo"              # the paper\'s galvano twin (docs/twin.md); "axis" (the default): the',
         "seed = 0                     # plant above as the true machine, with optional deviations:",
@@ -198,6 +207,8 @@ class AxisConfig:
     command_unit : str
         The unit of the commands ``u`` (``[axis] command_unit``, default ``"V"``; ``"N"``
         or ``"A"`` for a stage): printed figures and FA.json.
+    sweep : dict
+        ``[sweep]``: the plant spread of ``ddff sweep`` (:meth:`spread`).
     safe_design : dict
         ``[design]`` ``method`` (``"safe"``, the default, or ``"paper"``), ``weights``,
         ``effort``, ``settling``, ``margin``, ``max_order``, and the ``[actuator]`` limits
@@ -230,6 +241,7 @@ class AxisConfig:
             "max_order": None,
         }
     )
+    sweep: dict[str, Any] = field(default_factory=lambda: dict(SWEEP_DEFAULTS))
 
     def model(self) -> DelayedSystem:
         """The discrete design model P~ / P~'."""
@@ -259,6 +271,98 @@ class AxisConfig:
     def twin_seed(self) -> int:
         """Noise seed of the ``[twin]`` table (default 0)."""
         return int(self.twin_settings.get("seed", 0))
+
+    def design_options(
+        self, signals: dict[str, Any], *, fa_input: Any = None, rho0_miss_rms: float | None = None
+    ) -> tuple[dict[str, Any], list[str]]:
+        """Keyword arguments of :func:`ddff.design_additive_ff` for ``[design]`` and ``[actuator]``.
+
+        The safe design takes what the run holds: the mirror when ``y_mir`` was
+        measured, the command limits when ``u`` was, the effort term and the ``u_aff``
+        limit when F_a's input is known; what it lacks is said in the notes.
+
+        Parameters
+        ----------
+        signals : dict
+            The run's ``"y_mir"`` and ``"u"`` (None or absent when not measured).
+        fa_input : array_like, optional
+            F_a's input of the run (``r'`` in the paper's structure).
+        rho0_miss_rms : float, optional
+            The last prediction's miss (guarded iteration), when designing with ``rho0``.
+
+        Returns
+        -------
+        (dict, list of str)
+            The keyword arguments (empty for ``method = "paper"``) and the notes.
+        """
+        from .constrained import DesignLimits
+
+        sd = self.safe_design
+        if sd["method"] != "safe":
+            return {}, []
+        notes: list[str] = []
+        w = {k: v for k, v in sd["weights"].items() if v > 0}
+        opts: dict[str, Any] = {}
+        y_mir, u = signals.get("y_mir"), signals.get("u")
+        if "mirror" in w:
+            if y_mir is not None:
+                opts["outputs"] = {"y_mir": y_mir}
+            else:
+                w.pop("mirror")
+                notes.append("no y_mir column: the mirror is not in the cost")
+        if not w:
+            raise ConfigError(
+                f"{self.source}: design.weights: only the mirror has a weight and the run has no y_mir column"
+            )
+        opts["weights"] = w
+        act = sd["actuator"]
+        if u is not None:
+            opts["u"] = u
+        elif act["u_limit_v"] is not None or act["slew_limit_v_per_s"] is not None:
+            notes.append("no u column: the command limits of [actuator] are not applied")
+        if fa_input is not None:
+            opts["fa_input"] = fa_input
+            opts["effort"] = sd["effort"] or None
+        elif sd["effort"] or act["u_aff_limit_v"] is not None:
+            notes.append("no F_a input (r_prime, u_mff or fa_input column): no effort term, no u_aff limit")
+        opts["limits"] = DesignLimits(
+            u_limit=act["u_limit_v"] if u is not None else None,
+            u_aff_limit=act["u_aff_limit_v"] if fa_input is not None else None,
+            slew_limit=act["slew_limit_v_per_s"] if u is not None else None,
+            band=self.band if sd["settling"] else None,
+            margin=sd["margin"],
+        )
+        if sd.get("max_order"):
+            opts["max_order"] = max(int(sd["max_order"]), 1)
+        if rho0_miss_rms is not None:
+            opts["rho0_miss_rms"] = rho0_miss_rms
+        return opts, notes
+
+    def spread(self) -> Any:
+        """The ``[sweep]`` spread around this config's twin (dead time: the twin's +- the delta).
+
+        Returns
+        -------
+        PlantSpread
+        """
+        from .spread import PlantSpread
+
+        sw = self.sweep
+        base = self.twin()
+        dead = float(getattr(getattr(base, "params", None), "dead_time_s", 0.0))
+        delta = float(sw["dead_time_delta_s"])
+        try:
+            return PlantSpread(
+                freq_rel=sw["freq_rel"],
+                damping_rel=sw["damping_rel"],
+                coefficient_rel=sw["coefficient_rel"],
+                gain_rel=sw["gain_rel"],
+                amp_bandwidth_hz=tuple(sw["amp_bandwidth_hz"]),
+                dead_time_s=(max(dead - delta, 0.0), dead + delta),
+                friction_scale=tuple(sw["friction_scale"]),
+            )
+        except DDFFInputError as exc:
+            raise ConfigError(f"{self.source}: [sweep]: {exc}") from exc
 
     @property
     def twin_model(self) -> str:
@@ -740,6 +844,39 @@ def _safe_design(de: _Table, top: _Table) -> dict[str, Any]:
     }
 
 
+#: ``[sweep]`` defaults: the spread of ``ddff sweep`` around the config's twin.
+SWEEP_DEFAULTS: dict[str, Any] = {
+    "freq_rel": 0.05,
+    "damping_rel": 0.30,
+    "coefficient_rel": 0.05,
+    "gain_rel": 0.05,
+    "amp_bandwidth_hz": [8e3, 20e3],
+    "dead_time_delta_s": 2e-6,
+    "friction_scale": [0.5, 2.0],
+}
+
+
+def _sweep(top: _Table) -> dict[str, Any]:
+    """``[sweep]``: the plant spread (checked by :class:`ddff.spread.PlantSpread` when used)."""
+    t = top.table("sweep", {})
+    out: dict[str, Any] = {}
+    for key, default in SWEEP_DEFAULTS.items():
+        if isinstance(default, list):
+            v = t.get(key, list, default)
+            if len(v) != 2 or not all(isinstance(x, _NUM) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+                raise t.error(f"sweep.{key}: expected [low, high], two finite numbers, got {_short(v)}")
+            if not 0 < v[0] <= v[1]:
+                raise t.error(f"sweep.{key}: expected 0 < low <= high, got {v!r}")
+            out[key] = [float(x) for x in v]
+        else:
+            out[key] = t.number(key, default, minimum=0.0)
+    for key in ("freq_rel", "damping_rel", "coefficient_rel", "gain_rel"):
+        if not out[key] < 1.0:
+            raise t.error(f"sweep.{key}: a relative spread must be below 1, got {out[key]!r}")
+    t.done()
+    return out
+
+
 def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     """Build an :class:`AxisConfig` from a parsed TOML document.
 
@@ -838,6 +975,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
     conds_t.done()
 
     feedforward = _feedforward(top)
+    sweep = _sweep(top)
     twin_t = top.table("twin", {})
     twin = _twin_overrides(twin_t)
     top.done()
@@ -858,6 +996,7 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         feedforward,
         command_unit,
         safe,
+        sweep,
     )
 
 
@@ -1037,6 +1176,8 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
             for c in cfg.conditions.values()
         },
     }
+    if cfg.sweep != SWEEP_DEFAULTS:
+        doc["sweep"] = {k: (list(v) if isinstance(v, list) else v) for k, v in cfg.sweep.items()}
     act = {k: float(v) for k, v in cfg.safe_design["actuator"].items() if v is not None}
     if act:
         doc["actuator"] = act

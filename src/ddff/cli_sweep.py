@@ -1,0 +1,69 @@
+"""``ddff sweep``: a robustness study of the config's axis over its plant spread."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from ._cliutil import CLIError, from_flag, input_file, output_dir
+
+__all__ = ["add_parser"]
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .config import load_config
+    from .errors import DDFFInputError
+    from .sweep import sweep
+
+    input_file(args.config, flag="--config")
+    if args.draws < 1:
+        raise CLIError(f"--draws must be an integer >= 1, got {args.draws}")
+    if args.seed < 0:
+        raise CLIError(f"--seed must be an integer >= 0, got {args.seed}")
+    if args.workers < 1:
+        raise CLIError(f"--workers must be an integer >= 1, got {args.workers}")
+    if args.noise_rad is not None and not (math.isfinite(args.noise_rad) and args.noise_rad >= 0):
+        raise CLIError(f"--noise-rad must be a number >= 0 (rad RMS), got {args.noise_rad}")
+    cfg = from_flag("--config", load_config, args.config)
+    out = output_dir(args.out)
+    try:
+        res = sweep(
+            cfg,
+            draws=args.draws,
+            seed=args.seed,
+            out=out,
+            noise_rad=args.noise_rad,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=True,
+        )
+    except DDFFInputError as exc:
+        text = str(exc).replace("scheduler", "--scheduler", 1) if "scheduler" in str(exc) else str(exc)
+        raise CLIError(text) from exc
+    s = res.summary
+
+    def pct(x: Any) -> str:
+        return "  —  " if x is None else f"{100 * x:5.1f} %"
+
+    print(f"{s['draws']} draws, {s['stable']} stable, {s['unstable']} unstable (seed {s['seed']})")
+    print("                 model FF   one run   two runs")
+    for label, block in (("safe (ddff)", s["success"]), ("paper", s["paper"])):
+        print(f"  {label:<14} {pct(block['ff_only'])}   {pct(block['one_run'])}  {pct(block['two_runs'])}")
+    for name, c in s["by_condition"].items():
+        print(f"  safe, {name:<8} {pct(c['ff_only'])}   {pct(c['one_run'])}  {pct(c['two_runs'])}")
+    print(f"wrote {res.files['draws']}, {res.files['summary']}, {res.files['report']}")
+    return 0
+
+
+def add_parser(sub: Any) -> None:
+    """Register ``sweep``."""
+    p = sub.add_parser("sweep", help="robustness study: draw plants around the twin, design and validate on each")
+    p.add_argument("--config", required=True, help="axis config ([sweep] spread, [design], [actuator], conditions)")
+    p.add_argument("--draws", type=int, required=True, help="number of plants drawn")
+    p.add_argument("--seed", type=int, default=0, help="seed: draw i depends only on (seed, i) (default 0)")
+    p.add_argument("--out", required=True, help="directory: draws.jsonl, summary.json, report.html (resumed)")
+    p.add_argument("--noise-rad", type=float, help="RMS of the encoder and mirror noise, rad (default: the twin's)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", help="a Dask scheduler's address (tcp://host:8786): run the draws there")
+    p.set_defaults(func=_sweep)

@@ -1,0 +1,123 @@
+"""``ddff sweep`` / :func:`ddff.sweep.sweep`: deterministic, resumable, the contract's files.
+
+A one-condition axis (C1 of the template) keeps each draw ~0.3 s; three draws suffice
+to check the contracts. The success figures themselves are measured in
+``benchmarks/robustness.py`` and ``docs/robustness.md``.
+"""
+
+import json
+import re
+
+import pytest
+import tomllib
+
+from ddff.cli import main
+from ddff.config import TEMPLATE, parse_config
+from ddff.errors import DDFFInputError
+from ddff.sweep import sweep
+
+pytestmark = pytest.mark.filterwarnings("ignore::ddff.errors.DDFFWarning")
+
+
+def _one_condition(text: str) -> str:
+    return re.sub(r"\[conditions\.C[23]\][^\[]*", "", text)
+
+
+@pytest.fixture(scope="module")
+def cfg_path(tmp_path_factory):
+    p = tmp_path_factory.mktemp("sweep") / "axis.toml"
+    p.write_text(_one_condition(TEMPLATE))
+    return p
+
+
+@pytest.fixture(scope="module")
+def reference(cfg_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    return sweep(str(cfg_path), draws=3, seed=7, out=out, workers=1), out
+
+
+def test_contract_files_and_summary(reference):
+    res, out = reference
+    assert {p.name for p in out.iterdir()} >= {"draws.jsonl", "summary.json", "report.html"}
+    s = json.loads((out / "summary.json").read_text())
+    assert s["draws"] == 3 and s["stable"] + s["unstable"] == 3 and s["seed"] == 7
+    assert set(s["success"]) == {"ff_only", "one_run", "two_runs"} and set(s["by_condition"]) == {"C1"}
+    assert set(s["paper"]) >= {"ff_only", "one_run", "two_runs"}
+    assert set(s["rms_motor_rad"]) == {"ff_only", "one_run", "two_runs"}
+    lines = [json.loads(x) for x in (out / "draws.jsonl").read_text().splitlines()]
+    assert sorted((r["draw"], r["condition"]) for r in lines) == [(0, "C1"), (1, "C1"), (2, "C1")]
+    for r in lines:
+        assert {"draw", "condition", "stable", "params"} <= set(r)
+        if r["stable"]:
+            assert {"ff_only", "designs"} <= set(r) and set(r["designs"]) == {"safe", "paper"}
+            assert "peak_u_v" in r["designs"]["safe"]["one_run"] and "prediction_miss_rad" in r["designs"]["safe"]
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 1 and "What the failures share" in html
+
+
+def test_same_seed_same_summary_whatever_the_workers(cfg_path, reference, tmp_path):
+    res, _ = reference
+    two = sweep(str(cfg_path), draws=3, seed=7, out=tmp_path / "w2", workers=2)
+    assert two.summary == res.summary
+
+    def strip(recs):  # the wall time of each draw is the only thing allowed to differ
+        return [{k: v for k, v in r.items() if k != "time_s"} for r in recs]
+
+    assert strip(two.records) == strip(res.records)
+
+
+def test_interrupted_sweep_resumes_without_loss_or_duplicates(cfg_path, reference, tmp_path):
+    res, _ = reference
+    out = tmp_path / "resume"
+    sweep(str(cfg_path), draws=3, seed=7, out=out, workers=1)
+    draws = out / "draws.jsonl"
+    lines = draws.read_text().splitlines()
+    # a kill mid-write: the last record half written, and one draw missing
+    kept = [ln for ln in lines if json.loads(ln)["draw"] != 1]
+    draws.write_text("\n".join(kept) + "\n" + lines[0][: len(lines[0]) // 2])
+    again = sweep(str(cfg_path), draws=3, seed=7, out=out, workers=1)
+    assert again.summary == res.summary
+    keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in draws.read_text().splitlines()]
+    assert sorted(keys) == [(0, "C1"), (1, "C1"), (2, "C1")]  # every draw exactly once
+
+
+def test_another_study_in_the_same_directory_is_refused(cfg_path, reference):
+    _, out = reference
+    with pytest.raises(DDFFInputError, match="another config, seed or noise"):
+        sweep(str(cfg_path), draws=3, seed=8, out=out, workers=1)
+
+
+def test_cli_and_its_errors(cfg_path, tmp_path, capsys):
+    out = tmp_path / "cli"
+    argv = ["sweep", "--config", str(cfg_path), "--draws", "2", "--seed", "7", "--out", str(out), "--workers", "1"]
+    assert main(argv) == 0
+    said = capsys.readouterr()
+    assert "safe (ddff)" in said.out and "[ddff sweep] 2/2 draws" in said.err
+    assert main(["sweep", "--config", str(cfg_path), "--draws", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "--draws must be an integer >= 1" in capsys.readouterr().err
+    tf = tmp_path / "tf.toml"
+    tf.write_text(
+        '[axis]\ndt_s = 50e-6\n[plant]\nform = "tf"\nnum = [2.0]\nden = [1.0, 0.0, 0.0]\ndead_time_s = 75e-6\n'
+        '[feedback]\nform = "tf"\nnum = [60000.0, -59000.0]\nden = [1.0, -0.5]\n'
+        "[conditions.M1]\nstroke = 1e-3\nsettling_samples = 200\n"
+    )
+    assert main(["sweep", "--config", str(tf), "--draws", "1", "--out", str(tmp_path / "y")]) == 2
+    assert "modal twin" in capsys.readouterr().err
+
+
+def test_sweep_spread_is_the_configs(cfg_path):
+    cfg = parse_config(tomllib.loads(_one_condition(TEMPLATE).replace("freq_rel = 0.05", "freq_rel = 0.01")))
+    assert cfg.spread().freq_rel == 0.01
+    assert cfg.spread().dead_time_s == pytest.approx((17e-6, 21e-6), rel=1e-12)  # the twin's 19 us +- 2 us
+
+
+def test_a_dask_cluster_gives_the_local_result(cfg_path, reference, tmp_path):
+    """--scheduler: the same draws on a real local Dask cluster (two worker processes bound
+    to 127.0.0.1) give the summary of the local run, number for number."""
+    distributed = pytest.importorskip("distributed")
+    res, _ = reference
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        on = sweep(str(cfg_path), draws=3, seed=7, out=tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert on.summary == res.summary
