@@ -121,3 +121,20 @@ def test_a_dask_cluster_gives_the_local_result(cfg_path, reference, tmp_path):
     ) as cluster:
         on = sweep(str(cfg_path), draws=3, seed=7, out=tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert on.summary == res.summary
+
+
+def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
+    """An unreachable scheduler: one line naming the flag, and no directory left behind."""
+    out = tmp_path / "never"
+    argv = ["sweep", "--config", str(cfg_path), "--draws", "1", "--out", str(out), "--scheduler", "tcp://127.0.0.1:1"]
+    pytest.importorskip("distributed")
+    import ddff._executors as ex
+
+    old, ex.CONNECT_TIMEOUT_S = ex.CONNECT_TIMEOUT_S, 1.0
+    try:
+        assert main(argv) == 2
+    finally:
+        ex.CONNECT_TIMEOUT_S = old
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ddff sweep: error: --scheduler") and "\n" not in err
+    assert not out.exists()

@@ -26,7 +26,7 @@ def _sweep(args: argparse.Namespace) -> int:
     if args.noise_rad is not None and not (math.isfinite(args.noise_rad) and args.noise_rad >= 0):
         raise CLIError(f"--noise-rad must be a number >= 0 (rad RMS), got {args.noise_rad}")
     cfg = from_flag("--config", load_config, args.config)
-    out = output_dir(args.out)
+    out = output_dir(args.out, create=False)  # made by the sweep, removed again if it fails at once
     try:
         res = sweep(
             cfg,

@@ -408,8 +408,11 @@ def sweep(
     done: list[dict[str, Any]] = []
     fh = None
     n_cond = len(cfg.conditions)
+    created: list[Path] = []  # what this call made, removed again if it fails before a draw is done
     if out is not None:
         out_dir = Path(out)
+        if not out_dir.exists():
+            created.append(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         files["draws"], files["summary"], files["report"] = (
             out_dir / "draws.jsonl",
@@ -417,6 +420,10 @@ def sweep(
             out_dir / "report.html",
         )
         meta = out_dir / "sweep.json"
+        if not meta.exists():
+            created.insert(0, meta)
+        if not files["draws"].exists():
+            created.insert(0, files["draws"])
         if meta.exists():
             old = json.loads(meta.read_text(encoding="utf-8"))
             if {k: old.get(k) for k in settings} != settings:
@@ -434,10 +441,12 @@ def sweep(
     t0 = time.perf_counter()
     n_done = len({r["draw"] for r in records})
     report = progress if callable(progress) else None
+    n_new = 0
     try:
         for _job, recs in map_unordered(run_draw, todo, workers=int(workers), scheduler=scheduler):
             records.extend(recs)
             n_done += 1
+            n_new += 1
             if fh is not None:
                 fh.write("".join(json.dumps(_json_safe(r)) + "\n" for r in recs))
                 fh.flush()
@@ -446,10 +455,22 @@ def sweep(
             elif progress:
                 sys.stderr.write(_progress_line(n_done, int(draws), t0))
                 sys.stderr.flush()
+    except BaseException:
+        if fh is not None:
+            fh.close()
+            fh = None
+        if n_new == 0:  # nothing computed: leave the directory as it was
+            for path in created:
+                if path.is_dir():
+                    if not any(path.iterdir()):
+                        path.rmdir()
+                elif path.exists():
+                    path.unlink()
+        raise
     finally:
         if fh is not None:
             fh.close()
-        if progress is True:
+        if progress is True and n_new:
             sys.stderr.write("\n")
     records = [_json_safe(r) for r in sorted(records, key=lambda r: (r["draw"], r["condition"]))]
     summary = summarize(records, draws=int(draws), seed=int(seed), noise_rad=noise_rad)
