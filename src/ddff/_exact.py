@@ -53,8 +53,10 @@ def exact_poly(products: Sequence[Sequence[np.ndarray]]) -> list[Fraction]:
 def roots_z(coeffs: list[Fraction]) -> np.ndarray:
     """Roots in z of ``sum_k c_k z^-k`` (leading zeros = delays are dropped), to double.
 
-    Starts from ``numpy.roots`` on the rounded coefficients and polishes all roots at
-    once with Durand-Kerner iterations in 40-digit arithmetic on the exact polynomial.
+    Starts from ``numpy.roots`` on the rounded coefficients and polishes each root with
+    Newton's method in 40-digit arithmetic on the exact polynomial (2-4 steps); when that
+    is not clean (a cluster, no convergence), all roots at once with Durand-Kerner
+    iterations, as robust for clusters as it is slow.
     """
     import mpmath
 
@@ -67,10 +69,13 @@ def roots_z(coeffs: list[Fraction]) -> np.ndarray:
     with mpmath.workdps(_DPS):
         lead = mpmath.mpf(c[0].numerator) / c[0].denominator
         mono = [(mpmath.mpf(v.numerator) / v.denominator) / lead for v in c]
-        z = [mpmath.mpc(complex(v)) for v in start]
         # 1e-24 is far below double precision yet above the 40-digit noise floor of
         # roots with condition numbers up to 1e15
         tol = mpmath.mpf(10) ** (-24)
+        fast = _newton_polish(mono, start, tol)
+        if fast is not None:
+            return _conjugate_pairs(fast)
+        z = [mpmath.mpc(complex(v)) for v in start]
         for _ in range(60):
             biggest = mpmath.mpf(0)
             new = []
@@ -88,6 +93,43 @@ def roots_z(coeffs: list[Fraction]) -> np.ndarray:
                 break
         out = np.array([complex(v) for v in z])
     return _conjugate_pairs(out)
+
+
+def _newton_polish(mono: list, start: np.ndarray, tol: object) -> np.ndarray | None:
+    """Newton's method per root from ``numpy.roots`` (quadratic: 2-4 steps), or None.
+
+    None -- and the caller's Durand-Kerner iteration on all roots at once -- when a root
+    does not converge in 8 steps, moves far from its start, or two roots meet (a
+    cluster, where Newton may find one root twice).
+    """
+    import mpmath
+
+    n = len(mono) - 1
+    deriv = [mono[k] * (n - k) for k in range(n)]
+    out = []
+    for s0 in start:
+        zi = mpmath.mpc(complex(s0))
+        for _ in range(8):
+            p, dp = _horner(mono, zi), _horner(deriv, zi)
+            if dp == 0:
+                return None
+            step = p / dp
+            zi = zi - step
+            if abs(step) <= tol * max(abs(zi), mpmath.mpf(1e-30)):
+                break
+        else:
+            return None
+        zc = complex(zi)
+        if abs(zc - s0) > 1e-6 * max(abs(s0), 1.0):
+            return None
+        out.append(zc)
+    z = np.array(out)
+    if z.size > 1:
+        gap = np.abs(z[:, None] - z[None, :])
+        np.fill_diagonal(gap, np.inf)
+        if np.min(gap) <= 1e-9 * max(float(np.max(np.abs(z))), 1.0):
+            return None
+    return z
 
 
 def _horner(coeffs: list, z: object) -> object:
