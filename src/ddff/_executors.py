@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import multiprocessing
+import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
@@ -123,9 +124,27 @@ def _in_process(fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R
         yield item, fn(item)
 
 
+#: Thread pools of the numerical libraries, one thread in each pool process: ``workers``
+#: processes already use the cores, and small matrices on oversubscribed BLAS threads are
+#: slower (measured: a 30-draw sweep on 2 workers, 20.1 s with the default, 7.2 s with 1).
+#: A value the user set is kept.
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _in_pool(fn: Callable[[T], R], items: Iterable[T], workers: int) -> Iterator[tuple[T, R]]:
     """``(item, fn(item))`` from a spawn process pool, at most ``2 * workers`` in flight."""
     todo = iter(items)
+    added = [k for k in _ONE_THREAD if k not in os.environ]
+    for k in added:  # read by the spawned processes when they import numpy
+        os.environ[k] = "1"
+    try:
+        yield from _pool_items(fn, todo, workers)
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
+def _pool_items(fn: Callable[[T], R], todo: Iterator[T], workers: int) -> Iterator[tuple[T, R]]:
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
     pending: dict[Future, Any] = {}
     complete = False
