@@ -138,3 +138,34 @@ def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("ddff sweep: error: --scheduler") and "\n" not in err
     assert not out.exists()
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path):
+    """A Dask worker SIGKILLed after the first draw: the sweep completes, every draw in
+    draws.jsonl exactly once, and the summary is the local run's."""
+    import os
+
+    distributed = pytest.importorskip("distributed")
+    psutil = pytest.importorskip("psutil")
+    local = sweep(str(cfg_path), draws=6, seed=7, workers=1)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
+        pids = list(client.run(os.getpid).values())
+        killed = []
+
+        def progress(done, total):
+            if not killed:
+                psutil.Process(pids[0]).kill()
+                killed.append(done)
+
+        out = tmp_path / "killed"
+        res = sweep(str(cfg_path), draws=6, seed=7, out=out, scheduler=cluster.scheduler_address, progress=progress)
+    assert killed == [1]
+    keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
+    assert sorted(keys) == [(i, "C1") for i in range(6)]
+    assert res.summary == local.summary
