@@ -2,11 +2,10 @@
 
 import json
 import math
-import shutil
-import subprocess
 
 import pytest
 
+from _browser import chromium, images_loaded
 from ddff.cli import main
 
 FIGS = [
@@ -105,40 +104,10 @@ def test_unwritable_out_is_one_line_error(tmp_path, capsys):
     assert len(err) == 1 and "--out" in err[0]
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        path = shutil.which(name)
-        if path:
-            return path
-    return None
-
-
-@pytest.mark.skipif(_chromium() is None, reason="headless Chromium not installed")
+@pytest.mark.skipif(chromium() is None, reason="headless Chromium not installed")
 def test_report_renders_in_headless_chromium(out, tmp_path):
     """Render report.html and count images that decoded (naturalWidth > 0)."""
-    script = (
-        "<script>window.onload=function(){var im=document.images,ok=0;"
-        "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
-        "document.title='loaded '+ok+' of '+im.length;};</script>"
-    )
-    page = tmp_path / "probe.html"
-    page.write_text((out / "report.html").read_text().replace("</body>", script + "</body>"))
-    cmd = [
-        _chromium(),
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-        f"--user-data-dir={tmp_path / 'prof'}",
-        "--virtual-time-budget=5000",
-        "--dump-dom",
-        page.as_uri(),
-    ]
-    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
-    assert f"<title>loaded {len(FIGS)} of {len(FIGS)}</title>" in dom
+    assert images_loaded((out / "report.html").read_text(), tmp_path) == (len(FIGS), len(FIGS))
 
 
 def test_safe_design_beside_the_paper(out):

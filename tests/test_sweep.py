@@ -11,6 +11,7 @@ import re
 import pytest
 import tomllib
 
+from _browser import chromium, images_loaded
 from ddff.cli import main
 from ddff.config import TEMPLATE, parse_config
 from ddff.errors import DDFFInputError
@@ -169,3 +170,11 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
     assert sorted(keys) == [(i, "C1") for i in range(6)]
     assert res.summary == local.summary
+
+
+@pytest.mark.skipif(chromium() is None, reason="headless Chromium not installed")
+def test_the_report_renders_in_headless_chromium(reference, tmp_path):
+    """report.html is self-contained: every embedded figure decodes in a real browser."""
+    _, out = reference
+    ok, total = images_loaded((out / "report.html").read_text(), tmp_path)
+    assert total >= 2 and ok == total
