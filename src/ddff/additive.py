@@ -360,6 +360,20 @@ class ConstrainedDesign(AdditiveFFDesign):
         """
         return self.predict_signal("u", rho)
 
+    @property
+    def predicted_peak_u(self) -> float | None:
+        """Peak ``|u_hat(rho*)|`` over the record (None without the ``u`` column)."""
+        return float(np.max(np.abs(self.predict_u()))) if "u" in self.signals else None
+
+    @property
+    def predicted_rms_mirror(self) -> float | None:
+        """Predicted window RMS of ``Y_r - y_mir`` at ``rho*`` (None without ``y_mir``)."""
+        if "y_mir" not in self.signals:
+            return None
+        m_st, m_ed = self.window
+        e = self.r - self.predict_signal("y_mir")[: self.r.size]
+        return float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
+
     def u_aff_signal(self, rho: object = None) -> np.ndarray:
         """``u_aff = F_a(rho) s`` over the record (exact: a known filter on a known signal).
 

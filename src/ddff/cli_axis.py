@@ -322,12 +322,10 @@ def _print_safe(d: Any, cfg: AxisConfig, notes: list[str]) -> None:
         print(f"  order        N raised to {d.basis.order}: the limits could not be met with N = {cfg.order}")
     active = ", ".join(f"{k} ({n})" for k, n in d.active.items()) or "none"
     print(f"  limits       {'active: ' + active if d.feasible else 'NOT all met: ' + ', '.join(d.violations)}")
-    if "u" in d.signals:
-        print(f"  predicted    peak |u| {np.max(np.abs(d.predict_u())):.3f} {cu}")
-    if "y_mir" in d.signals:
-        e = d.r - d.predict_signal("y_mir")[: d.r.size]
-        m_st, m_ed = d.window
-        print(f"  predicted    mirror window RMS {format_si(float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2))), u)}")
+    if d.predicted_peak_u is not None:
+        print(f"  predicted    peak |u| {d.predicted_peak_u:.3f} {cu}")
+    if d.predicted_rms_mirror is not None:
+        print(f"  predicted    mirror window RMS {format_si(d.predicted_rms_mirror, u)}")
     if np.any(d.rho0):
         if d.step == 0.0:
             print(

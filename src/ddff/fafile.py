@@ -253,12 +253,10 @@ def _safe_record(design: AdditiveFFDesign) -> dict[str, Any] | None:
             if getattr(lim, k) is not None
         },
     }
-    if "u" in design.signals:
-        out["predicted_peak_u_v"] = float(np.max(np.abs(design.predict_u())))
-    if "y_mir" in design.signals:
-        m_st, m_ed = design.window
-        e = design.r - design.predict_signal("y_mir")[: design.r.size]
-        out["predicted_rms_mirror_rad"] = float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
+    if design.predicted_peak_u is not None:
+        out["predicted_peak_u_v"] = design.predicted_peak_u
+    if design.predicted_rms_mirror is not None:
+        out["predicted_rms_mirror_rad"] = design.predicted_rms_mirror
     return out
 
 

@@ -86,7 +86,36 @@ def _setup(doc_json: str, source: str) -> dict[str, Any]:
     conds = {}
     for name, cond in cfg.conditions.items():
         conds[name] = (cond, cond.design_ff(model, horizon=cond.window[1] + 1 + TAIL_SAMPLES))
-    return {"cfg": cfg, "model": model, "controller": controller, "base": twin.params, "conds": conds}
+    return {
+        "cfg": cfg,
+        "model": model,
+        "controller": controller,
+        "base": twin.params,
+        "spread": cfg.spread(),
+        "conds": conds,
+    }
+
+
+def drawn_params(s: dict[str, Any], seed: int, i: int, noise: float | None) -> Any:
+    """The twin parameters of draw ``i`` (with the noise override): what the sweep runs."""
+    params = s["spread"].draw(s["base"], seed, i)
+    if noise is not None:
+        params = dataclasses.replace(params, encoder_noise_rms_rad=noise, mirror_noise_rms_rad=noise)
+    return params
+
+
+def simulator(s: dict[str, Any], ff: Any, seed: int, i: int, c_idx: int) -> Callable[..., Any]:
+    """``sim(plant, k, fa=None)``: run ``k`` of draw ``i``, condition ``c_idx``.
+
+    Its noise comes from ``(seed, i, c_idx, k)`` only.
+    """
+    from .loop import simulate_loop
+
+    def sim(plant: Any, k: int, fa: Any = None) -> Any:
+        rng = np.random.default_rng([seed, i, c_idx, k])
+        return simulate_loop(plant, s["controller"], u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=rng)
+
+    return sim
 
 
 def _metrics(cond: Any, run: Any, band: float, u_limit: float | None) -> dict[str, Any]:
@@ -140,11 +169,8 @@ def _design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: An
 
 def _chain(name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Callable[..., Any], params: Any) -> dict:
     """Design 1 from the learning run, its run; design 2 (``rho0`` = design 1) from that, its run."""
-    from .twin import GalvoTwin
-
     cfg = s["cfg"]
-    u_limit = cfg.safe_design["actuator"].get("u_limit_v") if name == "safe" else None
-    twin = GalvoTwin(params if u_limit is None else dataclasses.replace(params, u_limit_v=u_limit), dt=cfg.dt)
+    u_limit, twin = validation_twin(cfg, params, name)
     out: dict[str, Any] = {"one_run": None, "two_runs": None, "prediction_miss_rad": None, "errors": []}
     try:
         d1 = _design(name, s, ff, cond, run0, None, None)
@@ -163,6 +189,15 @@ def _chain(name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Cal
     return out
 
 
+def validation_twin(cfg: Any, params: Any, design: str) -> tuple[float | None, Any]:
+    """``(u_limit, twin)`` of a design's validation runs: the safe design's saturate at the amplifier's limit."""
+    from .twin import GalvoTwin
+
+    u_limit = cfg.safe_design["actuator"].get("u_limit_v") if design == "safe" else None
+    params = params if u_limit is None else dataclasses.replace(params, u_limit_v=u_limit)
+    return u_limit, GalvoTwin(params, dt=cfg.dt)
+
+
 def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any]]:
     """Every condition of one draw: one record each (the unit of work of a sweep).
 
@@ -176,18 +211,14 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
     list of dict
     """
     from .closedloop import closed_loop_poles
-    from .loop import STABILITY_TOLERANCE, simulate_loop
-    from .spread import PlantSpread
+    from .loop import STABILITY_TOLERANCE
     from .twin import GalvoTwin
 
     doc_json, source, seed, i, noise = job
     s = _setup(doc_json, source)
     cfg = s["cfg"]
-    spread: PlantSpread = cfg.spread()
-    params = spread.draw(s["base"], seed, i)
-    if noise is not None:
-        params = dataclasses.replace(params, encoder_noise_rms_rad=noise, mirror_noise_rms_rad=noise)
-    described = spread.describe(params, s["base"])
+    params = drawn_params(s, seed, i, noise)
+    described = s["spread"].describe(params, s["base"])
     twin = GalvoTwin(params, dt=cfg.dt)
     radius = float(np.max(np.abs(closed_loop_poles(twin, s["controller"]))))
     stable = radius <= 1.0 + STABILITY_TOLERANCE
@@ -196,11 +227,7 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
         rec: dict[str, Any] = {"draw": int(i), "condition": name, "stable": bool(stable), "params": described}
         rec["max_pole_radius"] = radius
         if stable:
-
-            def sim(plant: Any, k: int, fa: Any = None, c_idx: int = c_idx, ff: Any = ff) -> Any:
-                rng = np.random.default_rng([seed, i, c_idx, k])
-                return simulate_loop(plant, s["controller"], u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=fa, rng=rng)
-
+            sim = simulator(s, ff, seed, i, c_idx)
             t0 = time.perf_counter()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")

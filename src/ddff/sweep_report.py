@@ -13,6 +13,7 @@ import html
 import io
 import json
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -112,11 +113,8 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
     """Re-run the worst draws (learning run and the safe design's run) and plot their errors."""
     if not worst:
         return ""
-    import dataclasses
-
     from .config import config_to_dict
-    from .loop import simulate_loop
-    from .sweep import _design, _setup
+    from .sweep import _design, _setup, drawn_params, simulator, validation_twin
     from .twin import GalvoTwin
 
     doc_json = json.dumps(config_to_dict(cfg), sort_keys=True)
@@ -127,32 +125,14 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
     names = list(s["conds"])
     for j, rec in enumerate(worst[:n]):
         cond, ff = s["conds"][rec["condition"]]
-        c_idx = names.index(rec["condition"])
-        params = cfg.spread().draw(s["base"], seed, rec["draw"])
-        if noise is not None:
-            params = dataclasses.replace(params, encoder_noise_rms_rad=noise, mirror_noise_rms_rad=noise)
+        params = drawn_params(s, seed, rec["draw"], noise)
         twin = GalvoTwin(params, dt=cfg.dt)
-
-        def sim(plant: Any, kk: int, fa: Any = None, c_idx: int = c_idx, ff: Any = ff, draw: int = rec["draw"]) -> Any:
-            return simulate_loop(
-                plant,
-                s["controller"],
-                u_mff=ff.u_mff,
-                r=ff.r,
-                r_prime=ff.r_prime,
-                fa=fa,
-                rng=np.random.default_rng([seed, draw, c_idx, kk]),
-            )
-
-        import warnings
-
+        sim = simulator(s, ff, seed, rec["draw"], names.index(rec["condition"]))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             run0 = sim(twin, 0)
             d1 = _design("safe", s, ff, cond, run0, None, None)
-            lim = cfg.safe_design["actuator"].get("u_limit_v")
-            sat = GalvoTwin(params if lim is None else dataclasses.replace(params, u_limit_v=lim), dt=cfg.dt)
-            run1 = sim(sat, 1, d1.tf())
+            run1 = sim(validation_twin(cfg, params, "safe")[1], 1, d1.tf())
         t = np.arange(run0.y_mot.size) * cfg.dt * 1e3
         a = ax[0, j]
         a.plot(t, (cond.stroke_rad - run0.y_mot) * 1e6, color="grey", lw=0.8, label="model FF alone")
