@@ -280,6 +280,27 @@ def test_auto_effort_picks_the_knee_and_effort_shrinks_u_aff(run0, free):
     assert _peak(u_more) < _peak(u_knee) < _peak(u_free)
 
 
+def test_effort_curve_solutions_equal_each_stacked_least_squares_problem():
+    """All weights at once from the R factors (the batched solve) against scipy's lstsq of
+    each full stacked problem ``[A; sqrt(lam) S] theta = [b; 0]``: 1e-9 relative allows the
+    conditioning (~1e6 here) times double rounding."""
+    from ddff.constrained import _effort_solutions
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(300, 8)) @ np.diag(np.logspace(0, -6, 8))
+    b = rng.normal(size=300)
+    s = rng.normal(size=(500, 8))
+    weights = np.logspace(-10, 2, 13)
+    got = _effort_solutions(a, b, s, weights)
+    for j, lam in enumerate(weights):
+        ref = scipy.linalg.lstsq(np.vstack([a, math.sqrt(lam) * s]), np.r_[b, np.zeros(500)])[0]
+        np.testing.assert_allclose(got[:, j], ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref)))
+    a[:, 3] = 0.0
+    s[:, 3] = 0.0
+    with pytest.raises(ddff.errors.RankDeficientError, match="zero column"):
+        _effort_solutions(a, b, s, weights)
+
+
 # ------------------------------------------------------------------ 6. settling as limit
 @pytest.mark.parametrize(("settle_from", "frac"), [(24, 0.7), (40, 0.5)])
 def test_settling_band_holds_for_motor_and_mirror(run0, free, settle_from, frac):

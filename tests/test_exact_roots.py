@@ -46,3 +46,60 @@ def test_a_cluster_falls_back_to_durand_kerner(monkeypatch):
     got = np.sort(ex.roots_z(_poly_from_roots(roots)).real)
     assert seen == [None]
     np.testing.assert_allclose(got, [0.3, 0.5, 0.5], rtol=0, atol=1e-12)
+
+
+def _fraction_poly(products):
+    """sum_k prod_j p_kj in Fractions, the direct way (ddff 0.1's method): the reference."""
+    total = []
+    for factors in products:
+        term = [Fraction(1)]
+        for f in factors:
+            c = [Fraction(float(v)) for v in np.atleast_1d(f)]
+            out = [Fraction(0)] * (len(term) + len(c) - 1)
+            for i, x in enumerate(term):
+                for j, y in enumerate(c):
+                    out[i + j] += x * y
+            term = out
+        total = total + [Fraction(0)] * (len(term) - len(total))
+        for i, v in enumerate(term):
+            total[i] += v
+    while len(total) > 1 and total[-1] == 0:
+        total.pop()
+    return total
+
+
+def test_integer_expansion_equals_the_rational_one_exactly():
+    """exact_poly works in integers over powers of two; the result is the same rationals."""
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        products = [
+            [rng.normal(size=rng.integers(1, 6)) * 10.0 ** rng.integers(-12, 12) for _ in range(rng.integers(1, 4))]
+            for _ in range(rng.integers(1, 4))
+        ]
+        assert ex.exact_poly(products) == _fraction_poly(products)
+    assert ex.exact_poly([[np.array([0.0, 0.5])], [np.array([0.0, -0.5])]]) == [Fraction(0)]
+
+
+def test_fixed_point_polish_equals_a_60_digit_mpmath_polish_on_loop_polynomials():
+    """The prediction filter's denominator for random rho0 (degree ~22, poles clustered near
+    z = 1 and lightly damped pairs): the fixed-point Newton roots equal 60-digit mpmath's,
+    both rounded to double, to 1 ulp (4.5e-16 relative)."""
+    from ddff.closedloop import loop_denominator
+    from ddff.feedback import default_feedback
+    from ddff.plant import ModalPlant
+
+    model = ModalPlant().discretize(20e-6)
+    ctrl = default_feedback()
+    free, dead = model.delay_free, model.dead_time
+    nominal = loop_denominator([free, dead], ctrl)
+    rng = np.random.default_rng(0)
+    for n in (1, 4, 8, 16):
+        rho = rng.normal(size=n + 1) * 1e-2
+        rho -= rho.mean()
+        den = [term + [np.ones(1)] for term in nominal] + [[rho, free.num, ctrl.den, dead.den]]
+        c = ex.exact_poly(den)
+        got, ref = np.sort_complex(ex.roots_z(c)), np.sort_complex(ex.roots_z_reference(c, dps=60))
+        assert got.size == ref.size == len(c) - 1
+        np.testing.assert_allclose(got, ref, rtol=4.5e-16, atol=0)
+        # and numpy.roots alone is not that good (why the polish exists)
+        assert np.max(np.abs(np.sort_complex(np.roots(ex.to_float(c))) - ref) / np.abs(ref)) > 1e-13

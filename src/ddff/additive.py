@@ -18,8 +18,9 @@ through one thin QR (``ddff._lstsq``), which squares nothing.
 coefficients come from the models (O(M) time and memory); no (M+1)x(M+1) lifted
 matrix is ever formed, nor the whole M x (N+1) matrix ``Q``: the least-squares data are
 built and factored block by block, so a design holds ``r``, ``y_0`` and ``y_S`` (24 bytes
-per sample) and little else. Building the filter (exact polynomial expansion, 40-digit
-roots) depends only on the models, the controller and ``rho_0``, so it is cached.
+per sample) and little else. Building the filter (exact polynomial expansion, roots
+polished to ~57 digits: ``ddff._exact``; ~2 ms) depends only on the models, the
+controller and ``rho_0``, so it is cached.
 
 One code path designs one run or many: :func:`design_additive_ff` is
 :func:`design_additive_ff_batch` on a batch of one. For many runs (axes, conditions,
@@ -579,9 +580,9 @@ def prediction_filter(model: DelayedSystem, controller: DiscreteTF, fa0: Discret
     (:func:`ddff.closedloop.loop_denominator`, the one closed-loop builder of ddff) times
     ``A_f``. ``A_n`` (with the rigid-body double pole at z = 1) cancels symbolically, so
     the filter is as stable as the loop itself. The products are expanded exactly and
-    the poles found to 40 digits (:func:`ddff.systems.exact_rational`). That costs tens
-    of milliseconds and depends only on the coefficients, so results are cached (keyed
-    on the coefficient bytes; the returned filter is immutable and may be shared).
+    the poles polished on the exact polynomial (:func:`ddff.systems.exact_rational`). That
+    costs ~2 ms and depends only on the coefficients, so results are cached (keyed on
+    the coefficient bytes; the returned filter is immutable and may be shared).
 
     Parameters
     ----------
@@ -595,7 +596,7 @@ def prediction_filter(model: DelayedSystem, controller: DiscreteTF, fa0: Discret
     Returns
     -------
     DiscreteTF
-        The filter, with 40-digit poles and zeros.
+        The filter, with its poles polished on the exact polynomial (zeros factor by factor).
 
     Raises
     ------
@@ -619,7 +620,7 @@ def _prediction_filter_cached(key: tuple) -> DiscreteTF:
         _check_stable(out, "the nominal loop 1 + C P~ (controller with model)")
         return out
     bf, af = coeffs[6:]
-    _check_stable(exact_rational([[np.ones(1)]], nominal, dt), "the nominal loop 1 + C P~ (controller with model)")
+    _prediction_filter_cached(key[:7])  # the nominal loop's stability, checked (and cached) once
     den = [term + [af] for term in nominal] + [[bf, bn, ac, ad]]
     out = exact_rational([[bn, ac, ad, af]], den, dt)
     _check_invertible(out, "I + C P~ + F_a(rho0) P~' (the operator the prediction inverts for rho0)", "this rho0")
@@ -647,7 +648,7 @@ def structure_prediction_filter(
 
     expanded exactly, with the factors the blocks share (the rigid-body poles of ``P~``
     in ``G_r`` and ``G_s``) divided out exactly (polynomial GCD in rationals), and the
-    poles found to 40 digits. Poles outside the unit circle are run backwards by
+    poles polished on the exact polynomial. Poles outside the unit circle are run backwards by
     :func:`apply_prediction_filter`; poles on it make the prediction undefined.
 
     Parameters
@@ -813,19 +814,20 @@ def warn_end_effect(
 def _two_sided(filt: DiscreteTF, y0: np.ndarray, outside: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The bounded inverse: poles outside the unit circle run backwards from the record's end."""
     d = filt.delay_samples
-    b = filt.num[d:]
-    zeros = filt.zeros()
-    # anti-causal part 1 / prod(1 - p z^-1) over the poles outside the unit circle
-    du = np.real(np.poly(outside))  # coefficients of prod(1 - p z^-1) in z^-1
-    num_rev = np.r_[np.zeros(du.size - 1), 1.0]
-    den_rev = du[::-1]
+    cached = filt.__dict__.get("_two_sided_cache")
+    if cached is None:  # the filter is immutable (and shared by the caches): split it once
+        # anti-causal part 1 / prod(1 - p z^-1) over the poles outside the unit circle
+        du = np.real(np.poly(outside))  # coefficients of prod(1 - p z^-1) in z^-1
+        num_rev = np.r_[np.zeros(du.size - 1), 1.0]
+        den_rev = du[::-1]
+        # causal part: the zeros and the stable poles; zpk2sos realises
+        # k prod(1 - z_i z^-1) / prod(1 - p_i z^-1) whatever the degrees
+        sos = signal.zpk2sos(filt.zeros(), inside, filt.num[d] / filt.den[0])
+        cached = (num_rev, den_rev, signal.lfilter_zi(num_rev, den_rev), sos)
+        object.__setattr__(filt, "_two_sided_cache", cached)
+    num_rev, den_rev, zi_unit, sos = cached
     x = y0[..., ::-1]
-    zi = signal.lfilter_zi(num_rev, den_rev) * x[..., :1]
-    v = signal.lfilter(num_rev, den_rev, x, axis=-1, zi=zi)[0][..., ::-1]
-    # causal part: the zeros and the stable poles; zpk2sos realises
-    # k prod(1 - z_i z^-1) / prod(1 - p_i z^-1) whatever the degrees
-    gain = b[0] / filt.den[0]
-    sos = signal.zpk2sos(zeros, inside, gain)
+    v = signal.lfilter(num_rev, den_rev, x, axis=-1, zi=zi_unit * x[..., :1])[0][..., ::-1]
     y = signal.sosfilt(sos, v, axis=-1)
     if d:
         y = np.concatenate([np.zeros(y.shape[:-1] + (d,)), y[..., : y.shape[-1] - d]], axis=-1)

@@ -10,7 +10,7 @@ One builder for the loop ``u = C(z) (r - y_mot) + u_ff`` closed around a plant:
 * :func:`closed_loop_ss` -- the closed loop as one discrete state-space system.
 * :func:`loop_denominator` / :func:`closed_loop_poles` -- the characteristic polynomial
   ``A_c prod A_i + B_c prod B_i`` of ``1 + C P`` as a sum of products of the blocks' own
-  coefficients, and its roots (expanded exactly, roots to 40 digits: ``ddff._exact``).
+  coefficients, and its roots (expanded exactly, roots polished in ~57-digit fixed point: ``ddff._exact``).
 
 :mod:`ddff.loop` simulates the loop built here, :mod:`ddff.margins` reports its margins.
 """
@@ -358,8 +358,8 @@ def closed_loop_poles(plant: object, controller: object) -> np.ndarray:
     plant : SampledPlant, DiscreteTF, DelayedSystem or discrete python-control system
         An LTI plant gives the roots of the exact expansion of
         :func:`loop_denominator` (a DelayedSystem factor by factor: ``delay_free``,
-        ``dead_time``), found to 40 digits and rounded, plus one pole at ``z = 0`` for
-        each vanishing trailing coefficient; a :class:`SampledPlant` gives the
+        ``dead_time``), polished on the exact polynomial and rounded, plus one pole at
+        ``z = 0`` for each vanishing trailing coefficient; a :class:`SampledPlant` gives the
         eigenvalues of :func:`closed_loop_ss` of its linear part.
     controller : DiscreteTF or discrete python-control system
         ``C(z)``, same sample time.

@@ -263,17 +263,14 @@ def design_constrained(
             raise DDFFInputError("effort='auto' needs F_a's input signal (fa_input=: r' in the paper's structure)")
         base = float(np.sum(a_out**2)) / max(float(np.sum(s_rows**2)), 1e-300)
         weights = _EFFORT_GRID * base
-        rms, peaks = [], []
-        for lw in weights:
-            th = solve_ls(float(lw))[0]
-            res = b_out - a_out @ th
-            rms.append(math.sqrt(float(res @ res) / a_out.shape[0]))
-            peaks.append(float(np.max(np.abs(s_rows @ th))))
-        rms_a = np.array(rms)
+        thetas = _effort_solutions(a_out, b_out, s_rows, weights)  # (n_theta, n_weights)
+        res = b_out[:, None] - a_out @ thetas
+        rms_a = np.sqrt(np.sum(res**2, axis=0) / a_out.shape[0])
+        peaks = np.max(np.abs(s_rows @ thetas), axis=0)
         ok = np.flatnonzero(rms_a <= (1.0 + AUTO_EFFORT_RMS_INCREASE) * rms_a[0])
         chosen = int(ok[-1])
         lam = float(weights[chosen])
-        curve = EffortCurve(weights, rms_a, np.array(peaks), chosen)
+        curve = EffortCurve(weights, rms_a, peaks, chosen)
     elif effort not in (None, 0, 0.0):
         lam = nonnegative_float("effort", effort)
     theta_ls, cond = solve_ls(lam)
@@ -361,6 +358,40 @@ def design_constrained(
     if k < n:
         rho = rho - (rho @ g) * g / (g @ g)
     return Solution(rho, rho_ls, lam, curve, cond, feasible, active, violations, step)
+
+
+def _effort_solutions(a_out: np.ndarray, b_out: np.ndarray, s_rows: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """``argmin |A theta - b|^2 + lambda |S theta|^2`` for every weight, as columns.
+
+    The same stable solve as the design's (QR of the column-equilibrated stack
+    ``[A; sqrt(lambda) S]``), done on the R factors: ``[A b]`` and ``S`` are reduced once
+    to ``[R_A c]`` and ``R_S`` (orthogonal transformations leave each least-squares
+    problem unchanged), then all weights' small ``2n x n`` problems in one batched QR.
+
+    Raises
+    ------
+    RankDeficientError
+        A zero column, or a weight whose problem is rank deficient (the smallest first).
+    """
+    n = a_out.shape[1]
+    r_ab = np.linalg.qr(np.column_stack([a_out, b_out]), mode="r")
+    r_a, c = r_ab[:n, :n], r_ab[:n, n]
+    r_s = np.linalg.qr(s_rows, mode="r")
+    r_s = np.vstack([r_s, np.zeros((max(n - r_s.shape[0], 0), n))])[:n]
+    roots = np.sqrt(weights)[:, None, None]
+    stack = np.concatenate([np.broadcast_to(r_a, (weights.size, n, n)), roots * r_s], axis=1)
+    scale = np.linalg.norm(stack, axis=1)  # (n_weights, n): the column norms of [A; sqrt(lambda) S]
+    if np.any(scale == 0.0):
+        raise RankDeficientError("a basis function has no response in the data (a zero column)")
+    q, r = np.linalg.qr(stack / scale[:, None, :])
+    sv = np.linalg.svd(r, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
+    bad = np.flatnonzero(~(cond < RANK_TOL))
+    if bad.size:
+        raise RankDeficientError(f"the design is rank deficient (condition number {float(cond[bad[0]]):.3g})")
+    rhs = np.einsum("wkn,k->wn", q[:, :n, :], c)  # Q^T [c; 0]
+    return (np.linalg.solve(r, rhs[..., None])[..., 0] / scale).T
 
 
 def _project(

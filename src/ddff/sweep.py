@@ -167,10 +167,12 @@ def _design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: An
     )
 
 
-def _chain(name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Callable[..., Any], params: Any) -> dict:
+def _chain(
+    name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Callable[..., Any], validation: tuple
+) -> dict:
     """Design 1 from the learning run, its run; design 2 (``rho0`` = design 1) from that, its run."""
     cfg = s["cfg"]
-    u_limit, twin = validation_twin(cfg, params, name)
+    u_limit, twin = validation
     out: dict[str, Any] = {"one_run": None, "two_runs": None, "prediction_miss_rad": None, "errors": []}
     try:
         d1 = _design(name, s, ff, cond, run0, None, None)
@@ -189,11 +191,17 @@ def _chain(name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Cal
     return out
 
 
-def validation_twin(cfg: Any, params: Any, design: str) -> tuple[float | None, Any]:
-    """``(u_limit, twin)`` of a design's validation runs: the safe design's saturate at the amplifier's limit."""
+def validation_twin(cfg: Any, params: Any, design: str, twin: Any = None) -> tuple[float | None, Any]:
+    """``(u_limit, twin)`` of a design's validation runs: the safe design's saturate at the amplifier's limit.
+
+    ``twin``, the draw's twin already built from ``params``, is returned as it is when the
+    design's runs do not saturate (building a twin costs ~2 ms).
+    """
     from .twin import GalvoTwin
 
     u_limit = cfg.safe_design["actuator"].get("u_limit_v") if design == "safe" else None
+    if u_limit is None and twin is not None:
+        return None, twin
     params = params if u_limit is None else dataclasses.replace(params, u_limit_v=u_limit)
     return u_limit, GalvoTwin(params, dt=cfg.dt)
 
@@ -223,6 +231,7 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
     radius = float(np.max(np.abs(closed_loop_poles(twin, s["controller"]))))
     stable = radius <= 1.0 + STABILITY_TOLERANCE
     records = []
+    validation = {d: validation_twin(cfg, params, d, twin) for d in DESIGNS} if stable else {}
     for c_idx, (name, (cond, ff)) in enumerate(s["conds"].items()):
         rec: dict[str, Any] = {"draw": int(i), "condition": name, "stable": bool(stable), "params": described}
         rec["max_pole_radius"] = radius
@@ -233,7 +242,7 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
                 warnings.simplefilter("always")
                 run0 = sim(twin, 0)
                 rec["ff_only"] = _metrics(cond, run0, cfg.band, None)
-                rec["designs"] = {d: _chain(d, s, cond, ff, run0, sim, params) for d in DESIGNS}
+                rec["designs"] = {d: _chain(d, s, cond, ff, run0, sim, validation[d]) for d in DESIGNS}
             rec["warnings"] = _count(caught)
             rec["time_s"] = time.perf_counter() - t0
         records.append(rec)

@@ -231,9 +231,11 @@ class DiscreteTF:
 
     def _sos(self) -> np.ndarray:
         cached = self.__dict__.get("_sos_cache")
-        if cached is None:
-            b = self.num[self.delay_samples :]
-            cached = signal.zpk2sos(np.roots(b) if b.size > 1 else [], np.roots(self.den), b[0] / self.den[0])
+        if cached is None:  # built on first use: zpk2sos costs ~2 ms at order 20
+            gain = self.__dict__.get("_gain_cache")
+            if gain is None:
+                gain = self.num[self.delay_samples] / self.den[0]
+            cached = signal.zpk2sos(self.zeros(), self.poles(), gain)
             object.__setattr__(self, "_sos_cache", cached)
         return cached
 
@@ -310,8 +312,8 @@ def exact_rational(
     """Build ``sum prod num / sum prod den`` with exactly expanded coefficients.
 
     Each argument is a sum of products of coefficient arrays (powers of z^-1). The
-    products are expanded in exact rational arithmetic and the poles and zeros found
-    to 40 digits (see ``ddff._exact``), so the second-order sections used by
+    products are expanded exactly and the poles and zeros polished by Newton's method
+    on the exact polynomial (see ``ddff._exact``), so the second-order sections used by
     :meth:`DiscreteTF.filter` are as accurate as the blocks' own coefficients allow.
 
     Parameters
@@ -350,7 +352,7 @@ def exact_rational(
 def rational_from_exact(
     num_exact: list, den_exact: list, dt: float, *, zeros: np.ndarray | None = None
 ) -> DiscreteTF:
-    """A DiscreteTF from exactly expanded coefficients (``fractions.Fraction``), 40-digit roots.
+    """A DiscreteTF from exactly expanded coefficients (``fractions.Fraction``), polished roots.
 
     Parameters
     ----------
@@ -359,13 +361,14 @@ def rational_from_exact(
     dt : float
         Sample time in seconds.
     zeros : ndarray, optional
-        The zeros when already known (from the factors of a product); found to 40
-        digits from ``num_exact`` otherwise.
+        The zeros when already known (from the factors of a product); polished on
+        ``num_exact`` otherwise.
 
     Returns
     -------
     DiscreteTF
-        With its high-precision poles, zeros and second-order sections cached.
+        With its high-precision poles and zeros cached (its second-order sections are
+        built from them on first use).
     """
     if not any(den_exact) or den_exact[0] == 0:
         raise DDFFInputError("the denominator has den[0] = 0 (not causal: an algebraic loop)")
@@ -377,8 +380,7 @@ def rational_from_exact(
     gain = float(num_exact[delay] / den_exact[0]) if any(num_exact) else 0.0
     object.__setattr__(out, "_poles_cache", poles)
     object.__setattr__(out, "_zeros_cache", zeros)
-    if gain != 0.0:
-        object.__setattr__(out, "_sos_cache", signal.zpk2sos(zeros, poles, gain))
+    object.__setattr__(out, "_gain_cache", gain)
     return out
 
 
