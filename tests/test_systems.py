@@ -106,3 +106,30 @@ def test_delayed_system_consistency_and_split():
         split_dead_time(model.full, other_modes)
     with pytest.raises(DDFFInputError, match="unit DC gain"):
         DelayedSystem(model.delay_free, DiscreteTF([0.0, 2.0], [1.0], DT))
+
+
+def test_zpk_sos_filters_as_scipys_zpk2sos():
+    """ddff.systems.zpk_sos (written for speed) against scipy.signal.zpk2sos on 200 random
+    real/complex pole-zero sets of unequal counts: the same sections (the same pairing and
+    order), so the same filtering to 1e-14 of the peak (measured: bit for bit)."""
+    import scipy.signal as sg
+
+    from ddff.systems import zpk_sos
+
+    rng = np.random.default_rng(1)
+
+    def roots(rmax):
+        real = list(rng.uniform(-rmax, rmax, rng.integers(0, 5)))
+        c = rng.uniform(0.2, rmax, rng.integers(0, 6)) * np.exp(1j * rng.uniform(0.05, 3.1))
+        return np.array(real + list(c) + list(c.conj()), complex)
+
+    for _ in range(200):
+        z, p, k = roots(1.5), roots(0.999), rng.normal()
+        ours, ref = zpk_sos(z, p, k), sg.zpk2sos(z, p, k)
+        assert ours.shape == ref.shape
+        np.testing.assert_allclose(ours, ref, rtol=1e-15, atol=1e-15)
+        x = rng.normal(size=300)
+        y_ref = sg.sosfilt(ref, x)
+        assert np.max(np.abs(sg.sosfilt(ours, x) - y_ref)) <= 1e-14 * np.max(np.abs(y_ref))
+    with pytest.raises(DDFFInputError, match="conjugate pairs"):
+        zpk_sos([1j], [0.5], 1.0)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, overload
 
@@ -28,6 +29,7 @@ if TYPE_CHECKING:
 __all__ = [
     "SampledTwin",
     "TwinStepper",
+    "TwinBatchStepper",
     "sample_twin",
     "sample_delayed",
     "delay_line_ss",
@@ -665,3 +667,120 @@ class TwinStepper:
         else:
             self._sign = -s
         return x
+
+
+class TwinBatchStepper:
+    """Many :class:`TwinStepper` lanes advanced together, each exactly as alone.
+
+    One sample of every lane is one stacked matrix product (``numpy.matmul`` over the
+    lanes computes each lane's product as ``ndarray.dot`` does, bit for bit), the
+    friction checks, saturation and encoder are elementwise array operations with the
+    scalar engine's operations in its order, and a lane whose sample needs friction
+    sub-steps (a stop, reversal or break-away: a few per cent of the samples) is handed
+    to its own :class:`TwinStepper`, whose state is a row of the batch's. So every
+    lane's numbers are the per-sample engine's, whatever the other lanes are
+    (``tests/test_twin.py`` holds them equal bit for bit).
+
+    Parameters
+    ----------
+    sampled : sequence of SampledTwin
+        One per lane; they may differ in every parameter but the number of states.
+
+    Attributes
+    ----------
+    y_mot, y_mir : ndarray, shape (L,)
+        True motor and mirror positions at the current sample instant, rad.
+    events : ndarray of int, shape (L,)
+        Samples so far with a friction event, per lane.
+    """
+
+    def __init__(self, sampled: Sequence[SampledTwin]) -> None:
+        lanes = [TwinStepper(s) for s in sampled]
+        if not lanes:
+            raise DDFFInputError("a batch needs at least one twin")
+        n = lanes[0]._n
+        if any(ln._n != n for ln in lanes):
+            raise DDFFInputError("the twins of a batch must have the same number of states (modes, amplifier)")
+        self._lanes, self._n = lanes, n
+        self._z = np.zeros((len(lanes), n + 3))
+        for i, ln in enumerate(lanes):
+            ln._z = self._z[i]  # the lane's state is a row of the batch's: _substeps updates it in place
+        self._m_slip = np.stack([ln._m_slip for ln in lanes])
+        self._m_stk = np.stack([ln._m_stk for ln in lanes])
+        self._tc = np.array([ln._tc for ln in lanes])
+        self._ksa_abs = np.abs(np.array([ln._ksa for ln in lanes]))
+        self._lim = np.array([np.inf if ln._lim is None else ln._lim for ln in lanes])
+        q = np.array([ln._q for ln in lanes])
+        self._q_on = q > 0.0
+        self._q = np.where(self._q_on, q, 1.0)
+        self._frictionless = self._tc == 0.0
+        self._stuck = np.array([ln._stuck for ln in lanes])
+        self._sign = np.ones(len(lanes))
+        # the delay line: u[k-m-1] and u[k-m] of each lane's own m, in one window of commands
+        m = np.array([s.delay[0] for s in sampled])
+        width = int(np.max(m)) + 2
+        self._hist = np.zeros((len(lanes), width))
+        self._rows = np.arange(len(lanes))
+        self._col_old, self._col_new = width - m - 2, width - m - 1
+        amp = np.array([s.amp_decay is not None for s in sampled])
+        self._amp = amp
+        self._e1 = np.array([s.amp_decay[0] if s.amp_decay is not None else 0.0 for s in sampled])
+        self._e2 = np.array([s.amp_decay[1] if s.amp_decay is not None else 0.0 for s in sampled])
+        self._switch0 = np.array([s.switch_s == 0.0 for s in sampled])
+        self.y_mot = np.zeros(len(lanes))
+        self.y_mir = np.zeros(len(lanes))
+
+    @property
+    def events(self) -> np.ndarray:
+        return np.array([ln.events for ln in self._lanes])
+
+    def measure(self, y: np.ndarray) -> np.ndarray:
+        """The encoders: each lane's :func:`quantize` (identity where its step is 0)."""
+        return np.where(self._q_on, np.floor(y / self._q + 0.5) * self._q, y)
+
+    def advance(self, u: np.ndarray) -> np.ndarray:
+        """Hold each lane's command over one sample; return them after saturation."""
+        lim = self._lim
+        u = np.where(u > lim, lim, np.where(u < -lim, -lim, u))
+        hist = self._hist
+        hist[:, :-1] = hist[:, 1:]
+        hist[:, -1] = u
+        z, n = self._z, self._n
+        u_old = hist[self._rows, self._col_old]
+        u_new = hist[self._rows, self._col_new]
+        z[:, n] = u_old
+        z[:, n + 1] = u_new
+        stuck = self._stuck & ~self._frictionless
+        slipping = ~stuck & ~self._frictionless
+        if slipping.any():
+            z[slipping, n + 2] = -self._sign[slipping] * self._tc[slipping]
+        v = np.matmul(self._m_slip, z[:, :, None])[:, :, 0]
+        redo = np.zeros(z.shape[0], dtype=bool)
+        if slipping.any():  # omega_0 at the sub-step ends: has the sign held?
+            held = np.all(v[:, n + 2 :] * self._sign[:, None] > 0.0, axis=1)
+            redo |= slipping & ~held
+        if stuck.any():
+            # _stays_stuck, lane by lane in array form
+            i0 = z[:, n - 1]
+            i1 = self._e1 * i0 + (1.0 - self._e1) * u_old
+            i2 = self._e2 * i1 + (1.0 - self._e2) * u_new
+            with_amp = np.maximum(np.maximum(np.abs(i0), np.abs(i1)), np.abs(i2)) * self._ksa_abs <= self._tc
+            without = (self._switch0 | (np.abs(self._ksa_abs * u_old) <= self._tc)) & (
+                np.abs(self._ksa_abs * u_new) <= self._tc
+            )
+            stays = np.where(self._amp, with_amp, without)
+            redo |= stuck & ~stays
+            keep = stuck & stays
+            if keep.any():
+                v[keep, : n + 2] = np.matmul(self._m_stk[keep], z[keep, :, None])[:, :, 0]
+        ok = ~redo
+        z[ok, :n] = v[ok, :n]
+        self.y_mot[ok] = v[ok, n]
+        self.y_mir[ok] = v[ok, n + 1]
+        for i in np.flatnonzero(redo):
+            ln = self._lanes[i]
+            ln._stuck, ln._sign = bool(self._stuck[i]), float(self._sign[i])
+            ln._substeps()
+            self._stuck[i], self._sign[i] = ln._stuck, ln._sign
+            self.y_mot[i], self.y_mir[i] = ln.y_mot, ln.y_mir
+        return u

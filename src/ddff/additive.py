@@ -70,6 +70,7 @@ from .systems import (
     is_control_system,
     rational_from_exact,
     split_dead_time,
+    zpk_sos,
 )
 
 __all__ = [
@@ -820,9 +821,9 @@ def _two_sided(filt: DiscreteTF, y0: np.ndarray, outside: np.ndarray, inside: np
         du = np.real(np.poly(outside))  # coefficients of prod(1 - p z^-1) in z^-1
         num_rev = np.r_[np.zeros(du.size - 1), 1.0]
         den_rev = du[::-1]
-        # causal part: the zeros and the stable poles; zpk2sos realises
+        # causal part: the zeros and the stable poles; zpk_sos realises
         # k prod(1 - z_i z^-1) / prod(1 - p_i z^-1) whatever the degrees
-        sos = signal.zpk2sos(filt.zeros(), inside, filt.num[d] / filt.den[0])
+        sos = zpk_sos(filt.zeros(), inside, filt.num[d] / filt.den[0])
         cached = (num_rev, den_rev, signal.lfilter_zi(num_rev, den_rev), sos)
         object.__setattr__(filt, "_two_sided_cache", cached)
     num_rev, den_rev, zi_unit, sos = cached

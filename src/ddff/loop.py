@@ -35,6 +35,7 @@ a run that overflows.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -47,7 +48,15 @@ from .closedloop import PlantStepper, SampledPlant, closed_loop_ss, is_sampled_p
 from .errors import DDFFInputError, UnstableLoopError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
 
-__all__ = ["LoopRun", "simulate_loop", "closed_loop_ss", "SampledPlant", "PlantStepper", "STABILITY_TOLERANCE"]
+__all__ = [
+    "LoopRun",
+    "simulate_loop",
+    "simulate_loops",
+    "closed_loop_ss",
+    "SampledPlant",
+    "PlantStepper",
+    "STABILITY_TOLERANCE",
+]
 
 Engine = Literal["auto", "lti", "modal", "sample"]
 _SIGNALS = ("r", "r_prime", "u_mff", "u_aff", "u", "y_mot", "y_mot_true", "y_mir", "y_mir_true", "e_mot")
@@ -204,6 +213,32 @@ def _run_lti(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w: np.n
     return iterate_states(a, b, c, w) + d @ w
 
 
+_LOOP_CACHE: dict[tuple, tuple[np.ndarray, ...]] = {}
+_LOOP_CACHE_SIZE = 256
+
+
+def _checked_loop(plant_ss: tuple[np.ndarray, ...], ctrl: DiscreteTF) -> tuple[np.ndarray, ...]:
+    """:func:`closed_loop_ss`, checked stable; cached on the coefficients (read-only arrays).
+
+    A sweep runs each plant five times with one controller: the loop and its eigenvalues
+    (~0.3 ms) are computed once.
+    """
+    key = tuple((m.shape, m.tobytes()) for m in map(np.asarray, plant_ss)) + (
+        ctrl.num.tobytes(),
+        ctrl.den.tobytes(),
+    )
+    hit = _LOOP_CACHE.get(key)
+    if hit is None:
+        hit = closed_loop_ss(plant_ss, ctrl)
+        _check_stable(hit[0])
+        for m in hit:
+            m.flags.writeable = False
+        if len(_LOOP_CACHE) >= _LOOP_CACHE_SIZE:
+            _LOOP_CACHE.pop(next(iter(_LOOP_CACHE)))
+        _LOOP_CACHE[key] = hit
+    return hit
+
+
 def _check_stable(a_cl: np.ndarray) -> None:
     """UnstableLoopError when a closed-loop pole lies outside ``|z| <= 1 + STABILITY_TOLERANCE``."""
     poles = np.linalg.eigvals(a_cl) if a_cl.size else np.zeros(0)
@@ -240,6 +275,32 @@ def _run_sample(plant: SampledPlant, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.n
             st_c[i] = b1[i] * e - a1[i] * uc + st_c[i + 1]
         u_out[k] = advance(uc + ul[k])
     return (np.array(u_out), np.array(y_meas), np.array(y_true), np.array(y_mir), stepper.events)
+
+
+def _run_sample_batch(stepper: Any, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.ndarray, nmot: np.ndarray):
+    """:func:`_run_sample` for L runs at once (arrays (L, n)): the same operations, on arrays of runs."""
+    n_runs, n_s = r.shape
+    nc = ctrl.order
+    b = np.concatenate([ctrl.num, np.zeros(nc + 1 - ctrl.num.size)]).tolist()
+    a = np.concatenate([ctrl.den, np.zeros(nc + 1 - ctrl.den.size)]).tolist()
+    b0, b1, a1 = b[0], b[1:], a[1:]
+    st_c = [np.zeros(n_runs) for _ in range(nc + 1)]  # DF2T delay states (last one stays 0)
+    rng_c = range(nc)
+    advance, measure = stepper.advance, stepper.measure
+    rt, ut, nt = (np.ascontiguousarray(x.T) for x in (r, u_ff, nmot))  # one row per sample
+    y_meas, y_true, y_mir, u_out = (np.empty((n_s, n_runs)) for _ in range(4))
+    for k in range(n_s):
+        yt = stepper.y_mot
+        y_true[k] = yt
+        y_mir[k] = stepper.y_mir
+        y = measure(yt + nt[k])
+        y_meas[k] = y
+        e = rt[k] - y
+        uc = b0 * e + st_c[0]
+        for i in rng_c:
+            st_c[i] = b1[i] * e - a1[i] * uc + st_c[i + 1]
+        u_out[k] = advance(uc + ut[k])
+    return u_out.T, y_meas.T, y_true.T, y_mir.T, stepper.events
 
 
 def _resolve_plant(plant: object, mirror: object) -> tuple[SampledPlant | DiscreteTF, DiscreteTF | None, float]:
@@ -370,6 +431,170 @@ def simulate_loop(
     >>> run.engine, run.y_mot.shape
     ('sample', (200,))
     """
+    return _run_prepared(_prepare(plant, controller, u_mff, r, r_prime, fa, mirror, rng, engine))
+
+
+def simulate_loops(
+    plants: Sequence[SampledPlant | DiscreteTF | DelayedSystem | Any],
+    controller: DiscreteTF | Any,
+    *,
+    u_mff: object,
+    r: object,
+    r_prime: object = None,
+    fa: DiscreteTF | Any | Sequence[DiscreteTF | Any | None] = None,
+    rng: Sequence[np.random.Generator | int | None] | None = None,
+) -> list[LoopRun]:
+    """Many runs of one controller at once: run ``i`` is exactly
+    ``simulate_loop(plants[i], controller, u_mff=u_mff[i], r=r[i], r_prime=r_prime[i],
+    fa=fa[i], rng=rng[i])``, bit for bit.
+
+    Nonlinear SampledPlants that offer a batch stepper (``batch_key`` and
+    ``batch_stepper``, as :class:`ddff.twin.GalvoTwin` does) and runs of one length are
+    simulated together, one sample of all of them per step of the per-sample engine:
+    ~0.3 us per run and sample instead of ~6 us (``benchmarks/sweep_speed.py``). Any
+    other run is simulated alone with the ``"auto"`` engine.
+
+    Parameters
+    ----------
+    plants : sequence of plants
+        One per run (as :func:`simulate_loop`'s ``plant``).
+    controller : DiscreteTF or discrete python-control system
+        ``C(z)``, the same for every run.
+    u_mff, r : array_like, shape (n,) or (L, n)
+        Model-based FF and reference: one row for all runs, or one row per run.
+    r_prime : array_like, shape (n,) or (L, n), optional
+        Delay-free reference (required where ``fa`` is given).
+    fa : DiscreteTF, sequence of (DiscreteTF or None), or None
+        One ``F_a`` for all runs, or one per run.
+    rng : sequence of (Generator, int or None), optional
+        One noise source per run (None: fresh entropy for each).
+
+    Returns
+    -------
+    list of LoopRun
+        In the order of ``plants``.
+
+    Raises
+    ------
+    DDFFInputError
+        As :func:`simulate_loop`, naming the run; or per-run arguments whose number is
+        not ``len(plants)``.
+    UnstableLoopError
+        A run's closed loop is unstable (its index is in the message).
+    """
+    plants = list(plants)
+    n_runs = len(plants)
+    rows = {name: _per_run(name, val, n_runs) for name, val in (("u_mff", u_mff), ("r", r), ("r_prime", r_prime))}
+    if fa is None or isinstance(fa, DiscreteTF) or is_control_system(fa):
+        fas = [fa] * n_runs
+    else:
+        fas = list(fa)
+        if len(fas) != n_runs:
+            raise DDFFInputError(f"fa must be one filter or one per run ({n_runs}), got {len(fas)}")
+    rngs = [None] * n_runs if rng is None else list(rng)
+    if len(rngs) != n_runs:
+        raise DDFFInputError(f"rng must give one generator or seed per run ({n_runs}), got {len(rngs)}")
+    preps = []
+    for i in range(n_runs):
+        try:
+            preps.append(
+                _prepare(
+                    plants[i],
+                    controller,
+                    rows["u_mff"][i],
+                    rows["r"][i],
+                    rows["r_prime"][i],
+                    fas[i],
+                    None,
+                    rngs[i],
+                    "auto",
+                )
+            )
+        except (DDFFInputError, UnstableLoopError) as exc:
+            raise type(exc)(f"run {i}: {exc}") from exc
+    out: list[LoopRun | None] = [None] * n_runs
+    groups: dict[tuple, list[int]] = {}
+    for i, prep in enumerate(preps):
+        key = getattr(prep.plant, "batch_key", None) if prep.engine == "sample" else None
+        if key is None or not hasattr(prep.plant, "batch_stepper"):
+            out[i] = _run_prepared(prep)
+        else:
+            groups.setdefault((type(prep.plant), key, prep.u_mff.size), []).append(i)
+    for idx in groups.values():
+        if len(idx) < _MIN_BATCH:  # a few runs: the scalar engine is faster (~6 us per run and sample)
+            for i in idx:
+                out[i] = _run_prepared(preps[i])
+            continue
+        stepper = preps[idx[0]].plant.batch_stepper([preps[i].plant for i in idx])
+        stack = [np.stack([getattr(preps[i], name) for i in idx]) for name in ("r", "u_ff", "nmot")]
+        u, y_meas, y_true, y_mir, events = _run_sample_batch(stepper, preps[idx[0]].ctrl, *stack)
+        for j, i in enumerate(idx):
+            out[i] = _finish(preps[i], u[j], y_meas[j], y_true[j], y_mir[j], int(events[j]))
+    return out  # type: ignore[return-value]
+
+
+#: Fewest runs simulated as one batch: a batched sample costs ~40 us whatever the number
+#: of runs, a run alone ~6 us a sample.
+_MIN_BATCH = 8
+
+
+def _per_run(name: str, val: object, n_runs: int) -> list[object]:
+    if val is None:
+        return [None] * n_runs
+    if isinstance(val, (list, tuple)) and len(val) == n_runs and all(np.ndim(v) == 1 for v in val):
+        return list(val)  # one signal per run, lengths may differ (checked per run)
+    try:
+        arr = np.asarray(val, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"{name} must be an array of numbers, got {type(val).__name__}") from exc
+    if arr.ndim == 1:
+        return [arr] * n_runs
+    if arr.ndim != 2 or arr.shape[0] != n_runs:
+        raise DDFFInputError(f"{name} must have shape (n,) or ({n_runs}, n), got {arr.shape}")
+    return list(arr)
+
+
+def _run_prepared(prep: _Prepared) -> LoopRun:
+    if prep.engine == "lti":
+        cl = prep.loop_ss if prep.mirror is None else closed_loop_ss(_plant_ss(prep.plant, prep.mirror), prep.ctrl)
+        out = _run_lti(*cl, np.vstack([prep.r, prep.u_ff, prep.nmot]))
+        u, y_true = out[0], out[1]
+        y_mir_true = out[2] if out.shape[0] > 2 else None
+        return _finish(prep, u, y_true + prep.nmot, y_true, y_mir_true, 0)
+    if prep.engine == "modal":
+        # an LTI mirror lies outside the loop (and its double pole at z = 1 would make
+        # the closed loop defective): filter u through it on its exact coefficients
+        out = lsim_rows(*prep.loop_ss, [prep.r, prep.u_ff, prep.nmot], prep.r.size)
+        u, y_true = out[0], out[1]
+        mir = prep.mirror
+        y_mir_true = out[2] if len(out) > 2 else (None if mir is None else mir._filter_unchecked(u))
+        y_meas = y_true + prep.nmot if np.any(prep.nmot) else y_true  # one frozen array serves both
+        return _finish(prep, u, y_meas, y_true, y_mir_true, 0)
+    return _finish(prep, *_run_sample(prep.plant, prep.ctrl, prep.r, prep.u_ff, prep.nmot))
+
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    """One run's checked inputs, noise and engine (what every engine starts from)."""
+
+    plant: Any
+    mirror: DiscreteTF | None
+    ctrl: DiscreteTF
+    dt: float
+    u_mff: np.ndarray
+    r: np.ndarray
+    r_prime: np.ndarray
+    u_aff: np.ndarray
+    u_ff: np.ndarray
+    nmot: np.ndarray
+    nmir: np.ndarray
+    engine: str
+    loop_ss: tuple[np.ndarray, ...]
+
+
+def _prepare(
+    plant: Any, controller: Any, u_mff: object, r: object, r_prime: object, fa: Any, mirror: Any, rng: Any, engine: Any
+) -> _Prepared:
     p, mir, dt = _resolve_plant(plant, mirror)
     c = as_discrete_tf(controller, name="controller")
     check_same_dt(("plant", dt), ("controller", c.dt))
@@ -389,50 +614,44 @@ def simulate_loop(
         )
     rng_gen = _generator(rng)
     # the loop without an LTI mirror (which lies outside it): stability, "modal" and "sample"
-    loop_ss = closed_loop_ss(_plant_ss(p, None), c)
-    _check_stable(loop_ss[0])
+    loop_ss = _checked_loop(_plant_ss(p, None), c)
     u_aff = np.zeros(um.size) if fa_tf is None else fa_tf.filter(rp, name="r_prime")
-    u_ff = um + u_aff
     n_s = um.size
     if sampled is not None:
         nmot, nmir = _noise(sampled, n_s, rng_gen)
     else:
         nmot, nmir = np.zeros(n_s), np.zeros(n_s)
-    events = 0
-    if engine == "lti":
-        cl = loop_ss if mir is None else closed_loop_ss(_plant_ss(p, mir), c)
-        out = _run_lti(*cl, np.vstack([rr, u_ff, nmot]))
-        u, y_true = out[0], out[1]
-        y_mir_true = out[2] if out.shape[0] > 2 else None
-        y_meas = y_true + nmot
-    elif engine == "modal":
-        # an LTI mirror lies outside the loop (and its double pole at z = 1 would make
-        # the closed loop defective): filter u through it on its exact coefficients
-        out = lsim_rows(*loop_ss, [rr, u_ff, nmot], n_s)
-        u, y_true = out[0], out[1]
-        y_mir_true = out[2] if len(out) > 2 else (None if mir is None else mir._filter_unchecked(u))
-        y_meas = y_true + nmot if np.any(nmot) else y_true  # one frozen array serves both
-    else:
-        assert sampled is not None
-        u, y_meas, y_true, y_mir_true, events = _run_sample(sampled, c, rr, u_ff, nmot)
+    return _Prepared(p, mir, c, dt, um, rr, rp, u_aff, um + u_aff, nmot, nmir, engine, loop_ss)
+
+
+def _finish(
+    prep: _Prepared,
+    u: np.ndarray,
+    y_meas: np.ndarray,
+    y_true: np.ndarray,
+    y_mir_true: np.ndarray | None,
+    events: int,
+) -> LoopRun:
+    nmir = prep.nmir
     y_mir = None if y_mir_true is None else (y_mir_true + nmir if np.any(nmir) else y_mir_true)
-    time_s, e_mot = np.arange(n_s) * dt, rr - y_meas
-    for arr in (time_s, e_mot, u_aff, u, y_meas, y_true, y_mir, y_mir_true):  # handed to LoopRun uncopied
+    n_s = prep.u_mff.size
+    time_s, e_mot = np.arange(n_s) * prep.dt, prep.r - y_meas
+    for arr in (time_s, e_mot, prep.u_aff, u, y_meas, y_true, y_mir, y_mir_true):  # handed to LoopRun uncopied
         if arr is not None and arr.flags.owndata:
             arr.flags.writeable = False
     return LoopRun(
-        dt=dt,
+        dt=prep.dt,
         time_s=time_s,
-        r=rr,
-        r_prime=rp,
-        u_mff=um,
-        u_aff=u_aff,
+        r=prep.r,
+        r_prime=prep.r_prime,
+        u_mff=prep.u_mff,
+        u_aff=prep.u_aff,
         u=u,
         y_mot=y_meas,
         y_mot_true=y_true,
         y_mir=y_mir,
         y_mir_true=y_mir_true,
         e_mot=e_mot,
-        engine=engine,
+        engine=prep.engine,
         friction_events=int(events),
     )

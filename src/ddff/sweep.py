@@ -36,7 +36,7 @@ import numpy as np
 from ._io import write_atomic
 from .errors import DataWarning, DDFFInputError, DDFFWarning, PredictionAccuracyWarning, UnstableLoopError
 
-__all__ = ["sweep", "SweepResult", "run_draw", "summarize", "DESIGNS", "RUNS"]
+__all__ = ["sweep", "SweepResult", "run_draw", "run_block", "summarize", "DESIGNS", "RUNS"]
 
 #: The designs compared, ddff's default first.
 DESIGNS = ("safe", "paper")
@@ -45,6 +45,8 @@ RUNS = ("ff_only", "one_run", "two_runs")
 #: Samples simulated after M_ed (the command limit and the prediction's end effect).
 TAIL_SAMPLES = 60
 _QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
+#: Most draws in one unit of work (:func:`run_block`): their runs are simulated together.
+BLOCK_DRAWS = 25
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,30 +169,6 @@ def _design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: An
     )
 
 
-def _chain(
-    name: str, s: dict[str, Any], cond: Any, ff: Any, run0: Any, sim: Callable[..., Any], validation: tuple
-) -> dict:
-    """Design 1 from the learning run, its run; design 2 (``rho0`` = design 1) from that, its run."""
-    cfg = s["cfg"]
-    u_limit, twin = validation
-    out: dict[str, Any] = {"one_run": None, "two_runs": None, "prediction_miss_rad": None, "errors": []}
-    try:
-        d1 = _design(name, s, ff, cond, run0, None, None)
-        run1 = sim(twin, 1, d1.tf())
-        out["one_run"] = _metrics(cond, run1, cfg.band, u_limit)
-        out["order_1"] = d1.basis.order
-        miss1 = _miss(d1, run1, cond.window)
-        out["prediction_miss_rad"] = miss1
-        d2 = _design(name, s, ff, cond, run1, d1.rho, miss1)
-        run2 = sim(twin, 2, d2.tf())
-        out["two_runs"] = _metrics(cond, run2, cfg.band, u_limit)
-        out["step_2"] = float(getattr(d2, "step", 1.0))
-        out["prediction_miss_2_rad"] = _miss(d2, run2, cond.window)
-    except (DDFFInputError, UnstableLoopError) as exc:  # rank deficiency, an operator that cannot be inverted
-        out["errors"].append(f"{type(exc).__name__}: {exc}")
-    return out
-
-
 def validation_twin(cfg: Any, params: Any, design: str, twin: Any = None) -> tuple[float | None, Any]:
     """``(u_limit, twin)`` of a design's validation runs: the safe design's saturate at the amplifier's limit.
 
@@ -207,7 +185,7 @@ def validation_twin(cfg: Any, params: Any, design: str, twin: Any = None) -> tup
 
 
 def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any]]:
-    """Every condition of one draw: one record each (the unit of work of a sweep).
+    """Every condition of one draw: one record each (:func:`run_block` of one draw).
 
     Parameters
     ----------
@@ -218,35 +196,154 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
     -------
     list of dict
     """
+    doc_json, source, seed, i, noise = job
+    return run_block((doc_json, source, seed, (int(i),), noise))
+
+
+def run_block(job: tuple[str, str, int, Sequence[int], float | None]) -> list[dict[str, Any]]:
+    """Every condition of a block of draws: one record per draw and condition (the unit of work).
+
+    The draws of a block are simulated together (:func:`ddff.loop.simulate_loops`: each
+    run exactly as alone, so a draw's record does not depend on the block it is in) and
+    designed one by one, stage by stage: learning runs, first designs, their runs,
+    second designs, their runs.
+
+    Parameters
+    ----------
+    job : (config document as JSON, source, seed, draw indices, noise RMS or None)
+        ``noise`` None keeps the twin's own noise.
+
+    Returns
+    -------
+    list of dict
+        Sorted by draw, then condition.
+    """
     from .closedloop import closed_loop_poles
     from .loop import STABILITY_TOLERANCE
     from .twin import GalvoTwin
 
-    doc_json, source, seed, i, noise = job
+    doc_json, source, seed, draws, noise = job
     s = _setup(doc_json, source)
     cfg = s["cfg"]
-    params = drawn_params(s, seed, i, noise)
-    described = s["spread"].describe(params, s["base"])
-    twin = GalvoTwin(params, dt=cfg.dt)
-    radius = float(np.max(np.abs(closed_loop_poles(twin, s["controller"]))))
-    stable = radius <= 1.0 + STABILITY_TOLERANCE
-    records = []
-    validation = {d: validation_twin(cfg, params, d, twin) for d in DESIGNS} if stable else {}
-    for c_idx, (name, (cond, ff)) in enumerate(s["conds"].items()):
-        rec: dict[str, Any] = {"draw": int(i), "condition": name, "stable": bool(stable), "params": described}
-        rec["max_pole_radius"] = radius
+    base: dict[int, dict[str, Any]] = {}
+    twins, validation = {}, {}
+    for i in (int(v) for v in draws):
+        params = drawn_params(s, seed, i, noise)
+        twin = GalvoTwin(params, dt=cfg.dt)
+        radius = float(np.max(np.abs(closed_loop_poles(twin, s["controller"]))))
+        stable = radius <= 1.0 + STABILITY_TOLERANCE
+        base[i] = {"stable": bool(stable), "params": s["spread"].describe(params, s["base"]), "max_pole_radius": radius}
         if stable:
-            sim = simulator(s, ff, seed, i, c_idx)
-            t0 = time.perf_counter()
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                run0 = sim(twin, 0)
-                rec["ff_only"] = _metrics(cond, run0, cfg.band, None)
-                rec["designs"] = {d: _chain(d, s, cond, ff, run0, sim, validation[d]) for d in DESIGNS}
-            rec["warnings"] = _count(caught)
-            rec["time_s"] = time.perf_counter() - t0
-        records.append(rec)
-    return records
+            twins[i] = twin
+            validation[i] = {d: validation_twin(cfg, params, d, twin) for d in DESIGNS}
+    by_cond = []
+    for c_idx, (name, (cond, ff)) in enumerate(s["conds"].items()):
+        recs = {
+            i: {"draw": i, "condition": name, "stable": b["stable"], "params": b["params"]} for i, b in base.items()
+        }
+        for i, b in base.items():
+            recs[i]["max_pole_radius"] = b["max_pole_radius"]
+        if twins:
+            _run_condition(s, cond, ff, seed, c_idx, twins, validation, recs)
+        by_cond.append(recs)
+    return [recs[i] for i in sorted(base) for recs in by_cond]
+
+
+def _run_condition(
+    s: dict[str, Any],
+    cond: Any,
+    ff: Any,
+    seed: int,
+    c_idx: int,
+    twins: dict[int, Any],
+    validation: dict[int, dict[str, tuple]],
+    recs: dict[int, dict[str, Any]],
+) -> None:
+    """One condition of a block's stable draws, stage by stage; fills ``recs``."""
+    cfg = s["cfg"]
+    t0 = time.perf_counter()
+    stable = sorted(twins)
+    caught: dict[int, list[warnings.WarningMessage]] = {i: [] for i in stable}
+    runs0 = _simulate(s, ff, seed, c_idx, 0, [(i, twins[i], None) for i in stable], caught)
+    chains: dict[tuple[int, str], dict[str, Any]] = {}
+    for i in stable:
+        recs[i]["ff_only"] = _metrics(cond, runs0[i], cfg.band, None)
+        for d in DESIGNS:
+            chains[(i, d)] = {"one_run": None, "two_runs": None, "prediction_miss_rad": None, "errors": []}
+    # stage 1: the first designs (rho0 = 0) and their runs
+    first = {}
+    for (i, d), out in chains.items():
+        first[(i, d)] = _guarded(out, caught[i], _design, d, s, ff, cond, runs0[i], None, None)
+    lanes = [(i, d) for (i, d), d1 in first.items() if d1 is not None]
+    jobs = [((i, d), validation[i][d][1], first[(i, d)].tf()) for i, d in lanes]
+    runs1 = _simulate(s, ff, seed, c_idx, 1, jobs, caught)
+    second = {}
+    for i, d in lanes:
+        out, d1, run1 = chains[(i, d)], first[(i, d)], runs1.get((i, d))
+        if run1 is None:
+            continue
+        out["one_run"] = _metrics(cond, run1, cfg.band, validation[i][d][0])
+        out["order_1"] = d1.basis.order
+        miss1 = _miss(d1, run1, cond.window)
+        out["prediction_miss_rad"] = miss1
+        second[(i, d)] = _guarded(out, caught[i], _design, d, s, ff, cond, run1, d1.rho, miss1)
+    # stage 2: the second designs (rho0 = the first) and their runs
+    lanes = [key for key, d2 in second.items() if d2 is not None]
+    jobs = [(key, validation[key[0]][key[1]][1], second[key].tf()) for key in lanes]
+    runs2 = _simulate(s, ff, seed, c_idx, 2, jobs, caught)
+    for i, d in lanes:
+        out, d2, run2 = chains[(i, d)], second[(i, d)], runs2.get((i, d))
+        if run2 is None:
+            continue
+        out["two_runs"] = _metrics(cond, run2, cfg.band, validation[i][d][0])
+        out["step_2"] = float(getattr(d2, "step", 1.0))
+        out["prediction_miss_2_rad"] = _miss(d2, run2, cond.window)
+    share = (time.perf_counter() - t0) / len(stable)  # the block's time, shared by its draws
+    for i in stable:
+        recs[i]["designs"] = {d: chains[(i, d)] for d in DESIGNS}
+        recs[i]["warnings"] = _count(caught[i])
+        recs[i]["time_s"] = share
+
+
+def _guarded(out: dict[str, Any], caught: list, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` with its warnings recorded; a design that cannot be made ends the chain (None)."""
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        try:
+            return fn(*args)
+        except (DDFFInputError, UnstableLoopError) as exc:  # rank deficiency, an operator that cannot be inverted
+            out["errors"].append(f"{type(exc).__name__}: {exc}")
+            return None
+        finally:
+            caught.extend(got)
+
+
+def _simulate(
+    s: dict[str, Any], ff: Any, seed: int, c_idx: int, k: int, lanes: list[tuple[Any, Any, Any]], caught: dict
+) -> dict[Any, Any]:
+    """Run ``k`` of every lane ``(key, twin, F_a)`` at once; keys are draws or (draw, design).
+
+    The noise of a lane comes from ``(seed, draw, c_idx, k)`` only (:func:`simulator`).
+    """
+    from .loop import simulate_loops
+
+    if not lanes:
+        return {}
+    draw_of = [key if isinstance(key, int) else key[0] for key, _, _ in lanes]
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        runs = simulate_loops(
+            [tw for _, tw, _ in lanes],
+            s["controller"],
+            u_mff=ff.u_mff,
+            r=ff.r,
+            r_prime=ff.r_prime,
+            fa=[fa for _, _, fa in lanes],
+            rng=[np.random.default_rng([seed, i, c_idx, k]) for i in draw_of],
+        )
+    for i in set(draw_of):  # a simulation's warning (none is known) is charged to every draw it ran
+        caught[i].extend(got)
+    return {key: run for (key, _, _), run in zip(lanes, runs, strict=True)}
 
 
 def _count(caught: Sequence[warnings.WarningMessage]) -> dict[str, int]:
@@ -472,17 +569,20 @@ def sweep(
             write_atomic(files["draws"], "".join(json.dumps(r) + "\n" for r in done))
         fh = files["draws"].open("a", encoding="utf-8")
     have = {r["draw"] for r in done}
-    todo = [(doc_json, cfg.source, int(seed), i, noise_rad) for i in range(int(draws)) if i not in have]
+    left = [i for i in range(int(draws)) if i not in have]
+    # blocks of draws simulated together; at least ~4 blocks per worker for the balance
+    size = max(1, min(BLOCK_DRAWS, math.ceil(len(left) / (4 * int(workers)))))
+    todo = [(doc_json, cfg.source, int(seed), tuple(left[k : k + size]), noise_rad) for k in range(0, len(left), size)]
     records = [r for r in done if r["draw"] < draws]
     t0 = time.perf_counter()
     n_done = len({r["draw"] for r in records})
     report = progress if callable(progress) else None
     n_new = 0
     try:
-        for _job, recs in map_unordered(run_draw, todo, workers=int(workers), scheduler=scheduler):
+        for job, recs in map_unordered(run_block, todo, workers=int(workers), scheduler=scheduler):
             records.extend(recs)
-            n_done += 1
-            n_new += 1
+            n_done += len(job[3])
+            n_new += len(job[3])
             if fh is not None:
                 fh.write("".join(json.dumps(_json_safe(r)) + "\n" for r in recs))
                 fh.flush()

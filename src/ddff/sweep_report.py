@@ -26,23 +26,26 @@ _LABELS = {"ff_only": "model FF alone", "one_run": "one learning run", "two_runs
 
 
 def _png(fig: Any) -> str:
-    import matplotlib.pyplot as plt
-
     buf = io.BytesIO()
-    fig.tight_layout()
     fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
-def _plt() -> Any:
-    import matplotlib
+#: The report's figures' style (a context, not a change of the user's matplotlib settings).
+_STYLE = {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3}
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
 
-    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3})
-    return plt
+def _figure(ncols: int, figsize: tuple[float, float], **adjust: float) -> tuple[Any, Any]:
+    """A figure without pyplot (no backend, no global state) and its row of axes.
+
+    Its margins are fixed (``adjust``): ``tight_layout`` cost ~0.5 s of a 1,000-draw sweep.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    ax = fig.subplots(1, ncols, squeeze=False)[0]
+    fig.subplots_adjust(**adjust)
+    return fig, ax
 
 
 def _pct(x: float | None) -> str:
@@ -67,8 +70,16 @@ def _values(records: list[dict[str, Any]], design: str, stage: str, key: str) ->
 
 
 def _histograms(records: list[dict[str, Any]], band: float, target: dict[str, float]) -> str:
-    plt = _plt()
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    import matplotlib
+
+    with matplotlib.rc_context(_STYLE):
+        fig, ax = _figure(2, (10, 3.6), left=0.07, right=0.98, bottom=0.15, top=0.88, wspace=0.2)
+        _fill_histograms(ax, records, target)
+        fig.suptitle(f"Before (model FF alone) and after one learning run; band ±{band * 1e6:.3g} µrad")
+        return f"<img alt='histograms' src='{_png(fig)}'>"
+
+
+def _fill_histograms(ax: Any, records: list[dict[str, Any]], target: dict[str, float]) -> None:
     for design, stage, color in (
         ("safe", "ff_only", "grey"),
         ("paper", "one_run", "tab:orange"),
@@ -94,8 +105,6 @@ def _histograms(records: list[dict[str, Any]], band: float, target: dict[str, fl
     ax[0].legend(fontsize=7)
     ax[1].axvline(0.0, color="red", ls=":")
     ax[1].set_xlabel("settling − target, motor [ms] (clipped to −0.5..1; 1: not settled)")
-    fig.suptitle(f"Before (model FF alone) and after one learning run; band ±{band * 1e6:.3g} µrad")
-    return f"<img alt='histograms' src='{_png(fig)}'>"
 
 
 def _worst(records: list[dict[str, Any]], k: int = 6) -> list[dict[str, Any]]:
@@ -114,16 +123,27 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
     if not worst:
         return ""
     from .config import config_to_dict
-    from .sweep import _design, _setup, drawn_params, simulator, validation_twin
-    from .twin import GalvoTwin
+    from .sweep import _setup
 
     doc_json = json.dumps(config_to_dict(cfg), sort_keys=True)
     s = _setup(doc_json, cfg.source)
-    plt = _plt()
+    import matplotlib
+
     n = min(len(worst), 3)
-    fig, ax = plt.subplots(1, n, figsize=(4 * n, 3.2), squeeze=False)
+    with matplotlib.rc_context(_STYLE):
+        fig, ax = _figure(n, (4 * n, 3.2), left=0.08, right=0.98, bottom=0.15, top=0.9, wspace=0.25)
+        _fill_worst(ax, worst[:n], s, cfg, seed, noise)
+        return f"<img alt='worst draws' src='{_png(fig)}'>"
+
+
+def _fill_worst(
+    ax: Any, worst: list[dict[str, Any]], s: dict[str, Any], cfg: Any, seed: int, noise: float | None
+) -> None:
+    from .sweep import _design, drawn_params, simulator, validation_twin
+    from .twin import GalvoTwin
+
     names = list(s["conds"])
-    for j, rec in enumerate(worst[:n]):
+    for j, rec in enumerate(worst):
         cond, ff = s["conds"][rec["condition"]]
         params = drawn_params(s, seed, rec["draw"], noise)
         twin = GalvoTwin(params, dt=cfg.dt)
@@ -134,7 +154,7 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
             d1 = _design("safe", s, ff, cond, run0, None, None)
             run1 = sim(validation_twin(cfg, params, "safe")[1], 1, d1.tf())
         t = np.arange(run0.y_mot.size) * cfg.dt * 1e3
-        a = ax[0, j]
+        a = ax[j]
         a.plot(t, (cond.stroke_rad - run0.y_mot) * 1e6, color="grey", lw=0.8, label="model FF alone")
         a.plot(t, (cond.stroke_rad - run1.y_mot) * 1e6, color="tab:blue", label="motor, safe design")
         a.plot(t, (cond.stroke_rad - run1.y_mir) * 1e6, color="tab:purple", ls="--", label="mirror")
@@ -147,7 +167,6 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
         if j == 0:
             a.set_ylabel("Y_r − y [µrad]")
             a.legend(fontsize=6)
-    return f"<img alt='worst draws' src='{_png(fig)}'>"
 
 
 def _attribution(records: list[dict[str, Any]]) -> str:

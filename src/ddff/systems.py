@@ -40,6 +40,7 @@ __all__ = [
     "tustin_constant",
     "is_control_system",
     "rational_from_exact",
+    "zpk_sos",
 ]
 
 _DT_RTOL = 1e-9
@@ -231,11 +232,11 @@ class DiscreteTF:
 
     def _sos(self) -> np.ndarray:
         cached = self.__dict__.get("_sos_cache")
-        if cached is None:  # built on first use: zpk2sos costs ~2 ms at order 20
+        if cached is None:  # built on first use
             gain = self.__dict__.get("_gain_cache")
             if gain is None:
                 gain = self.num[self.delay_samples] / self.den[0]
-            cached = signal.zpk2sos(self.zeros(), self.poles(), gain)
+            cached = zpk_sos(self.zeros(), self.poles(), gain)
             object.__setattr__(self, "_sos_cache", cached)
         return cached
 
@@ -382,6 +383,84 @@ def rational_from_exact(
     object.__setattr__(out, "_zeros_cache", zeros)
     object.__setattr__(out, "_gain_cache", gain)
     return out
+
+
+def zpk_sos(zeros: np.ndarray, poles: np.ndarray, gain: float) -> np.ndarray:
+    """Second-order sections of ``k prod(1 - z_i z^-1) / prod(1 - p_i z^-1)``, nearest pairing.
+
+    The pairing of :func:`scipy.signal.zpk2sos` (``pairing="nearest"``): the pole closest
+    to the unit circle, with its conjugate or the next such real pole, takes the zero
+    nearest to it (with its conjugate, or the next nearest real zero); the sections are
+    ordered so that those poles come last, and the gain goes into the first. Written
+    here because scipy's takes ~2 ms for the order-20 filters of a design with a new
+    ``rho0`` (this one ~0.1 ms); ``tests/test_systems.py`` holds its filtering equal to
+    scipy's.
+
+    Parameters
+    ----------
+    zeros, poles : array_like of complex
+        Real values and exact conjugate pairs (as :func:`ddff._exact.roots_z` and
+        ``numpy.roots`` of real coefficients give them); fewer zeros than poles or the
+        reverse are padded with roots at ``z = 0``.
+    gain : float
+        ``k``.
+
+    Returns
+    -------
+    ndarray, shape (n_sections, 6)
+        Rows ``[b0, b1, b2, 1, a1, a2]``, as :func:`scipy.signal.sosfilt` takes them.
+    """
+    z_real, z_pair = _split_roots(np.asarray(zeros, dtype=complex))
+    p_real, p_pair = _split_roots(np.asarray(poles, dtype=complex))
+    n_z, n_p = len(z_real) + 2 * len(z_pair), len(p_real) + 2 * len(p_pair)
+    n = max(n_z, n_p)
+    n += n % 2
+    z_real += [0.0] * (n - n_z)
+    p_real += [0.0] * (n - n_p)
+    if n == 0:
+        return np.array([[float(gain), 0.0, 0.0, 1.0, 0.0, 0.0]])
+    sections = []
+    while p_real or p_pair:
+        worst_r = min(range(len(p_real)), key=lambda i: abs(1.0 - abs(p_real[i])), default=None)
+        worst_c = min(range(len(p_pair)), key=lambda i: abs(1.0 - abs(p_pair[i])), default=None)
+        use_pair = worst_c is not None and (
+            worst_r is None or abs(1.0 - abs(p_pair[worst_c])) < abs(1.0 - abs(p_real[worst_r]))
+        )
+        if use_pair:
+            target: complex = p_pair.pop(worst_c)
+            den = _pair_section(target)
+        else:
+            p1 = p_real.pop(worst_r)
+            i2 = min(range(len(p_real)), key=lambda i: abs(1.0 - abs(p_real[i])))
+            p2 = p_real.pop(i2)
+            target, den = p1, [1.0, -(p1 + p2), p1 * p2]
+        near_r = min(range(len(z_real)), key=lambda i: abs(z_real[i] - target), default=None)
+        near_c = min(range(len(z_pair)), key=lambda i: abs(z_pair[i] - target), default=None)
+        if near_c is not None and (near_r is None or abs(z_pair[near_c] - target) < abs(z_real[near_r] - target)):
+            num = _pair_section(z_pair.pop(near_c))
+        else:
+            z1 = z_real.pop(near_r)
+            z2 = z_real.pop(min(range(len(z_real)), key=lambda i: abs(z_real[i] - target)))
+            num = [1.0, -(z1 + z2), z1 * z2]
+        sections.append(num + den)
+    sos = np.array(sections[::-1], dtype=float)
+    sos[0, :3] *= gain
+    return sos
+
+
+def _split_roots(r: np.ndarray) -> tuple[list[float], list[complex]]:
+    """Real roots and the upper halves of the conjugate pairs (lists, to be consumed)."""
+    tol = 100.0 * np.finfo(float).eps * np.abs(r)
+    real = np.abs(r.imag) <= tol
+    upper = r[~real & (r.imag > 0)]
+    if np.count_nonzero(~real) != 2 * upper.size:
+        raise DDFFInputError("roots must be real or come in conjugate pairs")
+    return [float(v) for v in r[real].real], [complex(v) for v in upper]
+
+
+def _pair_section(c: complex) -> list[float]:
+    """``[1, -2 Re c, |c|^2]``: the polynomial of ``c`` and its conjugate."""
+    return [1.0, -2.0 * c.real, c.real * c.real + c.imag * c.imag]
 
 
 def _factor_roots(c: np.ndarray) -> np.ndarray:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import inspect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
@@ -38,7 +39,15 @@ from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
-from ._twin_step import SampledTwin, TwinStepper, delay_line_ss, quantize, sample_twin, two_output_control
+from ._twin_step import (
+    SampledTwin,
+    TwinBatchStepper,
+    TwinStepper,
+    delay_line_ss,
+    quantize,
+    sample_twin,
+    two_output_control,
+)
 from .errors import DDFFInputError
 from .paper import SAMPLE_TIME_S, TABLE2_MODES, TABLE2_PLANT
 from .plant import ModalPlant, Mode
@@ -658,6 +667,27 @@ class GalvoTwin:
         TwinStepper
         """
         return TwinStepper(self.sampled)
+
+    @property
+    def batch_key(self) -> tuple[str, int]:
+        """Twins with equal keys can share a :meth:`batch_stepper` (same number of states)."""
+        return ("galvo", self.sampled.n_states)
+
+    @staticmethod
+    def batch_stepper(twins: Sequence[GalvoTwin]) -> TwinBatchStepper:
+        """One integrator of several twins at rest, each advanced exactly as by :meth:`stepper`.
+
+        Parameters
+        ----------
+        twins : sequence of GalvoTwin
+            Equal :attr:`batch_key`; any parameters otherwise.
+
+        Returns
+        -------
+        TwinBatchStepper
+            Used by :func:`ddff.loop.simulate_loops`.
+        """
+        return TwinBatchStepper([t.sampled for t in twins])
 
     # ------------------------------------------------------------------ deprecated
     def linear_motor(self) -> DiscreteTF:
