@@ -618,11 +618,13 @@ class TwinStepper:
                     d = self._ksa * xs[:, -1]
                 else:
                     d = self._ksa * np.where(mm.after_end_uses_old[j:], z[n], z[n + 1])
-                over = np.flatnonzero(np.abs(d) > tc)
-                i = int(over[0]) if over.size else ns - j - 1
+                over = np.abs(d) > tc
+                first = int(over.argmax())  # the first sub-step end beyond T_c (argmax: 1 call, not 4)
+                broke = bool(over[first])
+                i = first if broke else ns - j - 1
                 z[:n] = xs[i]
                 z[1] = 0.0
-                if over.size:
+                if broke:
                     events += 1
                     self._stuck, self._sign = False, (1.0 if d[i] > 0.0 else -1.0)
                 j += i + 1
@@ -630,11 +632,11 @@ class TwinStepper:
             s = self._sign
             z[n + 2] = -s * tc
             xs = mm.substeps_slip[j].dot(z).reshape(-1, n)
-            bad = np.flatnonzero(xs[:, 1] * s <= 0.0)
-            if bad.size == 0:
+            bad = xs[:, 1] * s <= 0.0
+            i = int(bad.argmax())
+            if not bad[i]:
                 z[:n] = xs[-1]
                 break
-            i = int(bad[0])
             events += 1
             x0 = xs[i - 1] if i > 0 else z[:n].copy()
             z[:n] = self._crossing(x0, xs[i], j + i)

@@ -17,6 +17,7 @@ Conversion to and from python-control happens only here (:func:`as_discrete_tf`,
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 from collections.abc import Sequence
@@ -464,11 +465,20 @@ def _pair_section(c: complex) -> list[float]:
 
 
 def _factor_roots(c: np.ndarray) -> np.ndarray:
+    return _factor_roots_cached(np.ascontiguousarray(c, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=256)
+def _factor_roots_cached(key: bytes) -> np.ndarray:
+    """numpy.roots of one factor (cached: a sweep meets the same controller and model factors again)."""
+    c = np.frombuffer(key, dtype=float)
     nz = np.flatnonzero(c)
     if nz.size == 0:
         return np.zeros(0, complex)
     c = c[nz[0] : nz[-1] + 1]
-    return np.roots(c).astype(complex) if c.size > 1 else np.zeros(0, complex)
+    out = np.roots(c).astype(complex) if c.size > 1 else np.zeros(0, complex)
+    out.flags.writeable = False
+    return out
 
 
 def _poly_add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
