@@ -46,7 +46,7 @@ RUNS = ("ff_only", "one_run", "two_runs")
 TAIL_SAMPLES = 60
 _QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
 #: Most draws in one unit of work (:func:`run_block`): their runs are simulated together.
-BLOCK_DRAWS = 25
+BLOCK_DRAWS = 50
 
 
 @dataclass(frozen=True, eq=False)

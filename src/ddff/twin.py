@@ -28,6 +28,7 @@ identified model's) parameter by parameter.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 from collections.abc import Sequence
@@ -482,6 +483,11 @@ def _output_row(output: object) -> int:
     return row
 
 
+@functools.lru_cache(maxsize=64)
+def _sample_cached(core: TwinParams, dt: float) -> SampledTwin:
+    return sample_twin(core, dt)
+
+
 @_init_signature
 @dataclass(frozen=True, eq=False)
 class GalvoTwin:
@@ -538,7 +544,13 @@ class GalvoTwin:
             raise DDFFInputError(f"params must be a TwinParams, got {type(self.params).__name__}")
         dt = positive_float("dt", self.dt)
         object.__setattr__(self, "dt", dt)
-        object.__setattr__(self, "_sampled", sample_twin(self.params, dt))
+        # the saturation and the noise are not in the matrices: twins that differ only in
+        # those share them (a sweep's validation twin is its draw's twin with u_limit_v)
+        core = replace(self.params, u_limit_v=None, encoder_noise_rms_rad=0.0, mirror_noise_rms_rad=0.0)
+        sampled = _sample_cached(core, dt)
+        if self.params.u_limit_v is not None:
+            sampled = replace(sampled, u_limit_v=self.params.u_limit_v)
+        object.__setattr__(self, "_sampled", sampled)
 
     # ------------------------------------------------------------------ structure
     @property
