@@ -12,8 +12,12 @@ motor and mirror inside the band from the target time to the window end.
 Records go to ``DIR/draws.jsonl`` as they come (one JSON object per draw and condition;
 an interrupted study is resumed by the same command: finished draws are kept, none is
 computed twice), the study's figures to ``DIR/summary.json`` and ``DIR/report.html``.
-Draws run in local processes (``workers``) or on a Dask cluster (``scheduler``):
-:func:`ddff._executors.map_unordered`.
+Draws run in blocks (:func:`run_block`, up to :data:`BLOCK_DRAWS`): the runs of a block
+are simulated together (:func:`ddff.loop.simulate_loops`, each run exactly as alone) and
+designed one by one; blocks run in local processes (``workers``) or on a Dask cluster
+(``scheduler``): :func:`ddff._executors.map_unordered`. On this 2-core machine the
+template's 1,000-draw study takes ~26 s with two workers, 0.2x the time of a draw-by-draw
+engine (``benchmarks/sweep_speed.py``).
 """
 
 from __future__ import annotations
@@ -570,8 +574,9 @@ def sweep(
         fh = files["draws"].open("a", encoding="utf-8")
     have = {r["draw"] for r in done}
     left = [i for i in range(int(draws)) if i not in have]
-    # blocks of draws simulated together; at least ~4 blocks per worker for the balance
-    size = max(1, min(BLOCK_DRAWS, math.ceil(len(left) / (4 * int(workers)))))
+    # blocks of draws simulated together; at least ~4 blocks per local worker for the
+    # balance, at least ~64 tasks for a cluster (whose size the client does not know)
+    size = max(1, min(BLOCK_DRAWS, math.ceil(len(left) / (4 * int(workers) if scheduler is None else 64))))
     todo = [(doc_json, cfg.source, int(seed), tuple(left[k : k + size]), noise_rad) for k in range(0, len(left), size)]
     records = [r for r in done if r["draw"] < draws]
     t0 = time.perf_counter()
