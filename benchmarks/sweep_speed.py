@@ -104,6 +104,35 @@ def _current(config: Path, n: int) -> dict:
     return {"seconds": dt, "records": [sw._json_safe(r) for r in recs]}
 
 
+def _new_rho0(config: Path) -> None:
+    """[3] A design with a new rho0, its prediction filter built each time (warm process)."""
+    import warnings
+
+    import numpy as np
+
+    from ddff import sweep as sw
+    from ddff.twin import GalvoTwin
+
+    s = sw._setup(json.dumps(__import__("tomllib").loads(config.read_text(encoding="utf-8"))), "axis.toml")
+    twin = GalvoTwin(sw.drawn_params(s, 1, 4, None), dt=s["cfg"].dt)
+    cond, ff = s["conds"]["C2"]
+    sim = sw.simulator(s, ff, 1, 4, 1)
+    run0 = sim(twin, 0)
+    print("[3] one design with a new rho0 (draw 4, C2; a new prediction filter each time), 30 repeats")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name in sw.DESIGNS:
+            d1 = sw._design(name, s, ff, cond, run0, None, None)
+            run1 = sim(twin, 1, d1.tf())
+            times = []
+            for k in range(30):
+                rho0 = d1.rho * (1.0 + 1e-6 * (k + 1))  # never seen: not in the filter cache
+                t0 = time.perf_counter()
+                sw._design(name, s, ff, cond, run1, rho0, 1e-7)
+                times.append(time.perf_counter() - t0)
+            print(f"    {name}: median {1e3 * np.median(times):.2f} ms, max {1e3 * max(times):.2f} ms (target <= 5 ms)")
+
+
 def _full(config: Path, tmp: Path, baseline_src: Path | None) -> None:
     from ddff.sweep import sweep
 
@@ -155,6 +184,7 @@ def main() -> None:
             )
             same = _strip(cur["records"]) == _strip(base["records"])
             print(f"    ratio current / baseline: {cur['seconds'] / base['seconds']:.3f}; records identical: {same}")
+        _new_rho0(config)
         if args.full:
             _full(config, tmp, tmp / "baseline" / "src" if (base is not None and args.full_baseline) else None)
 
