@@ -22,6 +22,7 @@ Conditions and metrics, Sect. II-B, Tables I, III, IV
     peak_error_after, SETTLING_BAND_RAD
 Data-driven additive FF, Sect. III
     design_additive_ff, AdditiveFFDesign, design_additive_ff_batch, BatchDesign,
+    design_joint, LearningRun, JointDesign, StrokeSchedule (one F_a for many moves),
     fir_basis, difference_basis, custom_basis, Basis,
     FeedforwardStructure, check_structure (any 2-DoF structure)
 Digital twin and the loop of Fig. 3
@@ -46,7 +47,15 @@ Vocabulary: ``docs/glossary.md``.
 
 from . import paper
 from ._version import __version__
-from .additive import AdditiveFFDesign, BatchDesign, design_additive_ff, design_additive_ff_batch
+from .additive import (
+    AdditiveFFDesign,
+    BatchDesign,
+    JointDesign,
+    LearningRun,
+    design_additive_ff,
+    design_additive_ff_batch,
+    design_joint,
+)
 from .axis_twin import AxisTwin, axis_twin
 from .basis import Basis, custom_basis, difference_basis, fir_basis
 from .closedloop import PlantStepper, SampledPlant, closed_loop_poles, closed_loop_ss
@@ -81,6 +90,7 @@ from .metrics import evaluate as evaluate_positioning
 from .plant import ModalPlant, Mode, TFPlant, dead_time_filter, dead_time_tf, thiran
 from .report import Reproduction, reproduce
 from .scenarios import CONDITIONS, PAPER_TABLE4, Condition, PaperResult, get_condition
+from .schedule import StrokeSchedule
 from .structure import FeedforwardStructure, check_structure
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, split_dead_time
 from .twin import GalvoTwin, TwinParams, relative_deviations, twin_deviations
@@ -88,6 +98,10 @@ from .vectfit import VectorFit, vector_fit
 
 __all__ = [
     "BatchDesign",
+    "JointDesign",
+    "LearningRun",
+    "StrokeSchedule",
+    "design_joint",
     "design_additive_ff_batch",
     "FRFData",
     "IdentificationResult",

@@ -81,6 +81,10 @@ __all__ = [
     "apply_prediction_filter",
     "design_additive_ff",
     "design_additive_ff_batch",
+    "design_joint",
+    "JointDesign",
+    "JointRunResult",
+    "LearningRun",
     "prediction_filter",
     "structure_prediction_filter",
     "RANK_TOL",
@@ -1516,3 +1520,374 @@ def _runs_label(word: str, runs: Sequence[int] | np.ndarray, n_runs: int) -> str
     shown = ", ".join(str(i) for i in runs[:5])
     more = f" (and {len(runs) - 5} more)" if len(runs) > 5 else ""
     return f"{word}s {shown}{more}: "
+
+
+# --------------------------------------------------------------------------- joint designs
+@dataclass(frozen=True, eq=False)
+class LearningRun:
+    """One run of a joint design (:func:`design_joint`): a move, its measurements, its window.
+
+    Attributes
+    ----------
+    r, y_mot : array_like, shape (M,)
+        Reference and measured motor position (the run starts at rest at t = 0).
+    window : (int, int)
+        ``(M_st, M_ed)`` of this move's cost (its condition's window).
+    stroke_rad : float, optional
+        The move's stroke ``s`` (the schedule's variable); default ``r[M_ed]``.
+    y_mir, u, fa_input : array_like, optional
+        Mirror position, command and F_a's input (``r'``) of the run: the mirror's error
+        is then in the cost, ``u`` and ``fa_input`` serve the limits and the effort.
+    rho0 : array_like, optional
+        Parameters of the F_a active during the run (default zeros).
+    weight : float
+        Weight of this run's cost in the sum (default 1).
+    """
+
+    r: Any
+    y_mot: Any
+    window: tuple[int, int]
+    stroke_rad: float | None = None
+    y_mir: Any = None
+    u: Any = None
+    fa_input: Any = None
+    rho0: Any = None
+    weight: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class JointRunResult:
+    """One run of a :class:`JointDesign`: its data, its prediction filter's outputs, its rho.
+
+    Attributes
+    ----------
+    window : (int, int)
+        ``(M_st, M_ed)`` of the run.
+    stroke_rad : float
+        Its stroke ``s``.
+    r : ndarray
+        Its reference over the record.
+    rho0 : ndarray
+        The parameters active during the run.
+    rho : ndarray
+        The parameters the design gives this run (``rho(s)`` with a schedule).
+    signals : dict of str to (ndarray, ndarray)
+        ``name -> (v_0, v_S)`` over the record (``"y_mot"``, and ``"y_mir"``, ``"u"`` when measured).
+    weight : float
+        The run's weight in the cost.
+    """
+
+    window: tuple[int, int]
+    stroke_rad: float
+    r: np.ndarray
+    rho0: np.ndarray
+    rho: np.ndarray
+    signals: dict[str, tuple[np.ndarray, np.ndarray]]
+    weight: float
+
+
+@dataclass(frozen=True, eq=False)
+class JointDesign:
+    """Result of :func:`design_joint`: one F_a (fixed or scheduled on the stroke) for K runs.
+
+    Attributes
+    ----------
+    basis : Basis
+        ``Psi(z)``.
+    dt : float
+        Sample time in seconds.
+    coefficients : ndarray, shape (J, N + 1)
+        One row per schedule function (``J = 1``, the fixed ``rho``, without a schedule).
+    schedule : StrokeSchedule or None
+        ``rho(s)``; None for a fixed F_a.
+    runs : list of JointRunResult
+        Per run: window, stroke, the ``rho`` it gets, its signals ``(v_0, v_S)``.
+    condition_number : float
+        Of the stacked, column-equilibrated least-squares matrix solved.
+    effort, feasible, active, violations
+        As :class:`ConstrainedDesign`.
+    """
+
+    basis: Basis
+    dt: float
+    coefficients: np.ndarray
+    schedule: Any
+    runs: list[JointRunResult]
+    condition_number: float
+    effort: float = 0.0
+    feasible: bool = True
+    active: dict[str, int] = field(default_factory=dict)
+    violations: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def rho(self) -> np.ndarray:
+        """The fixed F_a's parameters (a schedule has none: use :meth:`rho_at`)."""
+        if self.schedule is not None:
+            raise DDFFInputError("a scheduled F_a has no single rho: use rho_at(stroke_rad)")
+        return self.coefficients[0]
+
+    def rho_at(self, stroke_rad: float) -> np.ndarray:
+        """``rho(s)`` for a move of stroke ``s`` (the fixed ``rho`` whatever ``s`` without a schedule).
+
+        Parameters
+        ----------
+        stroke_rad : float
+            The move's stroke (> 0), position unit.
+
+        Returns
+        -------
+        ndarray, shape (N + 1,)
+        """
+        if self.schedule is None:
+            return self.coefficients[0]
+        return self.schedule.rho(stroke_rad)
+
+    def tf(self, stroke_rad: float | None = None) -> DiscreteTF:
+        """``F_a(z, rho(s))`` as a DiscreteTF.
+
+        Parameters
+        ----------
+        stroke_rad : float, optional
+            The move's stroke; needed with a schedule, ignored without.
+
+        Returns
+        -------
+        DiscreteTF
+        """
+        if self.schedule is not None and stroke_rad is None:
+            raise DDFFInputError("a scheduled F_a needs stroke_rad")
+        rho = self.coefficients[0] if self.schedule is None else self.schedule.rho(stroke_rad)
+        return self.basis.tf(rho, self.dt)
+
+    def predict_signal(self, run: int, name: str = "y_mot", rho: object = None) -> np.ndarray:
+        """Predicted ``name`` of run ``run`` over its whole record.
+
+        Parameters
+        ----------
+        run : int
+            Index of the run (order of :func:`design_joint`'s ``runs``).
+        name : str
+            ``"y_mot"``, ``"y_mir"`` or ``"u"`` (when measured).
+        rho : array_like, optional
+            Parameters to predict for (default: what the design gives this run).
+
+        Returns
+        -------
+        ndarray
+        """
+        k = integer("run", run, minimum=0)
+        if k >= len(self.runs):
+            raise DDFFInputError(f"run must be in 0..{len(self.runs) - 1}, got {run}")
+        rr = self.runs[k]
+        if name not in rr.signals:
+            raise DDFFInputError(f"{name!r} was not measured in run {run} (known: {', '.join(rr.signals)})")
+        v0, v_s = rr.signals[name]
+        p = rr.rho if rho is None else _as_rho("rho", rho, self.basis.size)
+        return v0 + self.basis.apply_rows(v_s, 0) @ (p - rr.rho0)
+
+    def predicted_rms(self, run: int, name: str = "y_mot") -> float:
+        """Predicted window RMS of ``Y_r - name`` of run ``run`` under the design.
+
+        Parameters
+        ----------
+        run : int
+            Index of the run.
+        name : str
+            ``"y_mot"`` or ``"y_mir"``.
+
+        Returns
+        -------
+        float
+        """
+        m_st, m_ed = self.runs[run].window
+        e = self.runs[run].r[m_st : m_ed + 1] - self.predict_signal(run, name)[m_st : m_ed + 1]
+        return float(np.sqrt(np.mean(e**2)))
+
+    def measured_rms(self, run: int, name: str = "y_mot") -> float:
+        """Window RMS of ``Y_r - name`` measured in run ``run`` (with its ``rho0``).
+
+        Parameters
+        ----------
+        run : int
+            Index of the run.
+        name : str
+            ``"y_mot"`` or ``"y_mir"``.
+
+        Returns
+        -------
+        float
+        """
+        m_st, m_ed = self.runs[run].window
+        e = self.runs[run].r[m_st : m_ed + 1] - self.runs[run].signals[name][0][m_st : m_ed + 1]
+        return float(np.sqrt(np.mean(e**2)))
+
+
+def design_joint(
+    runs: Sequence[LearningRun],
+    *,
+    model: Any = None,
+    model_delay_free: Any = None,
+    controller: Any,
+    order: int | None = None,
+    basis: Any = None,
+    schedule: Sequence[str] | None = None,
+    stroke_ref_rad: float | None = None,
+    weights: dict[str, float] | None = None,
+    effort: float | str | None = None,
+    limits: Any = None,
+) -> JointDesign:
+    """One F_a for K runs: ``rho`` minimising the weighted sum of their window costs.
+
+    Every run's response is predicted exactly from its own data (its own prediction
+    filter, with its own ``rho0``), and the runs' cost rows, effort rows and limits are
+    stacked into one least-squares problem (with the safe design's limits, each run with
+    its own window and margins: :func:`ddff.constrained.design_constrained_runs`). With
+    ``schedule``, ``rho`` is a function of the stroke, ``rho(s) = sum_j phi_j(s)
+    theta_j`` (:mod:`ddff.schedule`), and the ``theta_j`` are the unknowns: still linear,
+    ``rho_k = (phi(s_k)^T kron I) theta``, the same exact prediction and solver. Each
+    ``theta_j`` meets ``F_a(1) = 0``, so ``rho(s)`` does for every ``s``.
+
+    Parameters
+    ----------
+    runs : sequence of LearningRun
+        K >= 1 runs (a schedule of J functions needs J distinct strokes among them).
+    model, model_delay_free, controller
+        As :func:`design_additive_ff` (the paper's structure).
+    order, basis
+        As :func:`design_additive_ff`.
+    schedule : sequence of str, optional
+        Schedule functions (:data:`ddff.schedule.SCHEDULE_FUNCTIONS`), e.g. ``("1", "log")``;
+        None: one fixed ``rho``.
+    stroke_ref_rad : float, optional
+        ``s_ref`` of the schedule; default the geometric mean of the runs' strokes.
+    weights : dict of str to float, optional
+        ``{"motor": w, "mirror": w}``: weight of each output (default 1 for the motor and
+        for the mirror of every run that has ``y_mir``).
+    effort : float, "auto" or None
+        Effort weight on ``|u_aff|^2`` summed over the runs (needs every run's ``fa_input``).
+    limits : DesignLimits, optional
+        Applied to every run (``settle_from`` must be None: each run's band starts at its M_st).
+
+    Returns
+    -------
+    JointDesign
+
+    Raises
+    ------
+    DDFFInputError
+        No run, bad signals or windows, a schedule with fewer distinct strokes than
+        functions, bad weights.
+    RankDeficientError
+        The runs do not determine the unknowns.
+    """
+    from .constrained import DesignLimits, RunProblem, design_constrained_runs, estimate_noise_rms, warn_infeasible
+    from .schedule import StrokeSchedule, basis_values, check_functions, reference_stroke
+
+    runs = list(runs)
+    if not runs or not all(isinstance(x, LearningRun) for x in runs):
+        raise DDFFInputError("runs must be a non-empty sequence of ddff.LearningRun")
+    predictor, c = _resolve_models(model, model_delay_free, controller)
+    psi = _resolve_basis(basis, order, predictor.dt)
+    n = psi.size
+    if limits is not None and not isinstance(limits, DesignLimits):
+        raise DDFFInputError(f"limits must be a ddff.DesignLimits, got {type(limits).__name__}")
+    w_out = {"y_mot": 1.0, "y_mir": 1.0}
+    if weights is not None:
+        if not isinstance(weights, dict) or not set(weights) <= {"motor", "mirror"}:
+            raise DDFFInputError(f"weights must be a dict with keys 'motor' and/or 'mirror', got {weights!r}")
+        w_out = {_OUTPUT_ALIASES[k]: v for k, v in weights.items()}
+        for k, v in w_out.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0.0):
+                raise DDFFInputError(f"weights[{k!r}] must be a number >= 0, got {v!r}")
+    prepared = []
+    for i, run in enumerate(runs):
+        lab = f"runs[{i}]: "
+        try:
+            r_arr = as_signal("r", run.r)
+            y_arr = as_signal("y_mot", run.y_mot)
+            if r_arr.size != y_arr.size:
+                raise DDFFInputError(f"r and y_mot must have the same length, got {r_arr.size} and {y_arr.size}")
+            win = _design_window(run.window, r_arr.size, n)
+            check_learning_runs(r_arr[None, :], y_arr[None, :], win)
+            sig = {"y_mot": y_arr}
+            for name, val in (("y_mir", run.y_mir), ("u", run.u)):
+                if val is not None:
+                    sig[name] = as_signal(name, val)
+            s_in = None if run.fa_input is None else as_signal("fa_input", run.fa_input)
+            for name, v in [*sig.items(), ("fa_input", s_in)]:
+                if v is not None and v.size != r_arr.size:
+                    raise DDFFInputError(f"{name} must have {r_arr.size} samples (as r), got {v.size}")
+            p0 = np.zeros(n) if run.rho0 is None else _as_rho("rho0", run.rho0, n)
+            stroke = float(r_arr[win[1]]) if run.stroke_rad is None else float(run.stroke_rad)
+            if not (math.isfinite(stroke) and stroke > 0.0):
+                raise DDFFInputError(f"stroke_rad must be > 0, got {stroke!r}")
+            wr = run.weight
+            if isinstance(wr, bool) or not isinstance(wr, (int, float)) or not (math.isfinite(wr) and wr > 0.0):
+                raise DDFFInputError(f"weight must be a number > 0, got {wr!r}")
+        except DDFFInputError as exc:
+            raise DDFFInputError(lab + str(exc)) from exc
+        fa0 = psi.tf(p0, predictor.dt) if np.any(p0) else None
+        filt = _filter_for(predictor, c, fa0, label=lab)
+        names = list(sig)
+        stack_s = apply_prediction_filter(filt, np.vstack([sig[k] for k in names]), r_arr.size - 1)
+        signals = {k: (sig[k], stack_s[j]) for j, k in enumerate(names)}
+        prepared.append((r_arr, y_arr, win, stroke, p0, float(wr), signals, s_in, filt))
+    strokes = [p[3] for p in prepared]
+    sched = None
+    blocks = 1
+    if schedule is not None:
+        funcs = check_functions(schedule)
+        s_ref = reference_stroke(strokes) if stroke_ref_rad is None else float(stroke_ref_rad)
+        distinct = len({round(math.log(s), 9) for s in strokes})
+        if distinct < len(funcs):
+            raise DDFFInputError(
+                f"schedule {list(funcs)} has {len(funcs)} functions: it needs runs of at least {len(funcs)} distinct "
+                f"strokes, got {distinct}"
+            )
+        blocks = len(funcs)
+    problems = []
+    for r_arr, y_arr, win, stroke, p0, wr, signals, s_in, _ in prepared:
+        outs = {k: (wr * w_out[k], *signals[k]) for k in ("y_mot", "y_mir") if k in signals and w_out.get(k, 0.0) > 0}
+        if not outs:
+            raise DDFFInputError("weights: at least one measured output needs a weight > 0")
+        mapping = None
+        if schedule is not None:
+            phi = basis_values(funcs, stroke, s_ref)
+            mapping = np.kron(phi[None, :], np.eye(n))
+        band_on = limits is not None and limits.band is not None
+        problems.append(
+            RunProblem(
+                win,
+                r_arr,
+                outs,
+                p0,
+                u=signals.get("u"),
+                fa_input=s_in,
+                noise_rms=estimate_noise_rms(y_arr, win[0]) if band_on else None,
+                u_noise_rms=estimate_noise_rms(signals["u"][0], win[0]) if "u" in signals else None,
+                mapping=mapping,
+            )
+        )
+    sol = design_constrained_runs(psi, problems, blocks=blocks, effort=effort, limits=limits, dt=predictor.dt)
+    warn_infeasible(sol)
+    coef = sol.rho.reshape(blocks, n)
+    if schedule is not None:
+        sched = StrokeSchedule(funcs, s_ref, coef)
+    results = []
+    for r_arr, _y, win, stroke, p0, wr, signals, _s, filt in prepared:
+        rho_k = coef[0] if sched is None else sched.rho(stroke)
+        if np.any(np.abs(filt.poles()) > 1.0):
+            warn_end_effect(filt, signals["y_mot"][0], psi, rho_k - p0, win, np.array([r_arr[win[1]]]))
+        results.append(JointRunResult(win, stroke, r_arr, p0, rho_k, signals, wr))
+    return JointDesign(
+        basis=psi,
+        dt=predictor.dt,
+        coefficients=coef,
+        schedule=sched,
+        runs=results,
+        condition_number=sol.condition_number,
+        effort=sol.effort,
+        feasible=sol.feasible,
+        active=sol.active,
+        violations=sol.violations,
+    )

@@ -43,6 +43,8 @@ __all__ = [
     "DesignLimits",
     "EffortCurve",
     "design_constrained",
+    "design_constrained_runs",
+    "RunProblem",
     "AUTO_EFFORT_RMS_INCREASE",
     "CONSTRAINT_MARGIN",
     "U_MARGIN",
@@ -218,26 +220,124 @@ def design_constrained(
     -------
     Solution
     """
+    run = RunProblem(window, r, outputs, rho0, u=u, fa_input=fa_input, noise_rms=noise_rms, u_noise_rms=u_noise_rms)
+    return design_constrained_runs(
+        psi, [run], effort=effort, limits=limits, rho0_miss_rms=rho0_miss_rms, dt=dt
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class RunProblem:
+    """One run's part of a (joint) safe design: its signals and how its ``rho`` depends on the unknowns.
+
+    Attributes
+    ----------
+    window : (int, int)
+        ``(M_st, M_ed)`` of this run.
+    r : ndarray, shape (M,)
+        Its reference.
+    outputs : dict of str to (weight, v0, v_S)
+        Its outputs in the cost (weights include the run's own weight).
+    rho0 : ndarray, shape (N + 1,)
+        Parameters active during the run.
+    u : (u0, u_S) or None
+        Its measured command and ``u_S``.
+    fa_input : ndarray or None
+        F_a's input signal over its record.
+    noise_rms, u_noise_rms : float or None
+        Its measurement noise and command noise (the margins of the band and the command limit).
+    mapping : ndarray, shape (N + 1, B (N + 1)), or None
+        ``rho_run = mapping @ x`` for the unknowns ``x`` (B blocks of N + 1: one per
+        schedule function); None: ``rho_run = x`` (one block).
+    """
+
+    window: tuple[int, int]
+    r: np.ndarray
+    outputs: dict[str, tuple[float, np.ndarray, np.ndarray]]
+    rho0: np.ndarray
+    u: tuple[np.ndarray, np.ndarray] | None = None
+    fa_input: np.ndarray | None = None
+    noise_rms: float | None = None
+    u_noise_rms: float | None = None
+    mapping: np.ndarray | None = None
+
+
+def design_constrained_runs(
+    psi: Basis,
+    runs: list[RunProblem],
+    *,
+    blocks: int = 1,
+    effort: float | str | None = None,
+    limits: DesignLimits | None = None,
+    rho0_miss_rms: float | None = None,
+    dt: float = 1.0,
+) -> Solution:
+    """The safe design of one or several runs: every run's rows stacked, one least squares, one QP.
+
+    The unknowns are ``x``, ``blocks`` vectors of N + 1 (one per schedule function;
+    one for a fixed F_a), each with ``F_a(1) = 0`` (the null space of the basis' DC
+    gains, block by block); run ``k`` sees ``rho_k = mapping_k x``. Its cost rows, its
+    effort rows and its limits (each with its own window, noise margins and ``M_st``
+    as the start of the band) join the stack. ``rho0_miss_rms`` (the guarded step)
+    needs a single run and one block.
+
+    Parameters
+    ----------
+    psi : Basis
+        The basis of F_a.
+    runs : list of RunProblem
+        The runs, each with its signals and its map from ``x`` to its ``rho``.
+    blocks : int
+        Number ``B`` of parameter vectors in ``x`` (1: a fixed F_a).
+    effort : float, "auto" or None
+        As :func:`design_constrained` (its rows summed over the runs).
+    limits : DesignLimits or None
+        Applied to every run.
+    rho0_miss_rms : float or None
+        The guarded step (one run, one block only).
+    dt : float
+        Sample time in seconds.
+
+    Returns
+    -------
+    Solution
+        With ``rho`` = ``x`` (``B (N + 1)`` values).
+    """
     limits = limits or DesignLimits()
-    m_st, m_ed = window
     n = psi.size
     g = psi.dc_gains()
     hp, k = reflector(g)
-    z = hp[:, :k]
+    z1 = hp[:, :k]
+    z = z1 if blocks == 1 else np.kron(np.eye(blocks), z1)
+    if rho0_miss_rms is not None and (len(runs) != 1 or blocks != 1):
+        raise DDFFInputError("rho0_miss_rms (the guarded step) needs a single run and a fixed F_a")
+    if len(runs) > 1 and limits.settle_from is not None:
+        raise DDFFInputError("settle_from is one sample index: with several runs the band starts at each one's M_st")
+
+    def to_x(rows: np.ndarray, run: RunProblem) -> np.ndarray:
+        return rows if run.mapping is None else rows @ run.mapping
+
     # the least-squares rows of the outputs, b - A theta
-    blocks_a, blocks_b = [], []
-    q_full: dict[str, np.ndarray] = {}
-    for name, (w, v0, v_s) in outputs.items():
-        q = _rows(psi, v_s)
-        q_full[name] = q
-        e0 = r - v0
-        b = e0 + q @ rho0
-        sw = math.sqrt(w)
-        blocks_a.append(sw * (q[m_st : m_ed + 1] @ z))
-        blocks_b.append(sw * b[m_st : m_ed + 1])
+    blocks_a, blocks_b, blocks_s = [], [], []
+    q_full: list[dict[str, np.ndarray]] = []
+    has_s = all(run.fa_input is not None for run in runs)
+    for run in runs:
+        m_st, m_ed = run.window
+        qf: dict[str, np.ndarray] = {}
+        for name, (w, v0, v_s) in run.outputs.items():
+            q = _rows(psi, v_s)
+            qf[name] = q
+            e0 = run.r - v0
+            b = e0 + q @ run.rho0
+            sw = math.sqrt(w)
+            blocks_a.append(sw * (to_x(q[m_st : m_ed + 1], run) @ z))
+            blocks_b.append(sw * b[m_st : m_ed + 1])
+        q_full.append(qf)
+        if has_s:
+            blocks_s.append(to_x(_rows(psi, run.fa_input), run) @ z)
     a_out = np.vstack(blocks_a)
     b_out = np.concatenate(blocks_b)
-    s_rows = None if fa_input is None else _rows(psi, fa_input) @ z
+    s_rows = np.vstack(blocks_s) if has_s else None
     if effort == "auto" and s_rows is None:
         raise DDFFInputError("effort='auto' needs F_a's input signal (fa_input=: r' in the paper's structure)")
     if effort not in (None, 0, 0.0) and s_rows is None:
@@ -285,40 +385,43 @@ def design_constrained(
         lo.append(np.full(s_rows.shape[0], -limits.u_aff_limit))
         hi.append(np.full(s_rows.shape[0], limits.u_aff_limit))
         kinds += ["u_aff_limit"] * s_rows.shape[0]
-    if limits.u_limit is not None or limits.slew_limit is not None:
-        if u is None:
-            raise DDFFInputError("u_limit and slew_limit need the measured command u (the 'u' column)")
-        u0, u_s = u
-        qu = _rows(psi, u_s)
-        c = u0 - qu @ rho0
-        gu = qu @ z
-        if limits.u_limit is not None:
-            lim = limits.u_limit - max(limits.u_margin * limits.u_limit, NOISE_MARGIN_SIGMAS * (u_noise_rms or 0.0))
-            g_rows.append(gu)
-            lo.append(-lim - c)
-            hi.append(lim - c)
-            kinds += ["u_limit"] * gu.shape[0]
-        if limits.slew_limit is not None:
-            lim = keep_u * limits.slew_limit * dt
-            g_rows.append(np.diff(gu, axis=0))
-            dc = np.diff(c)
-            lo.append(-lim - dc)
-            hi.append(lim - dc)
-            kinds += ["slew_limit"] * (gu.shape[0] - 1)
-    if limits.band is not None:
-        first = m_st if limits.settle_from is None else int(limits.settle_from)
-        if not 0 <= first <= m_ed:
-            raise DDFFInputError(f"settle_from must be within 0..M_ed = {m_ed}, got {first}")
-        band = limits.band - max(limits.margin * limits.band, NOISE_MARGIN_SIGMAS * (noise_rms or 0.0))
-        if not band > 0.0:
-            band = 0.5 * limits.band * (1.0 - limits.margin)  # noise above the band: aim at half the band
-        for name, (_, v0, _) in outputs.items():
-            q = q_full[name][first : m_ed + 1]
-            braw = (r - v0 + q_full[name] @ rho0)[first : m_ed + 1]  # e(theta) = braw - q z theta
-            g_rows.append(q @ z)
-            lo.append(braw - band)
-            hi.append(braw + band)
-            kinds += [f"band:{name}"] * q.shape[0]
+    for run, qf in zip(runs, q_full, strict=True):
+        m_st, m_ed = run.window
+        if limits.u_limit is not None or limits.slew_limit is not None:
+            if run.u is None:
+                raise DDFFInputError("u_limit and slew_limit need the measured command u (the 'u' column)")
+            u0, u_s = run.u
+            qu = _rows(psi, u_s)
+            c = u0 - qu @ run.rho0
+            gu = to_x(qu, run) @ z
+            if limits.u_limit is not None:
+                margin = max(limits.u_margin * limits.u_limit, NOISE_MARGIN_SIGMAS * (run.u_noise_rms or 0.0))
+                lim = limits.u_limit - margin
+                g_rows.append(gu)
+                lo.append(-lim - c)
+                hi.append(lim - c)
+                kinds += ["u_limit"] * gu.shape[0]
+            if limits.slew_limit is not None:
+                lim = keep_u * limits.slew_limit * dt
+                g_rows.append(np.diff(gu, axis=0))
+                dc = np.diff(c)
+                lo.append(-lim - dc)
+                hi.append(lim - dc)
+                kinds += ["slew_limit"] * (gu.shape[0] - 1)
+        if limits.band is not None:
+            first = m_st if limits.settle_from is None else int(limits.settle_from)
+            if not 0 <= first <= m_ed:
+                raise DDFFInputError(f"settle_from must be within 0..M_ed = {m_ed}, got {first}")
+            band = limits.band - max(limits.margin * limits.band, NOISE_MARGIN_SIGMAS * (run.noise_rms or 0.0))
+            if not band > 0.0:
+                band = 0.5 * limits.band * (1.0 - limits.margin)  # noise above the band: aim at half the band
+            for name, (_, v0, _) in run.outputs.items():
+                q = qf[name][first : m_ed + 1]
+                braw = (run.r - v0 + qf[name] @ run.rho0)[first : m_ed + 1]  # e(theta) = braw - q z theta
+                g_rows.append(to_x(q, run) @ z)
+                lo.append(braw - band)
+                hi.append(braw + band)
+                kinds += [f"band:{name}"] * q.shape[0]
     rho = rho_ls
     feasible, active, violations = True, {}, {}
     if g_rows:
@@ -348,15 +451,25 @@ def design_constrained(
                         if o > 0:
                             violations[kind] = max(violations.get(kind, 0.0), float(o))
     step = 1.0
-    fails = False
-    if limits.band is not None:  # the run made with rho0 left the band: the spec, not the RMS, decides
-        first = m_st if limits.settle_from is None else int(limits.settle_from)
-        fails = any(float(np.max(np.abs(r - v0)[first : m_ed + 1])) > limits.band for _, v0, _ in outputs.values())
-    if rho0_miss_rms is not None and np.any(rho0) and not (fails and feasible):
-        step = _guarded_step(a_out, b_out, z, rho0, rho, finite_float("rho0_miss_rms", rho0_miss_rms), outputs)
-        rho = rho0 + step * (rho - rho0)
+    if rho0_miss_rms is not None:
+        (run,) = runs
+        m_st, m_ed = run.window
+        fails = False
+        if limits.band is not None:  # the run made with rho0 left the band: the spec, not the RMS, decides
+            first = m_st if limits.settle_from is None else int(limits.settle_from)
+            fails = any(
+                float(np.max(np.abs(run.r - v0)[first : m_ed + 1])) > limits.band for _, v0, _ in run.outputs.values()
+            )
+        if np.any(run.rho0) and not (fails and feasible):
+            miss = finite_float("rho0_miss_rms", rho0_miss_rms)
+            step = _guarded_step(a_out, b_out, z, run.rho0, rho, miss, run.outputs)
+            rho = run.rho0 + step * (rho - run.rho0)
     if k < n:
-        rho = rho - (rho @ g) * g / (g @ g)
+        if blocks == 1:
+            rho = rho - (rho @ g) * g / (g @ g)
+        else:
+            parts = rho.reshape(blocks, n)
+            rho = (parts - np.outer(parts @ g, g) / (g @ g)).ravel()
     return Solution(rho, rho_ls, lam, curve, cond, feasible, active, violations, step)
 
 
