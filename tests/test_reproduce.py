@@ -124,3 +124,44 @@ def test_safe_design_beside_the_paper(out):
         assert s["rms_motor_rad"] <= 0.5 * wo["rms_motor_rad"] and s["rms_mirror_rad"] <= 0.5 * wo["rms_mirror_rad"]
         assert s["saturated"]["max_abs_diff_y_mot_rad"] == 0.0
         assert s["saturated"]["rms_motor_rad"] == s["rms_motor_rad"]
+
+
+JOINT_KEYS = {
+    "stroke_rad",
+    "seen",
+    "target_settling_s",
+    "rms_motor_rad",
+    "rms_mirror_rad",
+    "rms_motor_without_rad",
+    "rms_mirror_without_rad",
+    "settling_motor_s",
+    "settling_mirror_s",
+    "meets_spec_motor",
+    "meets_spec_mirror",
+    "peak_u_v",
+}
+
+
+def test_reproduce_joint_one_scheduled_fa_serves_every_move(tmp_path):
+    """Issue 16 acceptance on the twin (seed 0): the F_a scheduled on the stroke, learned from
+    C1-C3, settles every move -- learned and not (0.75, 1.5, 3 mrad) -- by its target,
+    motor and mirror, with the window RMS at most half of the model FF alone's."""
+    assert main(["reproduce", "--joint", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "results.json").read_text())["joint"]
+    assert {"fixed", "scheduled"} <= set(doc)
+    assert len(doc["fixed"]["rho"]) == 8 and len(doc["scheduled"]["rho"]) == 2  # ("1", "log") x 8 taps
+    for design in ("fixed", "scheduled", "per_move"):
+        val = doc[design]["validation"]
+        assert [v["seen"] for v in val] == [True] * 3 + [False] * 3
+        assert [v["stroke_rad"] for v in val][3:] == [0.75e-3, 1.5e-3, 3e-3]
+        for v in val:
+            assert JOINT_KEYS <= set(v)
+    for v in doc["scheduled"]["validation"]:
+        for o in ("motor", "mirror"):
+            assert v[f"meets_spec_{o}"], (v["stroke_rad"], o)
+            assert v[f"settling_{o}_s"] is not None and v[f"settling_{o}_s"] <= v["target_settling_s"] + 1e-12
+            assert v[f"rms_{o}_rad"] <= 0.5 * v[f"rms_{o}_without_rad"], (v["stroke_rad"], o)
+    assert (tmp_path / "fig_joint.png").stat().st_size > 10_000
+    table = (tmp_path / "joint.md").read_text()
+    assert "| S3 | 3 mrad |" in table and "scheduled F_a" in table
+    assert "One feedforward for every move" in (tmp_path / "report.html").read_text()

@@ -40,8 +40,12 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
     settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
-    done = written(lambda: reproduce(out, settings, identified=args.identified, progress=say), out)
+    done = written(
+        lambda: reproduce(out, settings, identified=args.identified, joint=args.joint, progress=say), out
+    )
     print(done.table)
+    if "joint" in done.files:
+        print(done.files["joint"].read_text(encoding="utf-8"))
     say(f"done: {done.files['report']}")
     return 0
 
@@ -72,6 +76,12 @@ def _parser() -> argparse.ArgumentParser:
         choices=("latency", "estimate"),
         help="design with the model identified from the twin's measured FRF; the dead time "
         "is the DSP latency (default) or estimated",
+    )
+    rep.add_argument(
+        "--joint",
+        action="store_true",
+        help="also one fixed and one stroke-scheduled F_a for every move, validated on moves not learned "
+        "from (docs/joint.md)",
     )
     rep.set_defaults(func=_reproduce)
     import importlib

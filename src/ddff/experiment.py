@@ -35,6 +35,9 @@ __all__ = [
     "run_experiment",
     "identified_design_plant",
     "IDENTIFY_SEED",
+    "JointResult",
+    "JointValidation",
+    "run_joint",
 ]
 
 #: Second entropy word of the identification run's noise seed in ``reproduce
@@ -444,6 +447,192 @@ def run_experiment(
         say(f"{c.name}: deadbeat FF, learning run, design (N = {s.order}), validation run")
         out.append(run_condition(c, model=model, controller=controller, twin=twin, settings=s))
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class JointValidation:
+    """One move run with one design of ``reproduce --joint`` (and the same move without F_a).
+
+    Attributes
+    ----------
+    condition : Condition
+        The move (stroke, target, window).
+    seen : bool
+        True for a move the joint designs learned from (C1-C3).
+    without, with_fa : LoopRun
+        The run with the model-based FF alone (seed ``settings.seed``, the learning run of
+        a learned move) and the validation run with the design's F_a (``seed + 1``).
+    motor_without, mirror_without, motor_with, mirror_with : PositioningMetrics
+        Their metrics.
+    """
+
+    condition: Condition
+    seen: bool
+    without: Any
+    with_fa: Any
+    motor_without: PositioningMetrics
+    mirror_without: PositioningMetrics
+    motor_with: PositioningMetrics
+    mirror_with: PositioningMetrics
+
+    def to_dict(self) -> dict[str, Any]:
+        """The results.json entry (``joint.<design>.validation[i]``)."""
+        return {
+            "condition": self.condition.name,
+            "stroke_rad": self.condition.stroke_rad,
+            "seen": self.seen,
+            "target_settling_s": self.condition.target_settling_s,
+            "rms_motor_rad": self.motor_with.rms_rad,
+            "rms_mirror_rad": self.mirror_with.rms_rad,
+            "rms_motor_without_rad": self.motor_without.rms_rad,
+            "rms_mirror_without_rad": self.mirror_without.rms_rad,
+            "settling_motor_s": self.motor_with.settling_s,
+            "settling_mirror_s": self.mirror_with.settling_s,
+            "meets_spec_motor": bool(self.motor_with.meets_spec),
+            "meets_spec_mirror": bool(self.mirror_with.meets_spec),
+            "peak_u_v": float(np.max(np.abs(self.with_fa.u))),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class JointResult:
+    """``reproduce --joint``: one fixed and one scheduled F_a for every move, against per-move designs.
+
+    Attributes
+    ----------
+    fixed, scheduled : JointDesign
+        Designed from the learning runs of C1-C3 (the paper's cost: motor only,
+        unconstrained), ``scheduled`` with ``rho(s)`` on :data:`ddff.schedule.DEFAULT_SCHEDULE`.
+    per_move : list of AdditiveFFDesign
+        The paper's design of each move from its own learning run (what redesigning for
+        every stroke would give), in the order of ``validation``.
+    validation : dict of str to list of JointValidation
+        ``"fixed"``, ``"scheduled"``, ``"per_move"``: every move (learned, then unseen).
+    """
+
+    fixed: Any
+    scheduled: Any
+    per_move: list[AdditiveFFDesign]
+    validation: dict[str, list[JointValidation]]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The results.json ``"joint"`` entry."""
+        return {
+            "fixed": {
+                "rho": self.fixed.rho.tolist(),
+                "validation": [v.to_dict() for v in self.validation["fixed"]],
+            },
+            "scheduled": {
+                "rho": self.scheduled.coefficients.tolist(),
+                "schedule": self.scheduled.schedule.to_dict(),
+                "validation": [v.to_dict() for v in self.validation["scheduled"]],
+            },
+            "per_move": {
+                "rho": [d.rho.tolist() for d in self.per_move],
+                "validation": [v.to_dict() for v in self.validation["per_move"]],
+            },
+        }
+
+    def table_markdown(self) -> str:
+        """The window RMS (motor / mirror, µrad) of every move and design, and whether each meets spec."""
+        head = "| move | stroke | target | seen | model FF alone | per-move design | fixed joint F_a | scheduled F_a |"
+        lines = [head, "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+        for k, v0 in enumerate(self.validation["fixed"]):
+            c = v0.condition
+
+            def cell(v: JointValidation) -> str:
+                ok = "✓" if (v.motor_with.meets_spec and v.mirror_with.meets_spec) else "✗"
+                return f"{v.motor_with.rms_rad * 1e6:.2f} / {v.mirror_with.rms_rad * 1e6:.2f} {ok}"
+
+            without = f"{v0.motor_without.rms_rad * 1e6:.2f} / {v0.mirror_without.rms_rad * 1e6:.2f}"
+            cells = [cell(self.validation[d][k]) for d in ("per_move", "fixed", "scheduled")]
+            lines.append(
+                f"| {c.name} | {c.stroke_rad * 1e3:g} mrad | {c.target_settling_s * 1e3:.2f} ms | "
+                f"{'yes' if v0.seen else 'no'} | {without} | " + " | ".join(cells) + " |"
+            )
+        lines.append("")
+        lines.append(
+            "Window RMS motor / mirror in µrad; ✓: motor and mirror inside ±13.2 µrad from the target to the "
+            "window end. Per-move: the paper's design from a learning run of that very move."
+        )
+        return "\n".join(lines) + "\n"
+
+
+def run_joint(
+    results: Sequence[ConditionResult],
+    *,
+    model: DelayedSystem,
+    controller: DiscreteTF,
+    twin: Any,
+    settings: ExperimentSettings,
+    strokes_rad: Sequence[float] | None = None,
+    schedule: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> JointResult:
+    """One fixed and one scheduled F_a from the learning runs of ``results``, validated on every move.
+
+    Parameters
+    ----------
+    results : sequence of ConditionResult
+        The learned conditions (their learning runs and per-condition designs).
+    model, controller, twin, settings
+        As :func:`run_condition` (order, basis and seeds from ``settings``).
+    strokes_rad : sequence of float, optional
+        Moves not learned from (default :data:`ddff.scenarios.UNSEEN_STROKES_RAD`), each
+        with its deadbeat FF and Table I's trend for its target
+        (:func:`ddff.scenarios.condition_for_stroke`).
+    schedule : sequence of str, optional
+        The scheduled design's functions (default :data:`ddff.schedule.DEFAULT_SCHEDULE`).
+    progress : callable, optional
+        Called with one-line messages.
+
+    Returns
+    -------
+    JointResult
+    """
+    from .additive import LearningRun, design_joint
+    from .loop import simulate_loop
+    from .scenarios import UNSEEN_STROKES_RAD, condition_for_stroke
+    from .schedule import DEFAULT_SCHEDULE
+
+    say = progress or (lambda msg: None)
+    runs = [
+        LearningRun(res.ff.r, res.learning.y_mot, res.condition.window, stroke_rad=res.condition.stroke_rad)
+        for res in results
+    ]
+    kw = {"model": model, "controller": controller, "order": settings.order, "basis": settings.basis}
+    say(f"joint: one fixed and one scheduled F_a from {len(runs)} learning runs")
+    fixed = design_joint(runs, **kw)
+    scheduled = design_joint(runs, schedule=tuple(schedule or DEFAULT_SCHEDULE), **kw)
+    moves: list[tuple[Condition, bool, Any, Any, AdditiveFFDesign]] = []
+    for res in results:
+        moves.append((res.condition, True, res.ff, res.learning, res.design))
+    for s in UNSEEN_STROKES_RAD if strokes_rad is None else strokes_rad:
+        c = condition_for_stroke(s)
+        say(f"joint: {c.name} ({c.stroke_rad * 1e3:g} mrad, target {c.target_settling_s * 1e3:.2f} ms), not learned")
+        ff = c.design_ff(model, horizon=c.window[1] + 1 + TAIL_SAMPLES)
+        sim = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime}
+        learning = simulate_loop(twin, controller, **sim, rng=settings.seed)
+        own = design_additive_ff(ff.r, learning.y_mot, window=c.window, **kw)
+        moves.append((c, False, ff, learning, own))
+    validation: dict[str, list[JointValidation]] = {"fixed": [], "scheduled": [], "per_move": []}
+    for c, seen, ff, learning, own in moves:
+        sim = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime}
+        for key, fa in (("fixed", fixed.tf()), ("scheduled", scheduled.tf(c.stroke_rad)), ("per_move", own.tf())):
+            run = simulate_loop(twin, controller, **sim, fa=fa, rng=settings.seed + 1)
+            validation[key].append(
+                JointValidation(
+                    c,
+                    seen,
+                    learning,
+                    run,
+                    c.evaluate(learning.y_mot),
+                    c.evaluate(learning.y_mir),
+                    c.evaluate(run.y_mot),
+                    c.evaluate(run.y_mir),
+                )
+            )
+    return JointResult(fixed, scheduled, [m[4] for m in moves], validation)
 
 
 def identified_design_plant(

@@ -337,6 +337,46 @@ def fig_effort(results: Sequence[ConditionResult], path: Path) -> Path:
     return _save(fig, path)
 
 
+def fig_joint(joint: Any, path: Path) -> Path:
+    """``reproduce --joint``: window RMS against stroke, motor and mirror, for the three designs."""
+    from matplotlib.ticker import NullFormatter
+
+    plt = _plt()
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    styles = {
+        "per_move": ("per-move design (a learning run of each move)", "tab:grey", "s"),
+        "fixed": ("fixed joint F_a", "tab:orange", "^"),
+        "scheduled": ("F_a scheduled on the stroke", "tab:blue", "o"),
+    }
+    for j, (output, key) in enumerate((("motor", "motor"), ("mirror", "mirror"))):
+        a = ax[j]
+        v_any = joint.validation["fixed"]
+        order = np.argsort([v.condition.stroke_rad for v in v_any])
+        strokes = np.array([v_any[i].condition.stroke_rad for i in order]) * 1e3
+        without = [getattr(v_any[i], f"{key}_without").rms_rad * URAD for i in order]
+        a.plot(strokes, without, "x:", color="k", label="model FF alone")
+        for name, (label, col, mk) in styles.items():
+            vals = [getattr(joint.validation[name][i], f"{key}_with") for i in order]
+            a.plot(strokes, [m.rms_rad * URAD for m in vals], "-", color=col, marker=mk, mfc="none", label=label)
+            bad = [k for k, m in enumerate(vals) if not m.meets_spec]
+            if bad:
+                a.plot(strokes[bad], [vals[k].rms_rad * URAD for k in bad], "x", color="red", ms=10, mew=2)
+        seen = [v_any[i].seen for i in order]
+        for xs, sn in zip(strokes, seen, strict=True):
+            if sn:
+                a.axvline(xs, color="tab:green", alpha=0.25, lw=6)
+        a.set_xscale("log")
+        a.set_xticks(strokes)
+        a.set_xticklabels([f"{x:g}" for x in strokes])
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.set_xlabel("stroke [mrad] (green: learned from)")
+        a.set_ylabel(f"window RMS, {output} [µrad]")
+        a.set_title(f"{output}: red x = misses the ±13.2 µrad spec")
+    ax[0].legend(fontsize=7)
+    fig.suptitle("One feedforward for every move: learned from C1-C3, validated on moves not learned too")
+    return _save(fig, path)
+
+
 def write_figures(
     results: Sequence[ConditionResult], out_dir: Path, *, model: Any, twin: Any
 ) -> dict[str, Path]:

@@ -150,6 +150,8 @@ def report_html(
     settings: dict[str, Any],
     extra_settings: dict[str, Any],
     version: str,
+    *,
+    joint: str | None = None,
 ) -> str:
     """One self-contained page: the table, every figure embedded as PNG, all settings.
 
@@ -168,6 +170,9 @@ def report_html(
         that are not JSON-able are shown as ``str``.
     version : str
         The ddff version, in the title.
+    joint : str, optional
+        The joint designs' table (markdown, :meth:`ddff.experiment.JointResult.table_markdown`),
+        shown after Table IV.
 
     Returns
     -------
@@ -187,6 +192,12 @@ def report_html(
         _md_table_to_html(table),
         "<p>" + html.escape(table.strip().splitlines()[-1]) + "</p>",
     ]
+    if joint is not None:
+        parts += [
+            "<h2>One feedforward for every move (--joint)</h2>",
+            _md_table_to_html(joint),
+            "<p>" + html.escape(joint.strip().splitlines()[-1]) + "</p>",
+        ]
     for number, path in figures.items():
         data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
         parts.append(f"<h2>Fig. {html.escape(number)}</h2>")
@@ -226,6 +237,7 @@ def reproduce(
     settings: ExperimentSettings | None = None,
     *,
     identified: str | None = None,
+    joint: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> Reproduction:
     """The paper end to end on the digital twin, every result written into ``out_dir``.
@@ -245,6 +257,11 @@ def reproduce(
         Design with the model identified from the twin's closed-loop FRF, its dead time
         the DSP latency or estimated (:func:`ddff.experiment.identified_design_plant`);
         None: the Table II model.
+    joint : bool
+        Also design one fixed and one stroke-scheduled F_a from the three learning runs
+        and validate them, with the per-move designs, on C1-C3 and on moves not learned
+        from (:func:`ddff.experiment.run_joint`): results.json ``"joint"``, ``joint.md``,
+        ``fig_joint.png`` and a section of the report.
     progress : callable, optional
         Called with one-line progress messages.
 
@@ -277,8 +294,19 @@ def reproduce(
     margins = loop_margins(model, controller)
     say(f"feedback: {margins}")
     results = run_experiment(settings, model=model, controller=controller, twin=twin, progress=say)
+    joint_result = None
+    if joint:
+        from .experiment import run_joint
+
+        joint_result = run_joint(
+            results, model=model, controller=controller, twin=twin, settings=settings, progress=say
+        )
     say("figures")
     figures = write_figures(results, out, model=model, twin=twin)
+    if joint_result is not None:
+        from .plots import fig_joint
+
+        figures["joint (RMS against stroke)"] = fig_joint(joint_result, out / "fig_joint.png")
     identified_png = out / "fig_identified_frf.png"
     if identification and identified_png.is_file():
         figures = {"2 (identified model vs measured FRF)": identified_png, **figures}
@@ -290,11 +318,17 @@ def reproduce(
     }
     doc = results_dict(results, {**settings.to_dict(), **extra}, __version__)
     table = table4_markdown(results)
+    joint_md = None
+    if joint_result is not None:
+        doc["joint"] = _finite(joint_result.to_dict())
+        joint_md = joint_result.table_markdown()
     say("results.json, table4.md, report.html")
     files = {f"fig {k}": Path(v) for k, v in figures.items()}
     files["results"] = write_atomic(out / "results.json", json.dumps(doc, indent=2, default=str) + "\n")
     files["table"] = write_atomic(out / "table4.md", table)
+    if joint_md is not None:
+        files["joint"] = write_atomic(out / "joint.md", joint_md)
     files["report"] = write_atomic(
-        out / "report.html", report_html(results, figures, settings.to_dict(), extra, __version__)
+        out / "report.html", report_html(results, figures, settings.to_dict(), extra, __version__, joint=joint_md)
     )
     return Reproduction(results=results, document=doc, table=table, files=files)

@@ -11,7 +11,9 @@ matters only through the +-13.2 urad test and nonlinearities.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import math
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -29,6 +31,9 @@ __all__ = [
     "Condition",
     "CONDITIONS",
     "get_condition",
+    "trend_settling_samples",
+    "condition_for_stroke",
+    "UNSEEN_STROKES_RAD",
     "PaperResult",
     "PAPER_TABLE4",
     "SETTLING_BAND_RAD",
@@ -190,6 +195,63 @@ def get_condition(name: str, **overrides: Any) -> Condition:
     if unknown:
         raise DDFFInputError(f"unknown override(s) {unknown} for get_condition; allowed: {list(_FIELDS)}")
     return dataclasses.replace(CONDITIONS[name], **overrides)
+
+
+#: Strokes of the moves not learned from in ``ddff reproduce --joint``: between the
+#: learned ones (0.75, 1.5 mrad) and beyond them (3 mrad).
+UNSEEN_STROKES_RAD: tuple[float, ...] = (0.75e-3, 1.5e-3, 3.0e-3)
+
+
+def trend_settling_samples(stroke_rad: float) -> int:
+    """Target settling samples of a move of any stroke, following Table I's trend.
+
+    Table I gives 24, 32, 36 samples for 0.5, 1, 2 mrad (:data:`CONDITIONS`): +8 and +4
+    samples per doubling of the stroke. Between them, linear in ``log2(stroke)``; beyond
+    them, the nearest segment's slope continues (a longer move needs longer, never less
+    time), rounded to the nearest sample.
+
+    Parameters
+    ----------
+    stroke_rad : float
+        Stroke (> 0), rad.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from ddff.scenarios import trend_settling_samples
+    >>> [trend_settling_samples(s) for s in (0.5e-3, 0.75e-3, 1.5e-3, 2e-3, 3e-3)]
+    [24, 29, 34, 36, 38]
+    """
+    s = positive_float("stroke_rad", stroke_rad)
+    pts = sorted(CONDITIONS_TABLE1.values())
+    x = [math.log2(p[0]) for p in pts]
+    y = [float(p[1]) for p in pts]
+    xs = math.log2(s)
+    i = min(max(bisect.bisect_right(x, xs) - 1, 0), len(x) - 2)  # the segment, or the nearest one outside
+    slope = (y[i + 1] - y[i]) / (x[i + 1] - x[i])
+    return max(1, int(round(y[i] + slope * (xs - x[i]))))
+
+
+def condition_for_stroke(stroke_rad: float, name: str | None = None) -> Condition:
+    """A condition of any stroke: Table I's trend for its target (:func:`trend_settling_samples`).
+
+    Parameters
+    ----------
+    stroke_rad : float
+        Stroke (> 0), rad.
+    name : str, optional
+        Its name (default ``"S<stroke in mrad>"``, e.g. ``"S0.75"``).
+
+    Returns
+    -------
+    Condition
+        The window of Table III's length from the target.
+    """
+    s = positive_float("stroke_rad", stroke_rad)
+    return Condition(name or f"S{s * 1e3:g}", s, trend_settling_samples(s))
 
 
 @dataclass(frozen=True)
