@@ -1575,6 +1575,8 @@ class JointRunResult:
         ``name -> (v_0, v_S)`` over the record (``"y_mot"``, and ``"y_mir"``, ``"u"`` when measured).
     weight : float
         The run's weight in the cost.
+    fa_input : ndarray or None
+        F_a's input over the record, when given.
     """
 
     window: tuple[int, int]
@@ -1584,6 +1586,7 @@ class JointRunResult:
     rho: np.ndarray
     signals: dict[str, tuple[np.ndarray, np.ndarray]]
     weight: float
+    fa_input: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -1702,6 +1705,55 @@ class JointDesign:
         m_st, m_ed = self.runs[run].window
         e = self.runs[run].r[m_st : m_ed + 1] - self.predict_signal(run, name)[m_st : m_ed + 1]
         return float(np.sqrt(np.mean(e**2)))
+
+    def design(self, run: int) -> AdditiveFFDesign:
+        """The joint design seen from run ``run``: its ``rho``, window, prediction (for FA.json).
+
+        Parameters
+        ----------
+        run : int
+            Index of the run.
+
+        Returns
+        -------
+        AdditiveFFDesign or ConstrainedDesign
+            A :class:`ConstrainedDesign` when the run measured more than ``y_mot``.
+        """
+        k = integer("run", run, minimum=0)
+        if k >= len(self.runs):
+            raise DDFFInputError(f"run must be in 0..{len(self.runs) - 1}, got {run}")
+        rr = self.runs[k]
+        m_st, m_ed = rr.window
+        y0, ys = rr.signals["y_mot"]
+        wmot = self.basis.apply_rows(ys[: m_ed + 1], m_st)
+        e0 = rr.r[m_st : m_ed + 1] - y0[m_st : m_ed + 1]
+        res = e0 - wmot @ (rr.rho - rr.rho0)
+        common = {
+            "rho": rr.rho,
+            "rho0": rr.rho0,
+            "basis": self.basis,
+            "window": rr.window,
+            "dt": self.dt,
+            "r": np.array(rr.r[: m_ed + 1]),
+            "y0": np.array(y0[: m_ed + 1]),
+            "y_s": np.array(ys[: m_ed + 1]),
+            "cost": float(res @ res),
+            "cost0": float(e0 @ e0),
+            "condition_number": self.condition_number,
+            "condition_number_normal": float(condition_number_normal(np.linalg.qr(wmot, mode="r"))),
+        }
+        if set(rr.signals) == {"y_mot"} and rr.fa_input is None:
+            return AdditiveFFDesign(**common)
+        return ConstrainedDesign(
+            **common,
+            signals=rr.signals,
+            weights={"motor": 1.0, **({"mirror": 1.0} if "y_mir" in rr.signals else {})},
+            fa_input=rr.fa_input,
+            effort=self.effort,
+            feasible=self.feasible,
+            active=self.active,
+            violations=self.violations,
+        )
 
     def measured_rms(self, run: int, name: str = "y_mot") -> float:
         """Window RMS of ``Y_r - name`` measured in run ``run`` (with its ``rho0``).
@@ -1878,7 +1930,7 @@ def design_joint(
         rho_k = coef[0] if sched is None else sched.rho(stroke)
         if np.any(np.abs(filt.poles()) > 1.0):
             warn_end_effect(filt, signals["y_mot"][0], psi, rho_k - p0, win, np.array([r_arr[win[1]]]))
-        results.append(JointRunResult(win, stroke, r_arr, p0, rho_k, signals, wr))
+        results.append(JointRunResult(win, stroke, r_arr, p0, rho_k, signals, wr, _s))
     return JointDesign(
         basis=psi,
         dt=predictor.dt,

@@ -72,8 +72,12 @@ def _simulate(args: argparse.Namespace) -> int:
         fa_file = from_flag("--fa", load_fa, args.fa)
         if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
             raise CLIError(f"--fa {args.fa}: sample time {fa_file.dt} s differs from the config's {cfg.dt} s")
-        fa = fa_file.tf()
-        label = f"with F_a from {args.fa}"
+        if fa_file.schedule is None:
+            fa = fa_file.tf()
+            label = f"with F_a from {args.fa}"
+        else:  # scheduled on the stroke: the taps of this condition's move
+            fa = fa_file.basis.tf(from_flag("--fa", fa_file.rho_at, cond.stroke_rad), fa_file.dt)
+            label = f"with F_a from {args.fa} at stroke {cond.stroke_rad:g} {cfg.unit} (scheduled)"
     if cfg.feedforward.get("structure", "paper") == "paper":
         ff = cond.design_ff(cfg.model(), horizon=n_samples)
         signals = {"r": ff.r, "r_prime": ff.r_prime, "u_mff": ff.u_mff}
@@ -140,7 +144,6 @@ def _design(args: argparse.Namespace) -> int:
         [("--out", out)], [("--config", args.config), *[("--data", p) for p in datas], ("--rho0", args.rho0)]
     )
     cfg = from_flag("--config", load_config, args.config)
-    window, cond = _parse_window(args.window, cfg, args.condition)
     order = args.order if args.order is not None else cfg.order
     if order < 1:
         raise CLIError(f"--order must be an integer >= 1 (N + 1 taps; F_a(1) = 0 needs two), got {order}")
@@ -161,36 +164,16 @@ def _design(args: argparse.Namespace) -> int:
                 f"--rho0 {args.rho0}: designed for sample time {fa0.dt} s; the config's axis.dt_s is {cfg.dt} s"
             )
         rho0 = fa0.rho
-    run = _mean_run([from_flag("--data", load_run, p, dt=cfg.dt) for p in datas], datas)
-    args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
+    loaded = [from_flag("--data", load_run, p, dt=cfg.dt) for p in datas]
+    moves = _group_moves(loaded, datas)
     model = cfg.model()
     paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
-    if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):
-        # the data say how they were made: verify them against the config's structure
-        from .structure import FeedforwardStructure, check_structure
-
-        try:
-            paper = FeedforwardStructure.paper(model)
-            check_structure(paper, run["r"], u_ff=run.get("u_mff"), fa_input=run.get("r_prime"))
-        except DDFFInputError as exc:
-            text = str(exc).replace("u_ff ", "u_mff ", 1).replace("fa_input ", "r_prime ", 1)
-            raise CLIError(
-                f"--data {args.data}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
-                "with the config's P~ (docs/checks.md)"
-            ) from exc
-    if not paper_structure and (run.get("u_ff") is not None or run.get("fa_input") is not None):
-        from .structure import check_structure
-
-        try:
-            check_structure(cfg.structure(), run["r"], u_ff=run.get("u_ff"), fa_input=run.get("fa_input"))
-        except DDFFInputError as exc:
-            raise CLIError(
-                f"--data {args.data}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
-                "the config's [feedforward] filters (docs/checks.md)"
-            ) from exc
-    r_prime = run.get("r_prime") if paper_structure else run.get("fa_input")  # F_a's input: peak |u_aff|
-    if paper_structure and r_prime is None and run.get("u_mff") is not None:
-        r_prime = model.delay_free.filter(run["u_mff"])
+    if len(moves) > 1 or args.schedule:
+        return _design_joint(args, cfg, moves, out, order, basis, fa0)
+    window, cond = _parse_window(args.window, cfg, args.condition)
+    run = _mean_run(loaded, datas)
+    args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
+    r_prime = _check_run_structure(cfg, model, run, args.data)
     safe, notes = _safe_options(cfg, run, r_prime, window, fa0)
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
@@ -255,6 +238,188 @@ def _design(args: argparse.Namespace) -> int:
                     "  note: the predicted gain is smaller than that miss: validate rho1 with a run and keep "
                     "rho0 if it is not better"
                 )
+    print(f"wrote {out}")
+    return 0
+
+
+def _check_run_structure(cfg: AxisConfig, model: Any, run: Any, label: str) -> Any:
+    """Check what the data say of how they were made against the config's structure; F_a's input or None."""
+    paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
+    if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):
+        from .structure import FeedforwardStructure, check_structure
+
+        try:
+            paper = FeedforwardStructure.paper(model)
+            check_structure(paper, run["r"], u_ff=run.get("u_mff"), fa_input=run.get("r_prime"))
+        except DDFFInputError as exc:
+            text = str(exc).replace("u_ff ", "u_mff ", 1).replace("fa_input ", "r_prime ", 1)
+            raise CLIError(
+                f"--data {label}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
+                "with the config's P~ (docs/checks.md)"
+            ) from exc
+    if not paper_structure and (run.get("u_ff") is not None or run.get("fa_input") is not None):
+        from .structure import check_structure
+
+        try:
+            check_structure(cfg.structure(), run["r"], u_ff=run.get("u_ff"), fa_input=run.get("fa_input"))
+        except DDFFInputError as exc:
+            raise CLIError(
+                f"--data {label}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
+                "the config's [feedforward] filters (docs/checks.md)"
+            ) from exc
+    r_prime = run.get("r_prime") if paper_structure else run.get("fa_input")  # F_a's input: peak |u_aff|
+    if paper_structure and r_prime is None and run.get("u_mff") is not None:
+        r_prime = model.delay_free.filter(run["u_mff"])
+    return r_prime
+
+
+def _same_move(a: Any, b: Any) -> bool:
+    scale = float(np.max(np.abs(a["r"]))) or 1.0
+    return a.n_samples == b.n_samples and float(np.max(np.abs(a["r"] - b["r"]))) <= 1e-9 * scale
+
+
+def _group_moves(runs: list[Any], paths: list[str]) -> list[tuple[list[str], list[Any]]]:
+    """The runs grouped by move (the same ``r``), in the order of their first ``--data``."""
+    groups: list[tuple[list[str], list[Any]]] = []
+    for path, run in zip(paths, runs, strict=True):
+        for g_paths, g_runs in groups:
+            if _same_move(g_runs[0], run):
+                g_paths.append(path)
+                g_runs.append(run)
+                break
+        else:
+            groups.append(([path], [run]))
+    return groups
+
+
+def _condition_of(cfg: AxisConfig, model: Any, run: Any, label: str) -> Any:
+    """The config's condition whose deadbeat reference is this run's ``r`` (a move is known by its r)."""
+    scale = float(np.max(np.abs(run["r"]))) or 1.0
+    for cond in cfg.conditions.values():
+        r = cond.design_ff(model, horizon=run.n_samples).r
+        if r.size == run.n_samples and float(np.max(np.abs(r - run["r"]))) <= 1e-6 * scale:
+            return cond
+    raise CLIError(
+        f"--data {label}: its r is the move of none of the config's conditions ({', '.join(cfg.conditions)}); "
+        "with several moves each run's window is its condition's (simulate them with ddff simulate --condition, "
+        "or add the condition to [conditions])"
+    )
+
+
+def _design_joint(
+    args: argparse.Namespace,
+    cfg: AxisConfig,
+    moves: list[tuple[list[str], list[Any]]],
+    out: Path,
+    order: int,
+    basis: str,
+    fa0: Any,
+) -> int:
+    """``ddff design`` with runs of several moves: one joint F_a, fixed or scheduled on the stroke."""
+    from .additive import LearningRun, design_joint
+    from .fafile import load_fa, save_fa
+
+    if cfg.feedforward.get("structure", "paper") != "paper":
+        raise CLIError("--data: a joint design of several moves needs the paper's structure ([feedforward] structure)")
+    if args.window or args.condition:
+        raise CLIError(
+            "--window/--condition: with runs of several moves each run's window is its own condition's; "
+            "give neither"
+        )
+    schedule = None
+    if args.schedule:
+        from .schedule import check_functions
+
+        try:
+            schedule = check_functions([f.strip() for f in args.schedule.split(",")], "--schedule")
+        except DDFFInputError as exc:
+            raise CLIError(str(exc)) from exc
+    model = cfg.model()
+    runs, labels, conds, rprimes = [], [], [], []
+    safe_kw: dict[str, Any] = {}
+    notes: list[str] = []
+    for paths, group in moves:
+        label = paths[0] if len(paths) == 1 else " + ".join(paths)
+        run = _mean_run(group, paths)
+        r_prime = _check_run_structure(cfg, model, run, label)
+        cond = _condition_of(cfg, model, run, label)
+        opts, notes = _safe_options(cfg, run, r_prime, cond.window, None)
+        rho0 = None if fa0 is None else fa0.rho_at(cond.stroke_rad)
+        runs.append(
+            LearningRun(
+                run["r"],
+                run["y_mot"],
+                cond.window,
+                stroke_rad=cond.stroke_rad,
+                y_mir=(opts.get("outputs") or {}).get("y_mir"),
+                u=opts.get("u"),
+                fa_input=opts.get("fa_input"),
+                rho0=rho0,
+            )
+        )
+        safe_kw = {k: opts[k] for k in ("weights", "effort", "limits") if k in opts}
+        labels.append(label)
+        conds.append(cond)
+        rprimes.append(r_prime)
+    if safe_kw.get("weights") is not None:
+        safe_kw["weights"] = {k: v for k, v in safe_kw["weights"].items() if k in ("motor", "mirror")}
+    with flag_names({"order": "--order", "rho0": "--rho0"}):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", DDFFWarning)
+            try:
+                d = design_joint(
+                    runs,
+                    model=model,
+                    controller=cfg.controller(),
+                    order=order,
+                    basis=basis,
+                    schedule=schedule,
+                    **safe_kw,
+                )
+            except DDFFInputError as exc:
+                raise CLIError(f"--data: {exc}") from exc
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    datas = [p for paths, _ in moves for p in paths]
+    provenance = {
+        "data": " ; ".join(labels),
+        "data_sha256": " ".join(hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in datas),
+        "config": str(args.config),
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
+    }
+    units = {"unit": cfg.unit, "command_unit": cfg.command_unit}
+    ref = 0  # FA.json's own move (window, prediction, stroke): the first --data's
+    written(
+        lambda: save_fa(
+            d.design(ref),
+            out,
+            stroke_rad=conds[ref].stroke_rad,
+            r_prime=rprimes[ref],
+            band_rad=cfg.band,
+            provenance=provenance,
+            schedule=d.schedule,
+            **units,
+        ),
+        out,
+    )
+    load_fa(out)  # what was written reads back
+    u = cfg.unit
+    kind = "fixed" if schedule is None else f"scheduled on the stroke ({', '.join(schedule)} in ln(s/s_ref))"
+    print(f"F_a designed jointly from {len(runs)} moves (N = {order}, {basis} basis), {kind}")
+    for k, (label, cond) in enumerate(zip(labels, conds, strict=True)):
+        print(
+            f"  {cond.name:<6} {format_si(cond.stroke_rad, u):>10}  window {cond.window[0]}..{cond.window[1]}  "
+            f"RMS measured {format_si(d.measured_rms(k), u)} -> predicted {format_si(d.predicted_rms(k), u)}  ({label})"
+        )
+    print(f"  conditioning {d.condition_number:.3g}")
+    if not d.feasible:
+        print(f"  limits       NOT all met: {', '.join(d.violations)}")
+    elif d.active:
+        print(f"  limits       active: {', '.join(f'{k} ({n})' for k, n in d.active.items())}")
+    for note in notes:
+        print(f"  note: {note}")
+    print(f"  FA.json      rho, window and prediction of {conds[ref].name} (the first --data)")
     print(f"wrote {out}")
     return 0
 
@@ -412,6 +577,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--order", type=int, help="N (default: the config's design.order)")
     p.add_argument("--basis", choices=("fir", "difference"), help="default: the config's design.basis")
     p.add_argument("--rho0", help="FA.json that was active during the measured run")
+    p.add_argument(
+        "--schedule",
+        help="schedule F_a on the stroke: functions of ln(stroke), e.g. 1,log (several --data of different "
+        "moves; docs/joint.md)",
+    )
     p.add_argument("--out", required=True, help="FA.json to write")
     p.set_defaults(func=_design)
 

@@ -13,7 +13,9 @@ FA.json (SI units)::
                     "command": str},
      "unit": str, "command_unit": str,
      "safe": {"weights", "effort", "feasible", "active", "step", "limits",
-              "predicted_peak_u_v", "predicted_rms_mirror_rad"}}   (the safe design only)
+              "predicted_peak_u_v", "predicted_rms_mirror_rad"},  (the safe design only)
+     "schedule": {"functions": [str], "stroke_ref_rad": f,
+                  "coefficients": [[N+1 floats] per function]}}   (a scheduled F_a only)
 
 ``unit`` and ``command_unit`` (optional, default ``"rad"`` and ``"V"``) name the
 position unit and the command unit of the axis (``[axis] unit`` / ``command_unit``):
@@ -27,6 +29,14 @@ axis'), ``fir_taps`` in command unit per position unit.
 ``u_aff(t) = sum_k fir_taps[k] r'(t - k)`` in V/rad (command unit per position unit)
 that a DSP implements.
 
+``schedule`` (optional) is an F_a scheduled on the stroke ``s`` of a move
+(:class:`~ddff.schedule.StrokeSchedule`, its :meth:`~ddff.schedule.StrokeSchedule.to_dict`):
+``rho(s) = sum_j x^p_j coefficients[j]`` with ``x = ln(s / stroke_ref_rad)`` and
+``p_j`` = 0, 1, 2 for the functions ``"1"``, ``"log"``, ``"log2"``; each row is in the
+design's basis. ``rho`` and ``fir_taps`` then hold ``rho(stroke_rad)`` and its taps, so
+a reader that ignores the schedule uses F_a at the file's stroke;
+:meth:`FAFile.rho_at` and :meth:`FAFile.fir_taps_at` evaluate it at any stroke.
+
 Validation (:func:`load_fa`, and :class:`FAFile` for a document built by hand): every
 field above is checked for its type and range, and every failure is one
 :class:`~ddff.errors.FAFileError` line naming the file and the field. ``dt_s`` is a
@@ -36,7 +46,12 @@ the FIR taps of ``rho`` in its basis (to 1e-9); ``window`` two integers
 ``0 <= M_st <= M_ed``; ``predicted_error_rad`` ``M_ed + 1`` numbers; the scalar fields
 finite numbers (the RMS values, costs, condition numbers, peaks and settling time
 >= 0), null only for ``predicted_settling_s``, ``peak_u_aff_v`` and
-``r_prime_peak_rad``; ``provenance`` an object of strings. JSON's ``NaN`` and
+``r_prime_peak_rad``; ``provenance`` an object of strings. ``schedule``: an object
+with ``functions`` (distinct names among ``"1"``, ``"log"``, ``"log2"``, ``"1"``
+included), ``stroke_ref_rad`` (a finite number > 0) and ``coefficients`` (one list of
+``order + 1`` finite numbers per function, ``order >= 1``); it needs ``stroke_rad``
+> 0, and ``rho`` must be the schedule at ``stroke_rad`` (to 1e-9 of
+``sum_j |x^p_j| |coefficients[j]|``, entry by entry). JSON's ``NaN`` and
 ``Infinity`` and numbers beyond the double range (``1e999``) are refused wherever
 they are; other fields are kept as they are. Numbers are stored as Python floats, so
 the exports write plain decimals that read back bit-exactly.
@@ -53,13 +68,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import as_path
+from ._checks import as_path, positive_float
 from ._io import write_atomic
 from ._version import __version__
 from .basis import Basis, difference_basis, fir_basis
 from .data import read_input_file
 from .errors import DDFFInputError, FAFileError
 from .metrics import SETTLING_BAND_RAD, settling_time
+from .schedule import SCHEDULE_FUNCTIONS, StrokeSchedule
 
 if TYPE_CHECKING:
     from .additive import AdditiveFFDesign
@@ -123,6 +139,76 @@ class FAFile:
         make = {"fir": fir_basis, "difference": difference_basis}[self.doc["basis"]]
         return make(int(self.doc["order"]))
 
+    @property
+    def schedule(self) -> StrokeSchedule | None:
+        """F_a's schedule on the stroke (the ``"schedule"`` field), or None for a fixed F_a."""
+        entry = self.doc.get("schedule")
+        return None if entry is None else StrokeSchedule.from_dict(entry, f"FA file {self.source}: field 'schedule'")
+
+    def rho_at(self, stroke_rad: float) -> np.ndarray:
+        """The parameters of F_a for a move of stroke ``s``, in the design's basis.
+
+        Parameters
+        ----------
+        stroke_rad : float
+            The stroke ``s`` of the move (a finite number > 0), in the axis' position unit.
+
+        Returns
+        -------
+        ndarray, shape (N + 1,)
+            ``schedule.rho(s)`` when the file has a schedule (at the file's
+            ``stroke_rad`` it equals :attr:`rho` to 1e-9), else :attr:`rho` (a copy).
+
+        Raises
+        ------
+        DDFFInputError
+            ``stroke_rad`` not a finite number > 0, or so far from ``stroke_ref_rad``
+            that the schedule leaves the double range.
+        """
+        s = positive_float("stroke_rad", stroke_rad)
+        sched = self.schedule
+        if sched is None:
+            return self.rho.copy()
+        with np.errstate(all="ignore"):
+            rho = sched.rho(s)
+        if not np.all(np.isfinite(rho)):
+            raise DDFFInputError(
+                f"stroke_rad = {s!r}: the schedule of FA file {self.source} gives non-finite parameters there "
+                f"(stroke_ref_rad = {sched.stroke_ref_rad!r})"
+            )
+        return rho
+
+    def fir_taps_at(self, stroke_rad: float) -> np.ndarray:
+        """The FIR taps of F_a for a move of stroke ``s``, in V/rad.
+
+        Parameters
+        ----------
+        stroke_rad : float
+            The stroke ``s`` of the move (a finite number > 0), in the axis' position unit.
+
+        Returns
+        -------
+        ndarray, shape (N + 1,)
+            The taps of :meth:`rho_at` (the basis' FIR map applied to it) with a
+            schedule; :attr:`fir_taps` (a copy) without one.
+
+        Raises
+        ------
+        DDFFInputError
+            As :meth:`rho_at`, or the taps leave the double range.
+        """
+        rho = self.rho_at(stroke_rad)
+        if self.schedule is None:
+            return self.fir_taps.copy()
+        with np.errstate(all="ignore"):
+            taps = _fir_map(self, "schedule") @ rho
+        if not np.all(np.isfinite(taps)):
+            raise DDFFInputError(
+                f"stroke_rad = {float(stroke_rad)!r}: the FIR taps of FA file {self.source} "
+                "leave the double range there"
+            )
+        return taps
+
     def prediction_miss_rms(self, y_mot: object, window: tuple[int, int]) -> float | None:
         """How far a run measured with this F_a active lies from what its design predicted.
 
@@ -174,6 +260,7 @@ def fa_document(
     provenance: dict[str, Any] | None = None,
     unit: str = "rad",
     command_unit: str = "V",
+    schedule: StrokeSchedule | None = None,
 ) -> dict[str, Any]:
     """The FA.json document of a design (see the module docstring for the schema).
 
@@ -193,16 +280,33 @@ def fa_document(
         Where the design came from (data file and its hash, config, command...).
     unit, command_unit : str
         The position and command units of the axis (default ``"rad"`` and ``"V"``).
+    schedule : StrokeSchedule, optional
+        F_a scheduled on the stroke, written as the ``"schedule"`` field; ``design``
+        is then F_a at the stroke (its ``rho`` must be ``schedule.rho(stroke)``, to
+        1e-9, with ``schedule.n_params == N + 1`` and the same basis).
 
     Returns
     -------
     dict
         JSON-able; ``load_fa`` of the written file gives it back.
+
+    Raises
+    ------
+    DDFFInputError
+        A basis outside the FIR span, bad ``provenance``, ``schedule`` not a
+        StrokeSchedule or not matching the design (size, or ``rho`` at the stroke).
     """
     if design.basis.kind not in ("fir", "difference"):
         raise DDFFInputError(
             f"FA.json stores FIR-span designs ('fir' or 'difference' basis), got a {design.basis.kind!r} basis"
         )
+    if schedule is not None:
+        if not isinstance(schedule, StrokeSchedule):
+            raise DDFFInputError(f"schedule must be a StrokeSchedule or None, got {type(schedule).__name__}")
+        if schedule.n_params != design.basis.size:
+            raise DDFFInputError(
+                f"schedule has {schedule.n_params} parameters per function, the design N+1 = {design.basis.size}"
+            )
     m_ed = design.window[1]
     stroke = float(design.r[m_ed]) if stroke_rad is None else float(stroke_rad)
     pred_err = stroke - design.predict()
@@ -229,6 +333,8 @@ def fa_document(
     safe = _safe_record(design)
     if safe is not None:
         doc["safe"] = safe
+    if schedule is not None:
+        doc["schedule"] = schedule.to_dict()
     return _check_doc(doc, "the FA.json document of the design", DDFFInputError)  # save_fa writes what load_fa reads
 
 
@@ -270,6 +376,7 @@ def save_fa(
     provenance: dict[str, Any] | None = None,
     unit: str = "rad",
     command_unit: str = "V",
+    schedule: StrokeSchedule | None = None,
 ) -> Path:
     """Write ``design`` as FA.json at ``path`` (atomically); :func:`load_fa` reads it back.
 
@@ -279,7 +386,7 @@ def save_fa(
         The design to store.
     path : str or Path
         The FA.json file to write.
-    stroke_rad, r_prime, band_rad, provenance, unit, command_unit
+    stroke_rad, r_prime, band_rad, provenance, unit, command_unit, schedule
         See :func:`fa_document`.
 
     Returns
@@ -309,6 +416,7 @@ def save_fa(
         provenance=provenance,
         unit=unit,
         command_unit=command_unit,
+        schedule=schedule,
     )
     return write_atomic(Path(path), json.dumps(doc, indent=2) + "\n")
 
@@ -453,6 +561,72 @@ def _check_taps(d: dict[str, Any], label: str, error: type[DDFFInputError]) -> N
         )
 
 
+def _check_schedule(d: dict[str, Any], n: int, label: str, error: type[DDFFInputError]) -> dict[str, Any]:
+    """The ``schedule`` field checked (``rho`` must be the schedule at ``stroke_rad``), as a new dict."""
+    sch = d["schedule"]
+    keys = ("functions", "stroke_ref_rad", "coefficients")
+    if not isinstance(sch, dict):
+        raise error(f"{label}: field 'schedule': expected an object with {', '.join(keys)}, got {_show(sch)}")
+    for key in keys:
+        if key not in sch:
+            raise error(f"{label}: required field 'schedule.{key}' is missing")
+    out = dict(sch)
+    fns = sch["functions"]
+    known = list(SCHEDULE_FUNCTIONS)
+    if not isinstance(fns, list) or not fns:
+        raise error(f"{label}: field 'schedule.functions': expected a list of names from {known}, got {_show(fns)}")
+    for j, f in enumerate(fns):
+        if not isinstance(f, str) or f not in SCHEDULE_FUNCTIONS:
+            raise error(f"{label}: field 'schedule.functions[{j}]': expected one of {known}, got {_show(f)}")
+        if f in fns[:j]:
+            raise error(f"{label}: field 'schedule.functions[{j}]': {_show(f)} is named twice")
+    if "1" not in fns:
+        raise error(f"{label}: field 'schedule.functions': must contain \"1\" (the constant part of F_a)")
+    out["stroke_ref_rad"] = _number(sch["stroke_ref_rad"], "schedule.stroke_ref_rad", label, error, positive=True)
+    rows = sch["coefficients"]
+    if not isinstance(rows, list) or len(rows) != len(fns):
+        raise error(
+            f"{label}: field 'schedule.coefficients': expected one list of {n} numbers per function "
+            f"({len(fns)} in 'schedule.functions'), got {_show(rows)}"
+        )
+    out["coefficients"] = [_numbers(r, f"schedule.coefficients[{j}]", n, label, error) for j, r in enumerate(rows)]
+    if n < 2:
+        raise error(f"{label}: field 'schedule': a schedule needs order >= 1, got order {n - 1}")
+    if "stroke_rad" not in d:
+        raise error(f"{label}: required field 'stroke_rad' is missing ('rho' is the schedule at 'stroke_rad')")
+    stroke = _number(d["stroke_rad"], "stroke_rad", label, error, positive=True)
+    try:
+        sched = StrokeSchedule(tuple(fns), out["stroke_ref_rad"], out["coefficients"])
+    except DDFFInputError as exc:  # not expected: every rule was checked above
+        raise error(f"{label}: field 'schedule': {exc}") from exc
+    with np.errstate(all="ignore"):
+        phi = sched.values(stroke)
+        expect = phi @ sched.coefficients
+        scale = np.abs(phi) @ np.abs(sched.coefficients)
+        rho = np.asarray(d["rho"])
+        miss = ~np.isfinite(expect) | (np.abs(rho - expect) > 1e-9 * scale + 1e-300)
+    if miss.any():
+        k = int(np.flatnonzero(miss)[0])
+        raise error(
+            f"{label}: field 'rho[{k}]' = {float(rho[k])!r} does not match 'schedule' at 'stroke_rad' = {stroke!r} "
+            f"(which gives {float(expect[k])!r}); was one of them edited?"
+        )
+    return out
+
+
+def _fir_map(fa: FAFile, where: str) -> np.ndarray:
+    """The FIR map of ``fa``'s basis (an FAFileError naming ``where`` if its entries leave the double range)."""
+    try:
+        t = fa.basis.fir_map
+    except OverflowError as exc:  # binomial coefficients of a difference basis of order > 1000
+        raise FAFileError(
+            f"FA file {fa.source}: field {where!r}: the FIR map of a {fa.doc['basis']} basis of order "
+            f"{fa.doc['order']} leaves the double range"
+        ) from exc
+    assert t is not None  # FA.json holds FIR-span bases only
+    return t
+
+
 def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) -> dict[str, Any]:
     """The validated FA.json document as plain Python data (a new dict); ``error`` names the field."""
     if not isinstance(doc, dict):
@@ -500,6 +674,8 @@ def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) 
         for k, v in prov.items():
             if not isinstance(v, str):
                 raise error(f"{label}: field 'provenance.{k}': expected a string, got {_show(v)}")
+    if "schedule" in d:
+        d["schedule"] = _check_schedule(d, n, label, error)
     return d
 
 
@@ -579,16 +755,53 @@ def fa_to_csv(fa: FAFile) -> str:
         CSV text: a ``#`` comment line (``dt_s``, basis, N), the header
         ``k,fir_tap_v_per_rad,rho``, then N+1 rows of plain decimals (``repr`` of the
         floats: ``float()`` of each gives the value back bit-exactly).
+
+        With a schedule, these three columns are unchanged (F_a at the file's
+        ``stroke_rad``) and two columns per function ``f`` follow, in the order of
+        ``schedule.functions``: first every ``fir_tap_sched_<f>`` (the FIR taps of
+        that function's coefficients, V/rad), then every ``rho_sched_<f>`` (the
+        coefficients, in the design basis); the comment line ends with
+        ``stroke_ref_rad``, ``stroke_rad`` and the formula
+        ``tap(s) = sum_f ln(s / stroke_ref_rad)^p_f * fir_tap_sched_<f>``.
+
+    Raises
+    ------
+    DDFFInputError
+        ``fa`` not an FAFile.
+    FAFileError
+        A field of ``fa`` invalid, or a schedule whose FIR taps leave the double range.
     """
     fa = _valid(fa)
-    lines = [
-        f"# ddff additive FF, dt_s = {fa.dt!r}, basis = {fa.doc['basis']}, N = {fa.doc['order']}",
-        "k,fir_tap_v_per_rad,rho",
-    ]
-    lines += [
-        f"{k},{float(t)!r},{float(r)!r}" for k, (t, r) in enumerate(zip(fa.doc["fir_taps"], fa.doc["rho"], strict=True))
-    ]
+    comment = f"# ddff additive FF, dt_s = {fa.dt!r}, basis = {fa.doc['basis']}, N = {fa.doc['order']}"
+    head = ["k", "fir_tap_v_per_rad", "rho"]
+    columns = [fa.doc["fir_taps"], fa.doc["rho"]]
+    sched = fa.schedule
+    if sched is not None:
+        powers = ", ".join(f"p_{f} = {SCHEDULE_FUNCTIONS[f]}" for f in sched.functions)
+        comment += (
+            f", scheduled on the stroke s: stroke_ref_rad = {sched.stroke_ref_rad!r}, "
+            f"stroke_rad = {fa.doc['stroke_rad']!r} (the fir_tap_v_per_rad and rho columns), "
+            f"tap(s) = sum_f ln(s / stroke_ref_rad)^p_f * fir_tap_sched_<f> with {powers}"
+        )
+        head += [f"fir_tap_sched_{f}" for f in sched.functions] + [f"rho_sched_{f}" for f in sched.functions]
+        columns += list(_schedule_taps(fa, sched)) + list(sched.coefficients)
+    lines = [comment, ",".join(head)]
+    lines += [",".join([str(k)] + [repr(float(c[k])) for c in columns]) for k in range(len(fa.doc["rho"]))]
     return "\n".join(lines) + "\n"
+
+
+def _schedule_taps(fa: FAFile, sched: StrokeSchedule) -> np.ndarray:
+    """The FIR taps of each function's coefficients, shape (J, N + 1), all finite (else an FAFileError)."""
+    with np.errstate(all="ignore"):
+        taps = sched.coefficients @ _fir_map(fa, "schedule.coefficients").T
+    bad = ~np.all(np.isfinite(taps), axis=1)
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise FAFileError(
+            f"FA file {fa.source}: field 'schedule.coefficients[{j}]': its FIR taps in the {fa.doc['basis']} basis "
+            "leave the double range"
+        )
+    return taps
 
 
 _C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -634,12 +847,31 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
         ``Ts`` in s, and a comment with provenance and worst-case rounding bounds
         (``?`` for a field the file does not have).
 
+        With a schedule, the arrays above hold the taps at the file's ``stroke_rad``
+        and the header adds (``DDFF_FA`` / ``ddff_fa`` standing for the prefix):
+
+        * ``DDFF_FA_NSCHED`` (J, the functions) and ``DDFF_FA_STROKE_REF``
+          (``stroke_ref_rad``, ``repr``: bit-exact);
+        * ``static const int ddff_fa_sched_pow[DDFF_FA_NSCHED]``: the power of
+          ``x = ln(s / DDFF_FA_STROKE_REF)`` of each function (0, 1 or 2);
+        * ``static const double ddff_fa_sched_taps[DDFF_FA_NSCHED][DDFF_FA_NTAPS]``:
+          the FIR taps of each function's coefficients (``repr``: bit-exact);
+        * ``static inline int ddff_fa_taps_for_stroke(double stroke, double
+          taps[DDFF_FA_NTAPS])`` (``inline`` from C99 on, plain ``static`` in C89,
+          marked unused): ``taps[k] = sum_j x^p_j sched_taps[j][k]``, returns
+          0; for a stroke that is not a finite number > 0 (or so far from the
+          reference that ``x`` is not finite) it writes the taps at the reference
+          stroke (``x = 0``) and returns -1, so a caller that ignores the code still
+          gets a bounded filter. It includes ``<math.h>`` and ``<float.h>``; link with
+          ``-lm``.
+
     Raises
     ------
     DDFFInputError
         ``fa`` not an FAFile or ``prefix`` not a C identifier.
     FAFileError
-        A field of ``fa`` invalid, or a tap beyond the range of a C ``float``.
+        A field of ``fa`` invalid, a tap beyond the range of a C ``float``, or a
+        schedule whose FIR taps leave the double range.
     """
     if not isinstance(prefix, str) or not _C_IDENTIFIER.fullmatch(prefix):
         raise DDFFInputError(
@@ -683,10 +915,12 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
         f"(measured {_si(d.get('measured_rms_rad'), unit)}); "
         f"condition number {_fmt(d.get('condition_number'), '.3g')}",
         rounding.rstrip("\n") if rounding else " *",
+        *_c_schedule_comment(fa, prefix),
         " */",
         f"#ifndef {prefix}_H",
         f"#define {prefix}_H",
         "",
+        *(["#include <float.h>", "#include <math.h>", ""] if fa.schedule is not None else []),
         f"#define {prefix}_N {d['order']}",
         f"#define {prefix}_NTAPS {d['order'] + 1}",
         f"#define {prefix}_TS_S {fa.dt!r}",
@@ -699,9 +933,79 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
         _c_array("double", f"{low}_taps_f64", taps, prefix),
         _c_array("float", f"{low}_taps_f32", taps, prefix),
         "",
+        *_c_schedule(fa, prefix),
         f"#endif /* {prefix}_H */",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _c_schedule_comment(fa: FAFile, prefix: str) -> list[str]:
+    """The header comment's lines on the schedule (none without one)."""
+    sched = fa.schedule
+    if sched is None:
+        return []
+    low, unit = prefix.lower(), fa.doc.get("unit", "rad")
+    names = ", ".join(f'"{f}"' for f in sched.functions)
+    return [
+        f" * Scheduled on the stroke of the move (a finite number > 0, in {unit}), functions {names}:",
+        f" *   taps(stroke)[k] = sum_j x^{low}_sched_pow[j] * {low}_sched_taps[j][k],",
+        f" *   x = ln(stroke / {prefix}_STROKE_REF); {low}_taps_f64 / _f32 are taps(stroke) at the file's",
+        f" *   stroke {fa.doc['stroke_rad']!r} {unit}. {low}_taps_for_stroke(stroke, taps) writes taps(stroke)",
+        " *   and returns 0; for a stroke that is not a finite number > 0 (or so far from the reference",
+        f" *   that x is not finite) it writes the taps at {prefix}_STROKE_REF (x = 0) and returns -1.",
+        " *   It calls log() of <math.h>: link with -lm.",
+    ]
+
+
+def _c_schedule(fa: FAFile, prefix: str) -> list[str]:
+    """The header's schedule: NSCHED, STROKE_REF, the power and tap tables, the function (none without one)."""
+    sched = fa.schedule
+    if sched is None:
+        return []
+    low = prefix.lower()
+    taps = _schedule_taps(fa, sched)
+    pows = ", ".join(str(SCHEDULE_FUNCTIONS[f]) for f in sched.functions)
+    rows = [
+        f"    {{{', '.join(repr(float(v)) for v in row)}}}{',' if j + 1 < len(taps) else ''}  /* {f} */"
+        for j, (f, row) in enumerate(zip(sched.functions, taps, strict=True))
+    ]
+    unused = f"{prefix}_UNUSED"
+    return [
+        f"#define {prefix}_NSCHED {len(sched.functions)}",
+        f"#define {prefix}_STROKE_REF {sched.stroke_ref_rad!r}",
+        f"static const int {low}_sched_pow[{prefix}_NSCHED] {unused} = {{{pows}}};",
+        f"static const double {low}_sched_taps[{prefix}_NSCHED][{prefix}_NTAPS] {unused} = {{",
+        *rows,
+        "};",
+        "",
+        f"/* taps(stroke), see above: returns 0, or -1 (and the taps at {prefix}_STROKE_REF) for a stroke",
+        "   that is not a finite number > 0. */",
+        "#if defined(__cplusplus) || (defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L)",
+        f"#define {prefix}_INLINE inline",
+        "#else",
+        f"#define {prefix}_INLINE /* C89/C90: no inline */",
+        "#endif",
+        f"static {prefix}_INLINE {unused} int {low}_taps_for_stroke(double stroke, double taps[{prefix}_NTAPS])",
+        "{",
+        "    double x = 0.0, xp;",
+        "    int j, k, p, status = -1;",
+        "    if (stroke > 0.0 && stroke <= DBL_MAX) {",
+        f"        x = log(stroke / {prefix}_STROKE_REF);",
+        "        if (x >= -DBL_MAX && x <= DBL_MAX)",
+        "            status = 0;",
+        "        else",
+        "            x = 0.0;",
+        "    }",
+        f"    for (k = 0; k < {prefix}_NTAPS; k++) taps[k] = 0.0;",
+        f"    for (j = 0; j < {prefix}_NSCHED; j++) {{",
+        "        xp = 1.0;",
+        f"        for (p = 0; p < {low}_sched_pow[j]; p++) xp *= x;",
+        f"        for (k = 0; k < {prefix}_NTAPS; k++) taps[k] += xp * {low}_sched_taps[j][k];",
+        "    }",
+        "    return status;",
+        "}",
+        "",
+    ]
 
 
 def _si(v: Any, unit: str) -> str:
