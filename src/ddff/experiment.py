@@ -535,8 +535,11 @@ class JointResult:
 
     def table_markdown(self) -> str:
         """The window RMS (motor / mirror, µrad) of every move and design, and whether each meets spec."""
-        head = "| move | stroke | target | seen | model FF alone | per-move design | fixed joint F_a | scheduled F_a |"
-        lines = [head, "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+        head = (
+            "| move | stroke | target | seen | model FF alone | per-move design | fixed joint F_a | scheduled F_a "
+            "| peak command, scheduled |"
+        )
+        lines = [head, "| --- | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |"]
         for k, v0 in enumerate(self.validation["fixed"]):
             c = v0.condition
 
@@ -548,7 +551,8 @@ class JointResult:
             cells = [cell(self.validation[d][k]) for d in ("per_move", "fixed", "scheduled")]
             lines.append(
                 f"| {c.name} | {c.stroke_rad * 1e3:g} mrad | {c.target_settling_s * 1e3:.2f} ms | "
-                f"{'yes' if v0.seen else 'no'} | {without} | " + " | ".join(cells) + " |"
+                f"{'yes' if v0.seen else 'no'} | {without} | " + " | ".join(cells) + " | "
+                f"{float(np.max(np.abs(self.validation['scheduled'][k].with_fa.u))):.1f} V |"
             )
         lines.append("")
         lines.append(
