@@ -155,7 +155,7 @@ def test_reproduce_joint_one_scheduled_fa_serves_every_move(tmp_path):
         assert [v["seen"] for v in val] == [True] * 3 + [False] * 3
         assert [v["stroke_rad"] for v in val][3:] == [0.75e-3, 1.5e-3, 3e-3]
         for v in val:
-            assert JOINT_KEYS <= set(v)
+            assert JOINT_KEYS <= set(v) and len(v["rho"]) == 8  # the parameters this move ran with
     for v in doc["scheduled"]["validation"]:
         for o in ("motor", "mirror"):
             assert v[f"meets_spec_{o}"], (v["stroke_rad"], o)

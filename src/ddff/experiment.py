@@ -464,6 +464,8 @@ class JointValidation:
         a learned move) and the validation run with the design's F_a (``seed + 1``).
     motor_without, mirror_without, motor_with, mirror_with : PositioningMetrics
         Their metrics.
+    rho : ndarray or None
+        The parameters of F_a in this move's run (``rho(s)`` for the scheduled design).
     """
 
     condition: Condition
@@ -474,10 +476,12 @@ class JointValidation:
     mirror_without: PositioningMetrics
     motor_with: PositioningMetrics
     mirror_with: PositioningMetrics
+    rho: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The results.json entry (``joint.<design>.validation[i]``)."""
         return {
+            "rho": None if self.rho is None else [float(v) for v in self.rho],
             "condition": self.condition.name,
             "stroke_rad": self.condition.stroke_rad,
             "seen": self.seen,
@@ -523,7 +527,7 @@ class JointResult:
                 "validation": [v.to_dict() for v in self.validation["fixed"]],
             },
             "scheduled": {
-                "rho": self.scheduled.coefficients.tolist(),
+                "rho": self.scheduled.coefficients.tolist(),  # one row per schedule function
                 "schedule": self.scheduled.schedule.to_dict(),
                 "validation": [v.to_dict() for v in self.validation["scheduled"]],
             },
@@ -622,8 +626,9 @@ def run_joint(
     validation: dict[str, list[JointValidation]] = {"fixed": [], "scheduled": [], "per_move": []}
     for c, seen, ff, learning, own in moves:
         sim = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime}
-        for key, fa in (("fixed", fixed.tf()), ("scheduled", scheduled.tf(c.stroke_rad)), ("per_move", own.tf())):
-            run = simulate_loop(twin, controller, **sim, fa=fa, rng=settings.seed + 1)
+        used = {"fixed": fixed.rho, "scheduled": scheduled.rho_at(c.stroke_rad), "per_move": own.rho}
+        for key, rho in used.items():
+            run = simulate_loop(twin, controller, **sim, fa=fixed.basis.tf(rho, fixed.dt), rng=settings.seed + 1)
             validation[key].append(
                 JointValidation(
                     c,
@@ -634,6 +639,7 @@ def run_joint(
                     c.evaluate(learning.y_mir),
                     c.evaluate(run.y_mot),
                     c.evaluate(run.y_mir),
+                    rho,
                 )
             )
     return JointResult(fixed, scheduled, [m[4] for m in moves], validation)
