@@ -74,16 +74,23 @@ def roots_z(coeffs: list[Fraction]) -> np.ndarray:
     when that is not clean (a cluster, no convergence), all roots at once with
     Durand-Kerner iterations in 40-digit mpmath, as robust for clusters as it is slow.
     """
-    c = list(coeffs)
-    while c and c[0] == 0:
-        c.pop(0)
-    if len(c) <= 1:
-        return np.zeros(0, complex)
-    start = np.roots(to_float(c))
+    c, start = _start(coeffs)
+    if not start.size:
+        return start
     fast = _newton_polish(_fixed_monic(c), start)
     if fast is not None:
         return _conjugate_pairs(fast)
     return _conjugate_pairs(_durand_kerner(c, start))
+
+
+def _start(coeffs: list[Fraction]) -> tuple[list[Fraction], np.ndarray]:
+    """The coefficients without their leading zeros (delays) and ``numpy.roots`` of them."""
+    c = list(coeffs)
+    while c and c[0] == 0:
+        c.pop(0)
+    if len(c) <= 1:
+        return c, np.zeros(0, complex)
+    return c, np.roots(to_float(c))
 
 
 #: Fraction bits of the fixed-point Newton polish: an absolute resolution of 2**-192
@@ -215,12 +222,9 @@ def roots_z_reference(coeffs: list[Fraction], dps: int = _DPS) -> np.ndarray:
     """
     import mpmath
 
-    c = list(coeffs)
-    while c and c[0] == 0:
-        c.pop(0)
-    if len(c) <= 1:
-        return np.zeros(0, complex)
-    start = np.roots(to_float(c))
+    c, start = _start(coeffs)
+    if not start.size:
+        return start
     with mpmath.workdps(dps):
         lead = mpmath.mpf(c[0].numerator) / c[0].denominator
         mono = [(mpmath.mpf(v.numerator) / v.denominator) / lead for v in c]

@@ -1702,9 +1702,7 @@ class JointDesign:
         -------
         float
         """
-        m_st, m_ed = self.runs[run].window
-        e = self.runs[run].r[m_st : m_ed + 1] - self.predict_signal(run, name)[m_st : m_ed + 1]
-        return float(np.sqrt(np.mean(e**2)))
+        return self._window_rms(run, self.predict_signal(run, name))
 
     def design(self, run: int) -> AdditiveFFDesign:
         """The joint design seen from run ``run``: its ``rho``, window, prediction (for FA.json).
@@ -1769,8 +1767,11 @@ class JointDesign:
         -------
         float
         """
+        return self._window_rms(run, self.runs[run].signals[name][0])
+
+    def _window_rms(self, run: int, v: np.ndarray) -> float:
         m_st, m_ed = self.runs[run].window
-        e = self.runs[run].r[m_st : m_ed + 1] - self.runs[run].signals[name][0][m_st : m_ed + 1]
+        e = self.runs[run].r[m_st : m_ed + 1] - v[m_st : m_ed + 1]
         return float(np.sqrt(np.mean(e**2)))
 
 
