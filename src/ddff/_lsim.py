@@ -30,7 +30,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import linalg
+
+from ._lazy import signal
 
 #: Largest eigenvector condition number for which the modal path is used.
 MODAL_COND_MAX = 1e6

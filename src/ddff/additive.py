@@ -40,11 +40,11 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from ._checks import as_signal, as_signals, check_window, integer
 from ._compat import warn_renamed
 from ._exact import exact_poly, poly_exact_div, poly_gcd
+from ._lazy import signal
 from ._lstsq import (
     BLOCK_ROWS,
     RANK_TOL,

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._lazy import signal
 from ._twin_step import delay_line_ss, quantize, sample_delayed, two_output_control
 from .errors import DDFFInputError
 from .plant import ModalPlant, TFPlant, dead_time_tf

@@ -26,10 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-from scipy import signal
 
 from ._checks import integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
+from ._lazy import signal
 from .errors import DDFFInputError, RankDeficientError
 from .paper import TABLE2_MODES
 from .systems import DelayedSystem, DiscreteTF

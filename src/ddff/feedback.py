@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from . import closedloop
 from ._checks import as_frequencies, integer, nonnegative_float, positive_float
 from ._compat import renamed_function, warn_renamed
+from ._lazy import signal
 from .errors import DDFFInputError
 from .margins import LoopMargins, loop_margins
 from .paper import DEFAULT_NOTCHES, DEFAULT_PID, DEFAULT_PID_PREWARP_HZ, SAMPLE_TIME_S

@@ -33,10 +33,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from ._checks import integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
+from ._lazy import optimize
 from .errors import DDFFInputError, IdentificationWarning
 from .frf import FRFData
 from .plant import ModalPlant, Mode, modal_columns

@@ -14,10 +14,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from ._checks import integer
 from ._compat import warn_renamed
+from ._lazy import optimize
 from .closedloop import closed_loop_poles, is_sampled_plant
 from .errors import DDFFInputError
 from .systems import DiscreteTF, as_discrete_tf, check_same_dt

@@ -16,11 +16,12 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import linalg
 
 from . import paper
 from ._checks import as_coefficients, as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import renamed_function
+from ._lazy import signal
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, tustin_constant
 

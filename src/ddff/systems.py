@@ -25,10 +25,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from ._checks import as_coefficients, as_frequencies, as_signals, positive_float
 from ._exact import exact_poly, roots_z, to_float
+from ._lazy import signal
 from .errors import DDFFInputError, SampleTimeError
 
 __all__ = [

@@ -36,10 +36,10 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
 import numpy as np
-from scipy import signal
 
 from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
+from ._lazy import signal
 from ._twin_step import (
     SampledTwin,
     TwinBatchStepper,
