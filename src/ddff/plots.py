@@ -4,6 +4,7 @@ functions so the core imports fast. Angles are shown in urad or mrad."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,24 +22,40 @@ MS = 1e3
 COLORS = {"C1": "tab:blue", "C2": "tab:orange", "C3": "tab:green"}
 
 
-def _plt():
+class _Figures:
+    """pyplot's ``subplots`` without pyplot: a bare :class:`matplotlib.figure.Figure`.
+
+    No backend is chosen and no figure is registered with pyplot, so writing the PNGs
+    neither changes the user's backend nor keeps figures alive, and ``matplotlib.pyplot``
+    (~0.2 s to import) is not needed.
+    """
+
+    @staticmethod
+    def figure(figsize: Any = None) -> Any:
+        from matplotlib.figure import Figure
+
+        return Figure(figsize=figsize)
+
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize: Any = None, **kwargs: Any) -> tuple[Any, Any]:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
+def _plt() -> type[_Figures]:
     import matplotlib
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110})
-    return plt
+    matplotlib.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "figure.dpi": 110})
+    return _Figures
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
+    fig.set_layout_engine("tight")  # laid out in the one draw of savefig, not in an extra one
     from ._io import write_atomic_with
 
     write_atomic_with(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:].lower() or None))
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     return path
 
 
@@ -404,25 +421,82 @@ def write_figures(
         Figure number (``"2"``, ``"4"`` ... ``"11"``) to the file written.
     """
     out_dir = Path(out_dir)
-    return {
-        "2": fig2_frf(model, twin, out_dir / "fig2_frf.png"),
-        "4": fig4_fm(results, out_dir / "fig4_fm.png"),
-        "5": fig5_trajectories(results, out_dir / "fig5_trajectories.png"),
-        "6": _positions(results, out_dir / "fig6_without_fa.png", with_fa=False, number=6),
-        "7": fig7_fa(results, out_dir / "fig7_fa.png"),
-        "8": fig8_uaff(results, out_dir / "fig8_uaff.png"),
-        "9": _positions(results, out_dir / "fig9_with_fa.png", with_fa=True, number=9),
-        "10": fig10_emot(results, out_dir / "fig10_emot.png"),
-        "11": fig11_prediction(results, out_dir / "fig11_prediction.png"),
-        **(
-            {
-                "safe": fig_safe(results, out_dir / "fig_safe.png"),
-                "effort": fig_effort(results, out_dir / "fig_effort.png"),
-            }
-            if results and all(r.safe_design is not None for r in results)
-            else {}
-        ),
-    }
+    jobs: list[tuple[str, Any, tuple]] = [
+        ("2", fig2_frf, (model, twin, out_dir / "fig2_frf.png")),
+        ("4", fig4_fm, (results, out_dir / "fig4_fm.png")),
+        ("5", fig5_trajectories, (results, out_dir / "fig5_trajectories.png")),
+        ("6", _fig6, (results, out_dir / "fig6_without_fa.png")),
+        ("7", fig7_fa, (results, out_dir / "fig7_fa.png")),
+        ("8", fig8_uaff, (results, out_dir / "fig8_uaff.png")),
+        ("9", _fig9, (results, out_dir / "fig9_with_fa.png")),
+        ("10", fig10_emot, (results, out_dir / "fig10_emot.png")),
+        ("11", fig11_prediction, (results, out_dir / "fig11_prediction.png")),
+    ]
+    if results and all(r.safe_design is not None for r in results):
+        jobs += [
+            ("safe", fig_safe, (results, out_dir / "fig_safe.png")),
+            ("effort", fig_effort, (results, out_dir / "fig_effort.png")),
+        ]
+    return render_parallel(jobs)
+
+
+def _fig6(results: Sequence[ConditionResult], path: Path) -> Path:
+    return _positions(results, path, with_fa=False, number=6)
+
+
+def _fig9(results: Sequence[ConditionResult], path: Path) -> Path:
+    return _positions(results, path, with_fa=True, number=9)
+
+
+def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
+    """Run the figure functions ``(key, fn, args)``, every other one in a forked child process.
+
+    Drawing is ~95 % of ``ddff reproduce``'s figures and Agg holds the GIL, so the second
+    core needs a process: a ``fork`` of this one (the data and the imported matplotlib
+    come along; nothing is pickled). Each figure is written atomically by its own
+    function; the child reports which it wrote. Where ``fork`` does not exist (Windows,
+    or a child that fails for any reason), on one CPU, or with the environment variable
+    ``DDFF_FIGURES_SERIAL=1``, the figures are drawn here, in order.
+
+    Returns
+    -------
+    dict of str to Path
+        In the order of ``jobs``.
+    """
+    import multiprocessing as mp
+
+    import matplotlib.backends.backend_agg  # noqa: F401 - imported once, before the fork, for both processes
+    import matplotlib.figure  # noqa: F401
+
+    out: dict[str, Path] = {}
+    child_part = jobs[1::2]
+    mine = jobs[0::2]
+    proc = None
+    serial = os.environ.get("DDFF_FIGURES_SERIAL", "") not in ("", "0")  # benchmarks/reproduce_time.py's baseline
+    if not serial and len(jobs) > 1 and "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1:
+        try:
+            proc = mp.get_context("fork").Process(target=_render_all, args=(child_part,), daemon=True)
+            proc.start()
+        except OSError:
+            proc = None
+    if proc is None:
+        mine = jobs
+    for key, fn, args in mine:
+        out[key] = fn(*args)
+    if proc is not None:
+        proc.join()
+        if proc.exitcode != 0:  # draw them here: same files, same content
+            for key, fn, args in child_part:
+                out[key] = fn(*args)
+        else:
+            for key, _fn, args in child_part:
+                out[key] = Path(args[-1])
+    return {key: out[key] for key, _fn, _args in jobs}
+
+
+def _render_all(jobs: list[tuple[str, Any, tuple]]) -> None:
+    for _key, fn, args in jobs:
+        fn(*args)
 
 
 def plot_validation(validation: Any, path: str | Path, *, title: str = "", unit: str = "rad") -> Path:
