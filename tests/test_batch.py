@@ -268,3 +268,52 @@ class TestBadInput:
         out = self._call(r, y)
         with pytest.raises(DDFFInputError, match=r"i must be a run index in \[-3, 3\), got 3"):
             out.design(3)
+
+
+@pytest.mark.parametrize("with_rho0", [False, True])
+def test_long_fir_one_pass_path_equals_the_row_block_path(monkeypatch, with_rho0):
+    """The long-window FIR path (Delta y_S columns, Fortran dgeqrf blocks, the small factor
+    rotated to [W H_p, b]) against the general row-block path (W H_p formed from the data):
+    rho to 1e-10 relative (issue 17), the costs and condition numbers to 1e-9."""
+    import ddff.additive as add
+
+    rng = np.random.default_rng(4)
+    m = 40_000
+    y = np.cumsum(rng.standard_normal(m)) * 1e-9
+    y -= y[0]
+    r = y + 2e-9 * np.concatenate([[0.0], rng.standard_normal(m - 1)])
+    rho0 = None
+    if with_rho0:
+        first = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1))
+        rho0 = 0.5 * first.rho
+    fast = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1), rho0=rho0)
+    called = []
+    real = add._r_factor_fir_long
+    monkeypatch.setattr(add, "_r_factor_fir_long", lambda *a: called.append(1) or real(*a))
+    design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1), rho0=rho0)
+    assert called  # the fast path is the one taken
+    monkeypatch.setattr(add, "_LONG_FIR_FAST", False)
+    ref = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1), rho0=rho0)
+    np.testing.assert_allclose(fast.rho, ref.rho, rtol=0, atol=1e-10 * np.max(np.abs(ref.rho)))
+    np.testing.assert_allclose(fast.cost, ref.cost, rtol=1e-9)
+    np.testing.assert_allclose(fast.condition_number, ref.condition_number, rtol=1e-9)
+    np.testing.assert_allclose(fast.condition_number_normal, ref.condition_number_normal, rtol=1e-9)
+
+
+def test_swapped_columns_are_noticed_on_long_records_too():
+    """The roughness check reads 64 pieces of a long record (not all of it): r and y_mot
+    swapped in a 300,000-sample record still give the DataWarning; unswapped, none."""
+    from ddff.errors import DataWarning
+    from ddff.sanity import check_learning_runs
+
+    rng = np.random.default_rng(2)
+    m = 300_000
+    t = np.arange(m)
+    r = 1e-3 * (1.0 - np.exp(-t / 50.0))
+    y = r + 1e-8 * rng.standard_normal(m)
+    y[0] = 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        check_learning_runs(r[None, :], y[None, :], (24, m - 1))
+    with pytest.warns(DataWarning, match="swapped"):
+        check_learning_runs(y[None, :], r[None, :], (24, m - 1))

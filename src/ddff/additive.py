@@ -1380,6 +1380,10 @@ def _r_factors(
     n = psi.size
     out = np.empty((n_runs, n + 1, n + 1))
     cost0 = np.empty(n_runs)
+    if _LONG_FIR_FAST and m_win > BLOCK_ROWS and psi.kind == "fir" and m_st >= n:  # long FIR windows
+        for j in range(n_runs):
+            out[j], cost0[j] = _r_factor_fir_long(y_s[j], r_win[j], y_win[j], p0[j], m_st, hp)
+        return out, cost0
     if m_win > BLOCK_ROWS:  # long windows: run by run, block by block
         for j in range(n_runs):
             parts = []
@@ -1416,6 +1420,71 @@ def _r_factors(
             b[has_p0] += (wj[has_p0] @ p0[j0:j1][has_p0][:, :, None])[:, :, 0]
         out[j0:j1] = r_factor(augmented_matrix(wj, b, hp, out=aj))
     return out, cost0
+
+
+#: Rows of one Fortran-order block of the long FIR path (fits the L2 cache with N ~ 7).
+_FIR_BLOCK_ROWS = 4096
+#: The long FIR path on (False: the general row-block path, the tests' reference).
+_LONG_FIR_FAST = True
+
+
+def _r_factor_fir_long(
+    y_s: np.ndarray, r: np.ndarray, y0: np.ndarray, rho0: np.ndarray, m_st: int, hp: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """R factor of ``[W H_p, b]`` for a long window and the FIR basis, at the cost of the floor.
+
+    ``W`` is never formed, nor ``W H_p`` row by row: with ``T = [d_0 .. d_{N-1}, e_0]``
+    (``d_j = e_j - e_{j+1}``) the columns of ``W T`` are shifted copies of ``Delta y_S``
+    and ``y_S`` itself, written block by block into one Fortran-order array and factored
+    by LAPACK ``dgeqrf`` (the blocks' R factors stacked and factored again). The small
+    factor of ``[W T, b]`` is then turned into that of ``[W H_p, b] = [W T (T^-1 H_p), b]``
+    by one (N + 2)^2 product and QR. The null-space columns ``W Z`` come from the
+    difference columns only (``T^-1 Z`` has no ``e_0`` part), so they keep the accuracy
+    of forming ``W Z`` from the data (``docs/design.md``); ``rho`` equals the row-block
+    path's to ~1e-12 (``tests/test_additive.py``). ``benchmarks/design_floor.py`` times it
+    against the floor (one filter pass, shifted columns, blocked ``dgeqrf``).
+    """
+    import scipy.linalg
+
+    n = hp.shape[0]
+    m = r.size
+    t_mat = np.zeros((n, n))
+    for j in range(n - 1):
+        t_mat[j, j], t_mat[j + 1, j] = 1.0, -1.0
+    t_mat[0, n - 1] = 1.0
+    c0 = np.linalg.solve(t_mat, rho0) if np.any(rho0) else None  # W rho0 = (W T) c0
+    work = np.empty((_FIR_BLOCK_ROWS, n + 1), order="F")
+    stack = np.empty((2 * (n + 1), n + 1), order="F")
+    r_acc = None
+    cost0 = 0.0
+    for t0 in range(m_st, m, _FIR_BLOCK_ROWS):
+        t1 = min(t0 + _FIR_BLOCK_ROWS, m)
+        a = work[: t1 - t0]
+        for j in range(n - 1):  # Delta y_S(t - j)
+            np.subtract(y_s[t0 - j : t1 - j], y_s[t0 - j - 1 : t1 - j - 1], out=a[:, j])
+        a[:, n - 1] = y_s[t0:t1]
+        e0 = a[:, n]
+        np.subtract(r[t0:t1], y0[t0:t1], out=e0)
+        cost0 += float(e0 @ e0)
+        if c0 is not None:
+            e0 += a[:, :n] @ c0
+        if t1 - t0 < n + 1:  # a last block shorter than the factor: its rows join the stack as they are
+            rb = np.array(a)
+        else:
+            rb = np.triu(scipy.linalg.lapack.dgeqrf(a, overwrite_a=1)[0][: n + 1])
+        if r_acc is None:
+            r_acc = rb
+        else:
+            both = np.vstack([r_acc, rb]) if rb.shape[0] != n + 1 else stack
+            if both is stack:
+                stack[: n + 1], stack[n + 1 :] = r_acc, rb
+            r_acc = np.triu(scipy.linalg.lapack.dgeqrf(both, overwrite_a=0)[0][: n + 1])
+    assert r_acc is not None
+    # [W T, b] -> [W H_p, b]: the small factor times diag(T^-1 H_p, 1), factored again
+    small = np.empty((n + 1, n + 1))
+    small[:, :n] = r_acc[:, :n] @ np.linalg.solve(t_mat, hp)
+    small[:, n] = r_acc[:, n]
+    return np.linalg.qr(small, mode="r"), cost0
 
 
 # --------------------------------------------------------------------------- inputs

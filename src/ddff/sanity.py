@@ -63,6 +63,23 @@ def _runs_word(rows: np.ndarray, n_runs: int) -> str:
     return f"run{'s' if rows.size > 1 else ''} {shown}{more} (of {n_runs}): "
 
 
+#: Records longer than this are judged on :data:`_ROUGH_BLOCKS` evenly spread pieces.
+_ROUGH_SAMPLES = 1 << 17
+_ROUGH_BLOCKS = 64
+
+
+def _roughness(x: np.ndarray) -> np.ndarray:
+    """Median ``|second difference|`` per row; of a long record, of 64 evenly spread pieces
+    of 2,048 consecutive samples (a warning's heuristic need not read 1e7 samples twice)."""
+    m = x.shape[1]
+    if m <= _ROUGH_SAMPLES:
+        return np.median(np.abs(np.diff(x, 2, axis=1)), axis=1)
+    size = _ROUGH_SAMPLES // _ROUGH_BLOCKS
+    starts = np.linspace(0, m - size, _ROUGH_BLOCKS).astype(int)
+    pieces = np.concatenate([np.diff(x[:, s0 : s0 + size], 2, axis=1) for s0 in starts], axis=1)
+    return np.median(np.abs(pieces), axis=1)
+
+
 def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int]) -> None:
     """Refuse learning runs the design cannot use; warn about unusual ones.
 
@@ -135,8 +152,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     if m >= 4:
         # median |second difference|: zero for a reference that is exactly settled most of
         # the time, the noise level for a measurement
-        rough_r = np.median(np.abs(np.diff(r, 2, axis=1)), axis=1)
-        rough_y = np.median(np.abs(np.diff(y_mot, 2, axis=1)), axis=1)
+        rough_r, rough_y = _roughness(r), _roughness(y_mot)
         swapped = np.flatnonzero(rough_r > ROUGHNESS_RATIO * rough_y)
         if swapped.size:
             i = int(swapped[0])
