@@ -39,6 +39,7 @@ import scipy.linalg  # noqa: E402
 from scipy import signal  # noqa: E402
 
 import ddff  # noqa: E402
+from ddff import additive  # noqa: E402
 from ddff.additive import prediction_filter  # noqa: E402
 
 N = 7
@@ -136,15 +137,27 @@ def main() -> None:
         def run_floor(r: np.ndarray = r, y0: np.ndarray = y0) -> object:
             return floor(r, y0, sos, delay, g)
 
-        d, (rho_f, cost_f) = run_ddff(), run_floor()
-        t = _median_interleaved({"ddff": run_ddff, "floor": run_floor})
-        peak = {"ddff": _peak_bytes(run_ddff), "floor": _peak_bytes(run_floor)}
+        def run_before(r: np.ndarray = r, y0: np.ndarray = y0, m: int = m) -> object:
+            additive._LONG_FIR_FAST = False  # the general row-block path (ddff before issue 17)
+            try:
+                return run_ddff(r, y0, m)
+            finally:
+                additive._LONG_FIR_FAST = True
+
+        d, (rho_f, cost_f), d_before = run_ddff(), run_floor(), run_before()
+        t = _median_interleaved({"ddff": run_ddff, "floor": run_floor, "before": run_before})
+        peak = {"ddff": _peak_bytes(run_ddff), "floor": _peak_bytes(run_floor), "before": _peak_bytes(run_before)}
         diff = float(np.max(np.abs(d.rho - rho_f)) / np.max(np.abs(rho_f)))
         print(f"[M = {m:,d}]")
         print(f"  ddff design   {t['ddff']:.3f} s  peak {peak['ddff'] / m:5.1f} B/sample")
         print(f"  floor         {t['floor']:.3f} s  peak {peak['floor'] / m:5.1f} B/sample")
         print(f"  ratio ddff / floor: {t['ddff'] / t['floor']:.2f} (target <= 1.0); peak target <= 32 B/sample")
         print(f"  rho: max |ddff - floor| / max |rho| = {diff:.1e}; cost {d.cost:.6e} vs {cost_f:.6e}")
+        same = float(np.max(np.abs(d.rho - d_before.rho)) / np.max(np.abs(d_before.rho)))
+        print(
+            f"  before (row-block path, W H_p formed): {t['before']:.3f} s, peak {peak['before'] / m:5.1f} B/sample; "
+            f"ddff / before {t['ddff'] / t['before']:.2f}; rho vs before {same:.1e} (target <= 1e-10)"
+        )
 
 
 if __name__ == "__main__":
