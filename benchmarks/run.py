@@ -8,13 +8,14 @@ Run from the repository root::
 Items (see benchmarks/README.md for the results and the machine):
 
 1. (this script) every figure below with its baseline, same process, best of k runs.
-2. Scaling: design time for M = 1e3 ... 1e6 samples (N = 7) against one
-   ``scipy.signal.lfilter`` pass of the data through the prediction filter plus
-   ``numpy.linalg.lstsq`` on the M x (N+1) matrix.
+2. Scaling: design time for M = 1e3 ... 1e6 samples (N = 7) against the floor of one
+   design (``benchmarks/design_floor.py``: one ``sosfilt`` pass, the shifted columns, a
+   blocked LAPACK ``dgeqrf``), the same process.
 3. Against the literal formula: a dense implementation of eqs. (7)-(20) (lifted
    Toeplitz matrices, dense solve, Lagrange form with explicit inverses) at
    M = 1e3, 2e3, 4e3; same rho (compared at N = 3, where the dense normal equations are
-   still accurate) and the same y_S.
+   still accurate) and the same y_S. Beside it the same formula done sensibly (the lifted
+   matrices are lower-triangular Toeplitz: convolutions and one triangular solve).
 4. Batch: 10,000 designs with M_ed = 136, N = 7 against a Python loop over the
    single-run API (and the same designs).
 5. Simulation: the linear 2-DoF loop over 100,000 samples, ``engine="modal"`` against
@@ -38,25 +39,31 @@ import math  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+import warnings  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
 import control  # noqa: E402
-import mpmath  # noqa: E402, F401  (imported here so that no timing below includes its import)
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
+import scipy.linalg  # noqa: E402
+import scipy.signal  # noqa: E402, F401  (imported here so that no timing below includes its import)
 from _common import moves  # noqa: E402
-from scipy import signal  # noqa: E402
+from design_floor import floor  # noqa: E402
 
-from ddff import DiscreteTF, ModalPlant, design_additive_ff  # noqa: E402
+from ddff import DiscreteTF, ModalPlant, design_additive_ff, fir_basis  # noqa: E402
 from ddff.additive import _prediction_filter_cached, prediction_filter  # noqa: E402
 from ddff.batch import design_additive_ff_batch  # noqa: E402
 from ddff.deadbeat import deadbeat_ff  # noqa: E402
+from ddff.errors import DataWarning  # noqa: E402
 from ddff.feedback import default_feedback  # noqa: E402
 from ddff.loop import simulate_loop  # noqa: E402
 from ddff.twin import GalvoTwin, TwinParams  # noqa: E402
 
 DT = 20e-6
 N_ORDER = 7
+# the benchmark records end in a dwell that is still settling: the data check's warning
+# (``r still moves at the end of the record``) is not what is measured here
+warnings.simplefilter("ignore", DataWarning)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -105,6 +112,17 @@ def header(args: argparse.Namespace) -> None:
     print(f"  command: {sys.executable} {' '.join(sys.argv)}")
 
 
+def machine() -> str:
+    """One line: the CPU and the BLAS threads (printed under every block's title)."""
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"  ({cpu}, {os.cpu_count()} logical CPUs, BLAS threads {os.environ.get('OPENBLAS_NUM_THREADS')})"
+
+
 def row(name: str, value: str, note: str = "") -> None:
     print(f"  {name:<58s} {value}  {note}")
 
@@ -112,6 +130,7 @@ def row(name: str, value: str, note: str = "") -> None:
 # --------------------------------------------------------------------------- item 2
 def bench_scaling(model, controller, twin, sizes: list[int]) -> None:
     print(f"\n[2] Scaling of the single-run design, N = {N_ORDER} (prediction filter built once, cached)")
+    print(machine())
     r0, y0 = learning_run(2000, model, controller, twin)
     _prediction_filter_cached.cache_clear()
     t0 = time.perf_counter()
@@ -120,6 +139,7 @@ def bench_scaling(model, controller, twin, sizes: list[int]) -> None:
     t_warm, _ = best_of(5, lambda: design_additive_ff(r0, y0, model=model, controller=controller, window=(24, 1999)))
     row("one-time: exact prediction filter (first design, M = 2000)", fmt_t(cold), f"(warm design {fmt_t(t_warm)})")
     filt = prediction_filter(model, controller)
+    sos, delay, g = filt._sos(), filt.delay_samples, fir_basis(N_ORDER).dc_gains()
     prev = None
     for m in sizes:
         r, y = learning_run(m, model, controller, twin)
@@ -127,17 +147,14 @@ def bench_scaling(model, controller, twin, sizes: list[int]) -> None:
         t_d, d = best_of(
             k, lambda r=r, y=y, m=m: design_additive_ff(r, y, model=model, controller=controller, window=(24, m - 1))
         )
-        w = d.q[24:]
-        e0 = r[24:] - y[24:]
-        t_f, _ = best_of(k, lambda y=y: signal.lfilter(filt.num, filt.den, y))
-        t_l, _ = best_of(k, lambda w=w, e0=e0: np.linalg.lstsq(w, e0, rcond=None))
-        base = t_f + t_l
+        base, (rho_f, _) = best_of(k, lambda r=r, y=y: floor(r, y, sos, delay, g))
         growth = f", x{t_d / prev:5.1f} for x10 samples" if prev else ""
         row(
             f"M = {m:>9,d}: design [{k}]",
             fmt_t(t_d),
-            f"{t_d / m * 1e9:6.1f} ns/sample{growth}; baseline lfilter {fmt_t(t_f).strip()} + lstsq "
-            f"{fmt_t(t_l).strip()} = {fmt_t(base).strip()}, design/baseline = {t_d / base:.2f}",
+            f"{t_d / m * 1e9:6.1f} ns/sample{growth}; floor (sosfilt + shifted columns + blocked dgeqrf, "
+            f"benchmarks/design_floor.py) {fmt_t(base).strip()}, design/floor = {t_d / base:.2f}; "
+            f"rho vs floor {rel(d.rho, rho_f):.0e}",
         )
         prev = t_d
 
@@ -180,8 +197,37 @@ def dense_ls(r, y0, y_s, window, order):
     return (rho_ls - hi @ sig.T @ np.linalg.solve(sig @ hi @ sig.T, sig @ rho_ls)).ravel()
 
 
+def sensible_dense_design(r, y, model, controller, window, order):
+    """The same formula, eqs. (7)-(20), done sensibly: the lifted matrices are lower-triangular
+    Toeplitz, so products are convolutions and ``(I + C P~)^{-1} y_0`` one triangular solve."""
+    n = window[1] + 1
+    h_pf, h_pn, h_c = model.full.impulse(n), model.delay_free.impulse(n), controller.impulse(n)
+    col = np.convolve(h_c, h_pf)[:n]
+    col[0] += 1.0  # first column of I + C P~
+    lower = scipy.linalg.toeplitz(col, np.zeros(n))
+    x = scipy.linalg.solve_triangular(lower, y[:n], lower=True, check_finite=False)
+    y_s = np.convolve(h_pn, x)[:n]  # eq. (10)
+    return dense_ls_sensible(r, y[:n], y_s, window, order), y_s
+
+
+def dense_ls_sensible(r, y0, y_s, window, order):
+    """Eqs. (11)-(20) without the lifted selector and shift matrices: shifted copies, the window rows."""
+    n = y_s.size
+    m_st = window[0]
+    q = np.zeros((n, order + 1))
+    for i in range(order + 1):
+        q[i:, i] = y_s[: n - i]
+    w = q[m_st:]
+    hi = np.linalg.inv(w.T @ w)
+    sig = np.ones((1, order + 1))
+    e0 = (r[:n] - y0)[m_st:]
+    rho_ls = hi @ (w.T @ e0)
+    return (rho_ls - hi @ sig.T @ np.linalg.solve(sig @ hi @ sig.T, sig @ rho_ls)).ravel()
+
+
 def bench_dense(model, controller, twin, sizes: list[int]) -> None:
     print(f"\n[3] Against a dense implementation of eqs. (7)-(20) (N = {N_ORDER} timed; rho compared at N = 3)")
+    print(machine())
     for m in sizes:
         r, y = learning_run(m, model, controller, twin)
         window = (24, m - 1)
@@ -195,6 +241,9 @@ def bench_dense(model, controller, twin, sizes: list[int]) -> None:
         t_ours, d7 = best_of(
             20, lambda r=r, y=y, w=window: design_additive_ff(r, y, model=model, controller=controller, window=w)
         )
+        t_sens, (rho_sens7, y_s_sens) = best_of(
+            3, lambda r=r, y=y, w=window: sensible_dense_design(r, y, model, controller, w, N_ORDER)
+        )
         d3 = design_additive_ff(r, y, model=model, controller=controller, window=window, order=3)
         rho_dense3 = dense_ls(r, y[:m], y_s_dense, window, 3)
         pred_dense7 = y + d7.q @ rho_dense7  # the dense rho* pushed through the same Q
@@ -203,6 +252,12 @@ def bench_dense(model, controller, twin, sizes: list[int]) -> None:
             fmt_t(t_ours),
             f"dense/design = {t_dense / t_ours:7.0f} (first design incl. the filter: {fmt_t(t_cold).strip()}, "
             f"ratio {t_dense / t_cold:.0f})",
+        )
+        row(
+            f"    dense done sensibly (convolutions, one triangular solve) [3] {fmt_t(t_sens).strip()}",
+            "",
+            f"literal/sensible = {t_dense / t_sens:.0f}; sensible/design = {t_sens / t_ours:.0f}; "
+            f"its y_S vs the literal one {rel(y_s_sens, y_s_dense):.0e}, rho {rel(rho_sens7, rho_dense7):.0e}",
         )
         row(
             "    agreement",
@@ -219,6 +274,7 @@ def bench_dense(model, controller, twin, sizes: list[int]) -> None:
 def bench_batch(model, controller, twin, n_runs: int) -> None:
     m_st, m_ed = 36, 136  # condition C3: target settling 36 samples, window 36..136
     print(f"\n[4] Batch: {n_runs:,d} designs, M_ed = {m_ed}, N = {N_ORDER}")
+    print(machine())
     ff = deadbeat_ff(model, 2e-3, m_st, horizon=212)
     base = simulate_loop(twin, controller, u_mff=ff.u_mff, r=ff.r, engine="modal").y_mot
     rng = np.random.default_rng(0)
@@ -266,6 +322,7 @@ def _tf_pos(tf: DiscreteTF):
 
 def bench_simulation(model, controller, n_samples: int, n_twin: int) -> None:
     print(f"\n[5] Simulation of the linear 2-DoF loop (linear twin, F_a active), {n_samples:,d} samples")
+    print(machine())
     twin = GalvoTwin(TwinParams().linear(), dt=DT)
     fa = DiscreteTF([2e-4, -5e-4, 1e-4, 3e-4, -1e-4, 0.0, -0.5e-4, -0.5e-4], [1.0], DT)
     u = moves(n_samples, DT)
