@@ -1453,33 +1453,35 @@ def _r_factor_fir_long(
         t_mat[j, j], t_mat[j + 1, j] = 1.0, -1.0
     t_mat[0, n - 1] = 1.0
     c0 = np.linalg.solve(t_mat, rho0) if np.any(rho0) else None  # W rho0 = (W T) c0
-    work = np.empty((_FIR_BLOCK_ROWS, n + 1), order="F")
-    stack = np.empty((2 * (n + 1), n + 1), order="F")
-    r_acc = None
+    rows = _FIR_BLOCK_ROWS
+    work = np.empty((rows, n + 1), order="F")
+    delta = np.empty(rows + n)  # Delta y_S over the block and the N samples before it (in cache)
+    n_blocks = -(-(m - m_st) // rows)
+    factors = np.zeros((n_blocks * (n + 1), n + 1), order="F")  # every block's R, factored at the end
+    lower = np.tril(np.ones((n + 1, n + 1), dtype=bool), -1)
+    geqrf = scipy.linalg.lapack.dgeqrf
     cost0 = 0.0
-    for t0 in range(m_st, m, _FIR_BLOCK_ROWS):
-        t1 = min(t0 + _FIR_BLOCK_ROWS, m)
-        a = work[: t1 - t0]
-        for j in range(n - 1):  # Delta y_S(t - j)
-            np.subtract(y_s[t0 - j : t1 - j], y_s[t0 - j - 1 : t1 - j - 1], out=a[:, j])
+    for k, t0 in enumerate(range(m_st, m, rows)):
+        t1 = min(t0 + rows, m)
+        h = t1 - t0
+        a, d = work[:h], delta[: h + n - 2]
+        np.subtract(y_s[t0 - n + 2 : t1], y_s[t0 - n + 1 : t1 - 1], out=d)  # d[i] = Delta y_S(t0 - n + 2 + i)
+        for j in range(n - 1):  # column j: Delta y_S(t - j)
+            a[:, j] = d[n - 2 - j : n - 2 - j + h]
         a[:, n - 1] = y_s[t0:t1]
         e0 = a[:, n]
         np.subtract(r[t0:t1], y0[t0:t1], out=e0)
         cost0 += float(e0 @ e0)
         if c0 is not None:
             e0 += a[:, :n] @ c0
-        if t1 - t0 < n + 1:  # a last block shorter than the factor: its rows join the stack as they are
-            rb = np.array(a)
+        block = factors[k * (n + 1) : (k + 1) * (n + 1)]
+        if h < n + 1:  # a last block shorter than the factor: its rows join the stack as they are
+            block[:h] = a
         else:
-            rb = np.triu(scipy.linalg.lapack.dgeqrf(a, overwrite_a=1)[0][: n + 1])
-        if r_acc is None:
-            r_acc = rb
-        else:
-            both = np.vstack([r_acc, rb]) if rb.shape[0] != n + 1 else stack
-            if both is stack:
-                stack[: n + 1], stack[n + 1 :] = r_acc, rb
-            r_acc = np.triu(scipy.linalg.lapack.dgeqrf(both, overwrite_a=0)[0][: n + 1])
-    assert r_acc is not None
+            qr = geqrf(a, overwrite_a=1)[0]
+            block[:] = qr[: n + 1]
+            block[lower] = 0.0
+    r_acc = np.triu(geqrf(factors, overwrite_a=1)[0][: n + 1]) if n_blocks > 1 else factors[: n + 1]
     # [W T, b] -> [W H_p, b]: the small factor times diag(T^-1 H_p, 1), factored again
     small = np.empty((n + 1, n + 1))
     small[:, :n] = r_acc[:, :n] @ np.linalg.solve(t_mat, hp)

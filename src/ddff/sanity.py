@@ -65,12 +65,12 @@ def _runs_word(rows: np.ndarray, n_runs: int) -> str:
 
 #: Records longer than this are judged on :data:`_ROUGH_BLOCKS` evenly spread pieces.
 _ROUGH_SAMPLES = 1 << 17
-_ROUGH_BLOCKS = 64
+_ROUGH_BLOCKS = 16
 
 
 def _roughness(x: np.ndarray) -> np.ndarray:
-    """Median ``|second difference|`` per row; of a long record, of 64 evenly spread pieces
-    of 2,048 consecutive samples (a warning's heuristic need not read 1e7 samples twice)."""
+    """Median ``|second difference|`` per row; of a long record, of 16 evenly spread pieces
+    of 8,192 consecutive samples (a warning's heuristic need not read 1e7 samples twice)."""
     m = x.shape[1]
     if m <= _ROUGH_SAMPLES:
         return np.median(np.abs(np.diff(x, 2, axis=1)), axis=1)
@@ -130,10 +130,11 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     level = np.mean(y_mot[:, tail], axis=1)
     usable = np.abs(r_end) > 0.1 * peak  # a move that returns to 0 is judged by its gain instead
     with np.errstate(divide="ignore", invalid="ignore"):
-        gain_ls = np.einsum("ij,ij->i", r[:, : m_ed + 1], y_mot[:, : m_ed + 1]) / np.einsum(
-            "ij,ij->i", r[:, : m_ed + 1], r[:, : m_ed + 1]
-        )
-        ratio = np.where(usable, level / np.where(usable, r_end, 1.0), gain_ls)
+        ratio = level / np.where(usable, r_end, 1.0)
+        back = np.flatnonzero(~usable)
+        if back.size:  # the least-squares gain, only where it is needed (two passes over the record)
+            rb, yb = r[back, : m_ed + 1], y_mot[back, : m_ed + 1]
+            ratio[back] = np.einsum("ij,ij->i", rb, yb) / np.einsum("ij,ij->i", rb, rb)
     lo, hi = FOLLOW_RANGE
     bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
     if bad.size:
