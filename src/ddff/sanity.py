@@ -105,8 +105,9 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     """
     n_runs, m = y_mot.shape
     m_st, m_ed = window
-    peak = np.max(np.abs(r), axis=1)
-    span = np.max(r, axis=1) - np.min(r, axis=1)
+    r_max, r_min = np.max(r, axis=1), np.min(r, axis=1)  # two passes, no |r| temporary
+    peak = np.maximum(r_max, -r_min)
+    span = r_max - r_min
     still = np.flatnonzero(~(span > 0.0))
     if still.size:
         i = int(still[0])
