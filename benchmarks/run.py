@@ -94,13 +94,19 @@ def learning_run(n_samples: int, model, controller, twin) -> tuple[np.ndarray, n
     return r, run.y_mot
 
 
-def header(args: argparse.Namespace) -> None:
+def cpu_name() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or what ``platform`` knows."""
     cpu = platform.processor() or "?"
     try:
         with open("/proc/cpuinfo") as fh:
             cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
+    return cpu
+
+
+def header(args: argparse.Namespace) -> None:
+    cpu = cpu_name()
     print("ddff performance benchmarks" + (" (--quick: smaller sizes, not the reported figures)" if args.quick else ""))
     print(f"  machine: {cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}")
     print(
@@ -114,13 +120,7 @@ def header(args: argparse.Namespace) -> None:
 
 def machine() -> str:
     """One line: the CPU and the BLAS threads (printed under every block's title)."""
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return f"  ({cpu}, {os.cpu_count()} logical CPUs, BLAS threads {os.environ.get('OPENBLAS_NUM_THREADS')})"
+    return f"  ({cpu_name()}, {os.cpu_count()} logical CPUs, BLAS threads {os.environ.get('OPENBLAS_NUM_THREADS')})"
 
 
 def row(name: str, value: str, note: str = "") -> None:
