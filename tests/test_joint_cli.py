@@ -83,6 +83,8 @@ def test_joint_fixed_design_and_c_export(moves, capsys):
         (["--condition", "C1"], "--window/--condition: with runs of several moves"),
         (["--schedule", "1,sqrt"], "--schedule: unknown function"),
         (["--schedule", "log"], "--schedule must contain '1'"),
+        (["--schedule", ""], "--schedule must be a list of function names"),
+        (["--schedule", "1,,log"], "--schedule: unknown function(s) ['']"),
     ],
 )
 def test_joint_cli_errors_name_the_flag(moves, capsys, extra, match):

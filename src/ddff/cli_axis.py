@@ -168,7 +168,7 @@ def _design(args: argparse.Namespace) -> int:
     moves = _group_moves(loaded, datas)
     model = cfg.model()
     paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
-    if len(moves) > 1 or args.schedule:
+    if len(moves) > 1 or args.schedule is not None:
         return _design_joint(args, cfg, moves, out, order, basis, fa0)
     window, cond = _parse_window(args.window, cfg, args.condition)
     run = _mean_run(loaded, datas)
@@ -327,11 +327,12 @@ def _design_joint(
             "give neither"
         )
     schedule = None
-    if args.schedule:
+    if args.schedule is not None:
         from .schedule import check_functions
 
+        names = [f.strip() for f in args.schedule.split(",")] if args.schedule.strip() else []
         try:
-            schedule = check_functions([f.strip() for f in args.schedule.split(",")], "--schedule")
+            schedule = check_functions(names, "--schedule")
         except DDFFInputError as exc:
             raise CLIError(str(exc)) from exc
     model = cfg.model()
