@@ -148,3 +148,11 @@ def test_bad_joint_inputs_name_the_run_or_argument():
     ds = design_joint([r for r, _, _ in RUNS], model=MODEL, controller=CTRL, schedule=("1", "log"))
     with pytest.raises(DDFFInputError, match="no single rho"):
         _ = ds.rho
+
+
+def test_bad_schedule_reference_and_runs_container():
+    runs = [r for r, _, _ in RUNS]
+    with pytest.raises(DDFFInputError, match="stroke_ref_rad"):
+        design_joint(runs, model=MODEL, controller=CTRL, schedule=("1", "log"), stroke_ref_rad=-1.0)
+    with pytest.raises(DDFFInputError, match="runs must be a non-empty sequence of ddff.LearningRun, got LearningRun"):
+        design_joint(runs[0], model=MODEL, controller=CTRL)

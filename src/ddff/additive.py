@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, as_signals, check_window, integer
+from ._checks import as_signal, as_signals, check_window, integer, positive_float
 from ._compat import warn_renamed
 from ._exact import exact_poly, poly_exact_div, poly_gcd
 from ._lazy import signal
@@ -1907,6 +1907,8 @@ def design_joint(
     from .constrained import DesignLimits, RunProblem, design_constrained_runs, estimate_noise_rms, warn_infeasible
     from .schedule import StrokeSchedule, basis_values, check_functions, reference_stroke
 
+    if isinstance(runs, LearningRun) or not isinstance(runs, Sequence) or isinstance(runs, (str, bytes)):
+        raise DDFFInputError(f"runs must be a non-empty sequence of ddff.LearningRun, got {type(runs).__name__}")
     runs = list(runs)
     if not runs or not all(isinstance(x, LearningRun) for x in runs):
         raise DDFFInputError("runs must be a non-empty sequence of ddff.LearningRun")
@@ -1961,7 +1963,9 @@ def design_joint(
     blocks = 1
     if schedule is not None:
         funcs = check_functions(schedule)
-        s_ref = reference_stroke(strokes) if stroke_ref_rad is None else float(stroke_ref_rad)
+        s_ref = (
+            reference_stroke(strokes) if stroke_ref_rad is None else positive_float("stroke_ref_rad", stroke_ref_rad)
+        )
         distinct = len({round(math.log(s), 9) for s in strokes})
         if distinct < len(funcs):
             raise DDFFInputError(

@@ -482,6 +482,8 @@ def simulate_loops(
     UnstableLoopError
         A run's closed loop is unstable (its index is in the message).
     """
+    if isinstance(plants, (str, bytes)) or not isinstance(plants, Sequence):
+        raise DDFFInputError(f"plants must be a sequence of plants (one per run), got {type(plants).__name__}")
     plants = list(plants)
     n_runs = len(plants)
     rows = {name: _per_run(name, val, n_runs) for name, val in (("u_mff", u_mff), ("r", r), ("r_prime", r_prime))}
