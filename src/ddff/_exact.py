@@ -217,8 +217,8 @@ def _durand_kerner(c: list[Fraction], start: np.ndarray) -> np.ndarray:
 def roots_z_reference(coeffs: list[Fraction], dps: int = _DPS) -> np.ndarray:
     """The same roots by per-root Newton in ``dps``-digit mpmath (ddff 0.1's method).
 
-    Slow (tens of milliseconds); kept as the independent reference of the tests and the
-    baseline of ``benchmarks/sweep_speed.py``.
+    Slow (tens of milliseconds); kept as the independent reference of the tests
+    (``tests/test_exact_roots.py``).
     """
     import mpmath
 
