@@ -165,3 +165,51 @@ def test_reproduce_joint_one_scheduled_fa_serves_every_move(tmp_path):
     table = (tmp_path / "joint.md").read_text()
     assert "| S3 | 3 mrad |" in table and "scheduled F_a" in table
     assert "One feedforward for every move" in (tmp_path / "report.html").read_text()
+
+
+def test_figures_are_the_same_drawn_in_one_process_or_two(tmp_path, monkeypatch):
+    """The forked child draws every other figure; drawn serially (DDFF_FIGURES_SERIAL=1, and
+    whenever another Python thread runs) the PNG files are the same bytes."""
+    import multiprocessing as mp
+    import os
+    import threading
+
+    from ddff.plots import render_parallel
+
+    def job(k):
+        return (str(k), _draw_one, (k, tmp_path / f"{k}.png"))
+
+    # earlier tests of the session may have left threads (a Dask client's): then no fork
+    forks = "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1 and threading.active_count() == 1
+    par = render_parallel([job(k) for k in range(4)])
+    first = {k: p.read_bytes() for k, p in par.items()}
+    pids = [int((tmp_path / f"{k}.pid").read_text()) for k in range(4)]
+    if forks:
+        assert pids[0] == pids[2] == os.getpid() and pids[1] == pids[3] != os.getpid()  # every other one forked
+    else:
+        assert set(pids) == {os.getpid()}
+    monkeypatch.setenv("DDFF_FIGURES_SERIAL", "1")
+    ser = render_parallel([job(k) for k in range(4)])
+    assert list(ser) == ["0", "1", "2", "3"] and {k: p.read_bytes() for k, p in ser.items()} == first
+    monkeypatch.delenv("DDFF_FIGURES_SERIAL")
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        again = render_parallel([job(k) for k in range(4)])  # another thread runs: drawn here
+    finally:
+        stop.set()
+        t.join()
+    assert {k: p.read_bytes() for k, p in again.items()} == first
+
+
+def _draw_one(k, path):
+    from ddff.plots import _plt, _save
+
+    fig, ax = _plt().subplots(figsize=(3, 2))
+    ax.plot([0, 1, 2], [0, k, 2 * k])
+    ax.set_title(f"figure {k}")
+    import os
+
+    path.with_suffix(".pid").write_text(str(os.getpid()))
+    return _save(fig, path)

@@ -455,8 +455,9 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
     core needs a process: a ``fork`` of this one (the data and the imported matplotlib
     come along; nothing is pickled). Each figure is written atomically by its own
     function; the child reports which it wrote. Where ``fork`` does not exist (Windows,
-    or a child that fails for any reason), on one CPU, or with the environment variable
-    ``DDFF_FIGURES_SERIAL=1``, the figures are drawn here, in order.
+    or a child that fails for any reason), on one CPU, while other Python threads run,
+    or with the environment variable ``DDFF_FIGURES_SERIAL=1``, the figures are drawn
+    here, in order.
 
     Returns
     -------
@@ -472,11 +473,21 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
     child_part = jobs[1::2]
     mine = jobs[0::2]
     proc = None
+    import threading
+    import warnings
+
     serial = os.environ.get("DDFF_FIGURES_SERIAL", "") not in ("", "0")  # benchmarks/reproduce_time.py's baseline
-    if not serial and len(jobs) > 1 and "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1:
+    # a fork copies only the calling thread: with other Python threads running (a GUI, a
+    # Dask client) one of them may hold a lock the child needs, so draw here instead
+    alone = threading.active_count() == 1
+    if not serial and alone and len(jobs) > 1 and "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1:
         try:
-            proc = mp.get_context("fork").Process(target=_render_all, args=(child_part,), daemon=True)
-            proc.start()
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns on fork() whenever native threads exist; the only ones
+                # here are the BLAS pool's, which OpenBLAS shuts down and restarts around a fork
+                warnings.simplefilter("ignore", DeprecationWarning)
+                proc = mp.get_context("fork").Process(target=_render_all, args=(child_part,), daemon=True)
+                proc.start()
         except OSError:
             proc = None
     if proc is None:
