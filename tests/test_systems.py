@@ -133,3 +133,30 @@ def test_zpk_sos_filters_as_scipys_zpk2sos():
         assert np.max(np.abs(sg.sosfilt(ours, x) - y_ref)) <= 1e-14 * np.max(np.abs(y_ref))
     with pytest.raises(DDFFInputError, match="conjugate pairs"):
         zpk_sos([1j], [0.5], 1.0)
+
+
+def test_sosfilt_inplace_is_scipys_sosfilt_bit_for_bit():
+    """ddff.systems.sosfilt_inplace runs scipy's private kernel in place (one pass over
+    memory less than the public function, which copies first); the public function is
+    the reference: the same kernel on the same zero state, so equal bit for bit. The
+    fallback (kernel not found) is exercised too, and a DiscreteTF with a delay equals
+    the delay applied to scipy's output."""
+    import scipy.signal as sg
+
+    from ddff import systems
+
+    rng = np.random.default_rng(7)
+    poles = 0.9 * np.exp(1j * np.array([0.3, -0.3, 1.1, -1.1]))
+    sos = sg.zpk2sos([], np.r_[poles, 0.5], 0.5)  # three sections, one real pole
+    x = rng.normal(size=(3, 5000))
+    for kernel in (None, False):  # None: look the private kernel up; False: the public copy
+        systems._SOSFILT_KERNEL[0] = kernel
+        out = x.copy()
+        systems.sosfilt_inplace(sos, out)
+        assert np.array_equal(out, sg.sosfilt(sos, x, axis=-1))
+    systems._SOSFILT_KERNEL[0] = None
+    filt = DiscreteTF(np.r_[0.0, 0.0, 0.3, 0.2], [1.0, -1.2, 0.5, -0.05], DT)  # delay 2, stable, order 3
+    assert filt.delay_samples == 2
+    y = filt.filter(x[0])
+    expect = np.r_[0.0, 0.0, sg.sosfilt(filt._sos(), x[0, :-2])]
+    assert np.array_equal(y, expect)

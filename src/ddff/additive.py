@@ -742,10 +742,15 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     m_ed = integer("m_ed", m_ed, minimum=0)
     if m_ed >= y0.shape[-1]:
         raise DDFFInputError(f"m_ed={m_ed} is outside y0 ({y0.shape[-1]} samples)")
+    return _prediction_pass(filt, y0, m_ed)
+
+
+def _prediction_pass(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:
+    """:func:`apply_prediction_filter` on checked data (finite float rows, ``m_ed`` inside)."""
     poles = filt.poles()
     outside = poles[np.abs(poles) > 1.0]
     if outside.size == 0:
-        return filt.filter(y0[..., : m_ed + 1], name="y0")  # causal: later samples do not matter
+        return filt._filter_unchecked(y0[..., : m_ed + 1])  # causal: later samples do not matter
     return _two_sided(filt, y0, outside, poles[np.abs(poles) < 1.0])[..., : m_ed + 1]
 
 
@@ -1316,7 +1321,7 @@ def _design(
     n_runs = y.shape[0]
     m_st, m_ed = window
     check_learning_runs(r_arr, y, window)
-    y_s = np.empty((n_runs, m_ed + 1))
+    y_s: np.ndarray | None = None  # one group of every run: its filter pass is y_S (no copy)
     nmp: list[tuple[DiscreteTF, np.ndarray, str]] = []  # filters whose end effect is checked after the solve
     for (predictor, ctrl), idx in groups:
         for p_row, sub in _split_by_rows(p0, idx):
@@ -1330,8 +1335,13 @@ def _design(
             except UnstableLoopError as exc:
                 raise UnstableLoopError(f"{label}{exc}") from exc
             whole = sub.size == n_runs  # no fancy-index copy for a batch of one group
-            ys = apply_prediction_filter(filt, y if whole else y[sub], m_ed, label=label)
-            y_s[slice(None) if whole else sub] = ys
+            ys = _prediction_pass(filt, y if whole else y[sub], m_ed)
+            if whole:
+                y_s = ys
+            else:
+                if y_s is None:
+                    y_s = np.empty((n_runs, m_ed + 1))
+                y_s[sub] = ys
             if np.any(np.abs(filt.poles()) > 1.0):
                 nmp.append((filt, sub, label))
     r_win, y_win = r_arr[:, : m_ed + 1], y[:, : m_ed + 1]

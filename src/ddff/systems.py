@@ -55,6 +55,38 @@ def _trim_trailing(c: np.ndarray) -> np.ndarray:
     return c[: nz[-1] + 1]
 
 
+
+def sosfilt_inplace(sos: np.ndarray, x: np.ndarray) -> None:
+    """Filter each row of ``x`` (C-contiguous float64, shape (n_signals, n)) through ``sos``
+    in place, from zero initial state.
+
+    :func:`scipy.signal.sosfilt` copies its input before it runs its kernel on the copy;
+    a caller that has just written the signal into a fresh array (a delay as a shift, a
+    window) need not pay that second pass over memory. scipy's kernel is private, so it
+    is looked up once and the public function is the fallback: the result is the same
+    bit for bit either way (``tests/test_systems.py``).
+    """
+    kernel = _SOSFILT_KERNEL[0]
+    if kernel is None:
+        try:
+            from scipy.signal._sosfilt import _sosfilt as kernel  # noqa: PLC0415 - private, may move
+        except ImportError:  # pragma: no cover - another scipy layout: the public copy
+            kernel = False
+        _SOSFILT_KERNEL[0] = kernel
+    if kernel is False or x.dtype != np.float64 or not x.flags.c_contiguous or x.ndim != 2:
+        x[...] = signal.sosfilt(sos, x, axis=-1)
+        return
+    zi = np.zeros((x.shape[0], sos.shape[0], 2))
+    try:
+        kernel(np.ascontiguousarray(sos, dtype=np.float64), x, zi)
+    except (TypeError, ValueError):  # pragma: no cover - the private kernel changed: the public copy
+        _SOSFILT_KERNEL[0] = False
+        sosfilt_inplace(sos, x)
+
+
+#: scipy's in-place SOS kernel, found on first use (None: not looked up; False: absent).
+_SOSFILT_KERNEL: list[Any] = [None]
+
 @dataclass(frozen=True, eq=False)
 class DiscreteTF:
     """A causal discrete SISO transfer function ``num(z^-1) / den(z^-1)``.
@@ -227,9 +259,12 @@ class DiscreteTF:
             return np.convolve(u, self.num)[: u.size]
         if self.order <= 2 or not self.is_stable():
             return signal.lfilter(self.num, self.den, u)
-        d = self.delay_samples
-        y = signal.sosfilt(self._sos(), u[..., : u.shape[-1] - d] if d else u, axis=-1)
-        return np.concatenate([np.zeros(u.shape[:-1] + (d,)), y], axis=-1) if d else y
+        d, n = self.delay_samples, u.shape[-1]
+        out = np.empty(u.shape)  # the delay as a shift into the output, filtered there in place
+        out[..., :d] = 0.0
+        out[..., d:] = u[..., : n - d]
+        sosfilt_inplace(self._sos(), out.reshape(-1, n))
+        return out
 
     def _sos(self) -> np.ndarray:
         cached = self.__dict__.get("_sos_cache")
