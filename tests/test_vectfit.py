@@ -1,7 +1,9 @@
 """Relaxed vector fitting with fixed rigid-body poles, and the spurious-pole tests."""
 
+import json
 import math
 import warnings
+from pathlib import Path
 
 import control
 import numpy as np
@@ -129,8 +131,15 @@ def test_bad_inputs_and_non_convergence_warning():
         initial_poles(F, 2, spacing="cubic")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        vector_fit(F, _eq1(), n_pairs=2, n_iter=1)
+        exact = vector_fit(F, _eq1(), n_pairs=2, n_iter=1)
+    # one iteration on exact data already fits to rounding: converged, no warning
+    assert not caught and exact.converged and exact.rms_error < 1e-12
+    noisy = _eq1() * (1 + 0.01 * np.random.default_rng(0).standard_normal(F.size))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        vector_fit(F, noisy, n_pairs=6, n_iter=1)  # the misfit fell 44-fold in that one iteration
     assert caught and caught[0].category is RuntimeWarning and caught[0].filename == __file__
+    assert "misfit still fell" in str(caught[0].message)
 
 
 def test_against_scikit_rf_vector_fitting():
@@ -171,3 +180,137 @@ def test_against_scikit_rf_vector_fitting():
         assert -p[i].real / abs(p[i]) == pytest.approx(mode.damping, rel=1e-3)
         assert float(np.real(q[i])) / gain == pytest.approx(mode.coefficient, rel=1e-3)
     assert gain == pytest.approx(ours.plant.gain, rel=1e-4)
+
+
+# ------------------------------------------------------------------ generic vector fitting
+_GUSTAVSEN = Path(__file__).parent / "data" / "gustavsen1999_vf_test.json"
+
+
+def _gustavsen(points=100):
+    """The Gustavsen-Semlyen (1999, Sect. 4.1) test function on its standard grid, and the
+    toolbox's standard starting poles (tests/data/gustavsen1999_vf_test.json: source inside)."""
+    d = json.loads(_GUSTAVSEN.read_text())
+    p = 2 * np.pi * np.array([complex(*x) for x in d["poles_over_2pi"]])
+    r = 2 * np.pi * np.array([complex(*x) for x in d["residues_over_2pi"]])
+    grid = d["frequency_grid_hz"]
+    f = np.linspace(grid["start"], grid["stop"], points)
+    s = 2j * np.pi * f
+    h = np.sum(r / (s[:, None] - p), axis=1) + d["d"] + d["e"] * s
+    beta = np.linspace(2 * np.pi * f[0], 2 * np.pi * f[-1], 9)
+    return f, h, p, r, d, -beta / 100 + 1j * beta
+
+
+@pytest.mark.parametrize("weights", ["unit", "relative"])
+def test_gustavsen_test_function_fitted_directly(weights):
+    """The published 18 poles (2 real, 8 pairs), D = 0.2, E = 2e-5, fitted as they are
+    (no rigid body, constant and proportional terms) from the standard start: exact
+    rational data, so poles, residues and terms come back to rounding (measured ~3e-14;
+    the acceptance bound is 1e-9)."""
+    f, h, p, r, d, start = _gustavsen()
+    w = np.ones(f.size) if weights == "unit" else None
+    fit = vector_fit(f, h, poles=start, rigid_body=False, direct=True, proportional=True, weights=w)
+    true = p[p.imag >= 0]
+    assert fit.poles.size == true.size == 10
+    err = np.array([np.min(np.abs(fit.poles - q)) / abs(q) for q in true])
+    assert err.max() <= 1e-9
+    for q, rq in zip(p[p.imag >= 0], r[p.imag >= 0], strict=True):
+        j = int(np.argmin(np.abs(fit.poles - q)))
+        assert abs(fit.residues[j] - rq) <= 1e-8 * abs(rq)
+    assert fit.direct == pytest.approx(d["d"], rel=1e-9)
+    assert fit.proportional == pytest.approx(d["e"], rel=1e-9)
+    assert np.all(fit.rigid == 0.0)
+    assert fit.converged and fit.rms_error < 1e-10 * np.sqrt(np.mean(np.abs(h) ** 2)) + 1e-12
+    # the two real poles are real
+    assert np.sum(fit.poles.imag == 0.0) == 2
+
+
+def _shared_system():
+    """Three responses of one structure: shared poles (a real one included), each its own
+    residues, rigid body, constant and proportional terms."""
+    poles = np.array([-300.0, -2 * np.pi * 40 + 2j * np.pi * 2900, -2 * np.pi * 70 + 2j * np.pi * 6000])
+    res = np.array(
+        [
+            [2.0e3, 1.0e5 - 3e4j, -4.0e5 + 1e4j],
+            [-1.0e3, -2.5e5 + 8e4j, 3.0e5 - 2e4j],
+            [5.0e2, 4.0e4 + 1e4j, 9.0e4 + 5e4j],
+        ]
+    )
+    rigid = np.array([[0.0, 1.8e3], [10.0, 1.8e3], [0.0, -900.0]])
+    direct = np.array([1e-6, -2e-6, 0.0])
+    prop = np.array([0.0, 1e-10, -3e-10])
+    return poles, res, rigid, direct, prop
+
+
+def _pole_residue(f, poles, res, rigid, direct, prop):
+    """Independent evaluation: scipy.signal.invres -> (b, a), then freqs, per response."""
+    from scipy import signal as sg
+
+    s = 2j * np.pi * f
+    out = []
+    for i in range(res.shape[0]):
+        r_all, p_all = [], []
+        for a, r in zip(poles, res[i], strict=True):
+            r_all.append(r)
+            p_all.append(a)
+            if a.imag != 0:
+                r_all.append(np.conj(r))
+                p_all.append(np.conj(a))
+        b, a = sg.invres(r_all, p_all, [])
+        h = sg.freqs(np.real(b), np.real(a), worN=2 * np.pi * f)[1]
+        out.append(h + rigid[i, 0] / s + rigid[i, 1] / s**2 + direct[i] + prop[i] * s)
+    return np.array(out)
+
+
+def test_shared_poles_several_responses_exact():
+    """R = 3 responses sharing a real pole and two pairs: one fit recovers the shared
+    poles and every response's residues and terms (exact rational data: ~1e-12 measured,
+    1e-9 asked), and evaluate() equals an independent scipy (invres + freqs) evaluation."""
+    poles, res, rigid, direct, prop = _shared_system()
+    f = np.geomspace(20.0, 20e3, 600)
+    h = _pole_residue(f, poles, res, rigid, direct, prop)
+    fit = vector_fit(f, h, n_pairs=2, n_real=1, proportional=True)
+    assert fit.poles.shape == (3,) and fit.residues.shape == (3, 3) and fit.rigid.shape == (3, 2)
+    assert fit.n_responses == 3
+    order = np.argsort(np.abs(poles))
+    np.testing.assert_allclose(fit.poles, poles[order], rtol=1e-9)
+    np.testing.assert_allclose(fit.residues, res[:, order], rtol=1e-8)
+    np.testing.assert_allclose(fit.rigid, rigid, rtol=1e-8, atol=1e-8 * np.abs(rigid).max())
+    np.testing.assert_allclose(fit.direct, direct, atol=1e-12)
+    np.testing.assert_allclose(fit.proportional, prop, atol=1e-16)
+    assert fit.evaluate(f).shape == (3, f.size)
+    np.testing.assert_allclose(fit.evaluate(f), h, rtol=1e-9)
+    # one response alone: the same poles; its evaluate() is 1-D
+    one = vector_fit(f, h[1], n_pairs=2, n_real=1, proportional=True)
+    np.testing.assert_allclose(one.poles, poles[order], rtol=1e-9)
+    assert one.evaluate(f).shape == (f.size,) and np.ndim(one.direct) == 0
+
+
+def test_shared_fit_weights_per_response_and_bad_shapes():
+    """Weights of shape (K,) apply to every response, (R, K) one row each; other shapes,
+    a response of the wrong length, or no free pole are one clear error."""
+    poles, res, rigid, direct, prop = _shared_system()
+    f = np.geomspace(20.0, 20e3, 300)
+    h = _pole_residue(f, poles, res, rigid, direct, prop)
+    a = vector_fit(f, h, n_pairs=2, n_real=1, proportional=True, weights=np.ones(f.size))
+    b = vector_fit(f, h, n_pairs=2, n_real=1, proportional=True, weights=np.ones(h.shape))
+    np.testing.assert_allclose(a.poles, b.poles, rtol=1e-12)
+    with pytest.raises(DDFFInputError, match="weights"):
+        vector_fit(f, h, weights=np.ones((2, f.size)))
+    with pytest.raises(DDFFInputError, match=r"shape \(K,\) or \(R, K\)"):
+        vector_fit(f, h[:, :-1])
+    with pytest.raises(DDFFInputError, match="n_pairs"):
+        vector_fit(f, h, n_pairs=0, n_real=0)
+
+
+def test_dc_sample_without_rigid_body():
+    """A 0 Hz line is refused only where it is infinite: with rigid_body=True (naming the
+    way out), accepted without the rigid body (a grounded structure's static response)."""
+    f = np.r_[0.0, np.linspace(10.0, 5e3, 200)]
+    s = 2j * np.pi * f
+    w1 = 2 * np.pi * 1500.0
+    h = 2.0 / (s**2 + 2 * 0.02 * w1 * s + w1**2) * w1**2 + 0.1
+    fit = vector_fit(f, h, n_pairs=1, rigid_body=False)
+    assert abs(fit.poles[0]) == pytest.approx(w1, rel=1e-9)
+    assert fit.evaluate(np.array([0.0]))[0] == pytest.approx(2.1, rel=1e-9)
+    with pytest.raises(DDFFInputError, match="rigid_body=False"):
+        vector_fit(f, h, n_pairs=1)

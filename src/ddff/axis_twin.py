@@ -7,7 +7,8 @@ axis it is built here from the axis' plant model (``[plant]`` of the config) by
 
 * a modal plant (eq. (1)) becomes a :class:`~ddff.twin.GalvoTwin` with the model's
   parameters (so friction, saturation and the encoder come from the same exact engine),
-  the mirror output equal to the motor output;
+  the mirror output equal to the motor output, or, where the modes carry an identified
+  ``mirror_coefficient``, the mirror with those coefficients (shared poles and gain);
 * a transfer function (:class:`~ddff.plant.TFPlant`) becomes an :class:`AxisTwin`:
   in ``s``, sampled exactly with a zero-order hold and a fractional dead time; in
   ``z``, the given ``P'(z)`` in series with a discrete dead time and lag.
@@ -334,7 +335,8 @@ def axis_twin(
     -------
     GalvoTwin or AxisTwin
         A :class:`~ddff.twin.GalvoTwin` for a modal plant (mirror output = motor output,
-        no mirror noise), an :class:`AxisTwin` for a transfer function.
+        or the modes' ``mirror_coefficient`` where given; no mirror noise), an
+        :class:`AxisTwin` for a transfer function.
 
     Raises
     ------
@@ -380,7 +382,9 @@ def axis_twin(
         ksa_nm_per_v=ksa,
         inertia_kgm2=plant.inertia_kgm2,
         modes=modes,
-        mirror_coefficients=tuple(m.coefficient for m in modes),
+        mirror_coefficients=tuple(
+            m.coefficient if m.mirror_coefficient is None else m.mirror_coefficient for m in modes
+        ),
         dead_time_s=dead,
         amp_bandwidth_hz=lag_hz,
         coulomb_friction_nm=friction * abs(ksa),

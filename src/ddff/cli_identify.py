@@ -80,10 +80,13 @@ def _identify(args: argparse.Namespace) -> int:
     from .plots import plot_identification
 
     input_file(args.config, flag="--config")
-    input_file(args.frf, flag="--frf")
+    for path in args.frf:
+        input_file(path, flag="--frf")
     out = output_file(args.out)
     plot = output_file(args.plot or out.with_name(out.stem + "_fit.png"), flag="--plot")
-    distinct_files([("--out", out), ("--plot", plot)], [("--config", args.config), ("--frf", args.frf)])
+    distinct_files(
+        [("--out", out), ("--plot", plot)], [("--config", args.config)] + [("--frf", path) for path in args.frf]
+    )
     _plot_file(plot)
     cfg = from_flag("--config", load_config, args.config)
     if not isinstance(cfg.plant, ModalPlant):
@@ -91,14 +94,29 @@ def _identify(args: argparse.Namespace) -> int:
             f"--config {args.config}: plant.form = 'tf'; ddff identify fits eq. (1) modes and writes a modal "
             "[plant] (start from a config with plant.form = 'modal', e.g. ddff init)"
         )
-    frf = from_flag("--frf", read_frf, args.frf)
-    if args.zoh == "yes" and frf.dt_s is None:
-        frf = dataclasses.replace(frf, dt_s=cfg.dt)  # measured through the DSP at the axis' rate
+    frfs = [from_flag("--frf", read_frf, path) for path in args.frf]
+    if args.zoh == "yes":  # measured through the DSP at the axis' rate
+        frfs = [frf if frf.dt_s is not None else dataclasses.replace(frf, dt_s=cfg.dt) for frf in frfs]
     n_modes = args.n_modes if args.n_modes is not None else (len(cfg.plant.modes) or None)
     band = tuple(args.band_hz) if args.band_hz else None
-    with flag_names({"band_hz": "--band-hz", "n_modes": "--n-modes", "known_lag_hz": "--known-lag-hz"}):
+    flags = {
+        "band_hz": "--band-hz",
+        "n_modes": "--n-modes",
+        "known_lag_hz": "--known-lag-hz",
+        "n_pairs": "--pairs",
+        "n_iter": "--n-iter",
+        "min_contribution": "--min-contribution",
+        "max_damping": "--max-damping",
+    }
+    with flag_names(flags):
+        for i, frf in enumerate(frfs[1:], start=1):
+            if frf.freq_hz.shape != frfs[0].freq_hz.shape or not np.array_equal(frf.freq_hz, frfs[0].freq_hz):
+                raise CLIError(
+                    f"--frf {args.frf[i]}: its {frf.freq_hz.size} frequency lines differ from {args.frf[0]}'s "
+                    f"({frfs[0].freq_hz.size}); shared poles need the responses of one measurement"
+                )
         res = fit_modal(
-            frf,
+            frfs if len(frfs) > 1 else frfs[0],
             n_modes=n_modes,
             band_hz=band,
             dead_time_s=_dead_time(args.dead_time, cfg.dt),
@@ -106,17 +124,28 @@ def _identify(args: argparse.Namespace) -> int:
             zoh=None if args.zoh == "auto" else args.zoh == "yes",
             inertia_kgm2=cfg.plant.inertia_kgm2,
             refine=not args.no_refine,
+            n_pairs=args.pairs,
+            n_iter=args.n_iter,
+            weights=args.weights,
+            min_contribution=args.min_contribution,
+            max_damping=args.max_damping,
+            residues=args.residues,
+            force=args.force,
         )
+    sources = ", ".join(args.frf)
     header = (
-        f"identified by ddff identify from {args.frf} ({res.frf.freq_hz.size} lines, "
+        f"identified by ddff identify from {sources} ({res.frf.freq_hz.size} lines, "
         f"{res.band_hz[0]:g}-{res.band_hz[1]:g} Hz)\n"
         f"dead time: {res.dead_time_source}; weighted RMS misfit {res.rms_error:.3g}\n"
-        f"everything but [plant] is copied from {args.config}"
+        + (f"mirror_coefficient: from {args.frf[1]} (poles shared with {args.frf[0]})\n" if len(frfs) > 1 else "")
+        + f"everything but [plant] is copied from {args.config}"
     )
     text = config_to_toml(dataclasses.replace(cfg, plant=res.plant), header=header)
     written(lambda: write_atomic(out, text), out)
-    written(lambda: plot_identification(res, plot, full=frf), plot, flag="--plot")
+    written(lambda: plot_identification(res, plot, full=frfs[0]), plot, flag="--plot")
     print(res.summary())
+    if len(frfs) > 2:
+        print(f"note: the config holds one mirror: the coefficients of {', '.join(args.frf[2:])} are only printed")
     print(f"wrote {out} and {plot}")
     return 0
 
@@ -179,7 +208,14 @@ def add_parser(sub: Any) -> None:
     """Register ``identify`` and ``measure-frf``; add ``--identified`` to ``reproduce``."""
     p = sub.add_parser("identify", help="fit the modal model eq. (1) to a measured FRF; write an axis config")
     p.add_argument("--config", required=True, help="axis config (TOML) whose [plant] is replaced")
-    p.add_argument("--frf", required=True, help="FRF file (CSV: freq_hz,re,im[,coherence]; docs/identify.md)")
+    p.add_argument(
+        "--frf",
+        required=True,
+        action="append",
+        help="FRF file (CSV: freq_hz,re,im[,coherence]; docs/identify.md); repeat it for further outputs of the "
+        "same input on the same lines (motor first, then e.g. the mirror): fitted with shared poles, the "
+        "second's coefficients written as mirror_coefficient",
+    )
     p.add_argument("--out", required=True, help="axis config (TOML) to write")
     p.add_argument("--plot", help="PNG of measured vs fitted FRF (default: OUT's name + _fit.png)")
     p.add_argument("--n-modes", type=int, help="modes to keep (default: as many as the config has)")
@@ -197,6 +233,34 @@ def add_parser(sub: Any) -> None:
         help="divide out the ZOH droop sinc(f dt): auto = when the file has dt_s (default)",
     )
     p.add_argument("--no-refine", action="store_true", help="skip the final nonlinear least-squares polish")
+    p.add_argument("--pairs", type=int, help="pole pairs of the vector fit (default: modes + 2)")
+    p.add_argument("--n-iter", type=int, default=30, help="pole-relocation iterations of the vector fit (default 30)")
+    p.add_argument(
+        "--weights",
+        choices=("relative", "unit"),
+        default="relative",
+        help="relative: coherence-aware relative error (default); unit: absolute error, every line alike",
+    )
+    p.add_argument(
+        "--min-contribution",
+        type=float,
+        default=0.05,
+        help="smallest peak contribution of a mode, relative to |H| there (default 0.05)",
+    )
+    p.add_argument("--max-damping", type=float, default=0.2, help="largest damping ratio of a mode (default 0.2)")
+    p.add_argument(
+        "--residues",
+        choices=("complex", "real"),
+        default="complex",
+        help="modal form fitted: complex (each mode (k + c s)/D, default; exact for non-proportional damping) "
+        "or real (eq. (1) itself)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="accept a model-structure finding (no rigid body, modal misfit far above the vector fit's, a mode "
+        "outside the band) with a warning",
+    )
     p.set_defaults(func=_identify)
 
     p = sub.add_parser("measure-frf", help="measure u->y_mot and u->y_mir on the twin in closed loop")

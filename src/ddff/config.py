@@ -707,6 +707,7 @@ def _plant(pl: _Table, dt: float, nyquist: str, source: str) -> tuple[ModalPlant
                     freq_hz=t.number("freq_hz"),
                     damping=t.number("damping"),
                     coefficient=t.number("coefficient"),
+                    mirror_coefficient=t.number("mirror_coefficient") if "mirror_coefficient" in t.data else None,
                 )
             )
             t.done()
@@ -1114,7 +1115,11 @@ def _plant_to_dict(cfg: AxisConfig) -> dict[str, Any]:
         "ksa_nm_per_v": p.ksa_nm_per_v,
         "inertia_kgm2": p.inertia_kgm2,
         "dead_time_s": p.dead_time_s,
-        "modes": [{"freq_hz": m.freq_hz, "damping": m.damping, "coefficient": m.coefficient} for m in p.modes],
+        "modes": [
+            {"freq_hz": m.freq_hz, "damping": m.damping, "coefficient": m.coefficient}
+            | ({} if m.mirror_coefficient is None else {"mirror_coefficient": m.mirror_coefficient})
+            for m in p.modes
+        ],
         "discretization": dis,
     }
 

@@ -44,6 +44,7 @@ from .vectfit import PoleVerdict, VectorFit, classify_poles, vector_fit
 
 __all__ = [
     "IdentificationResult",
+    "OutputFit",
     "IdentificationWarning",
     "fit_modal",
     "identify_twin",
@@ -130,6 +131,105 @@ def known_factors(freq_hz: object, *, zoh_dt_s: float | None, known_lag_hz: floa
     return g
 
 
+#: Lag grid of :func:`estimate_dead_time`: ``1 / (40 f_max)`` steps, 20 points per
+#: period ``1 / (2 f_max)`` of the fastest oscillation of its cost.
+_LAG_STEPS_PER_HZ = 40.0
+#: Most phase wraps ``f_max * max_dead_time_s`` of a dead-time search (a lag grid of at
+#: most 4e7 points, about 1 ns each): a phase slope over more is no estimate.
+_MAX_PHASE_WRAPS = 1e6
+#: Most cost terms (lag grid points x lines of positive weight) of the grid search:
+#: 0.12 s measured (2 cores; 0.2 s on one) on 10,000 lines reaching 9.99 MHz.
+_MAX_COST_TERMS = 2e9
+#: Side of the square blocks of lags (baby steps x giant steps) of the grid search.
+_LAG_BLOCK = 1024
+#: Complex elements of a block of lags x lines (4 MiB).
+_LINE_BLOCK = 2**18
+
+
+def _dead_time_grid(freq_hz: np.ndarray, max_dead_time_s: float) -> tuple[float, int]:
+    """Step and size of the lag grid of :func:`estimate_dead_time`, or a DDFFInputError.
+
+    ``freq_hz`` holds the lines with a positive weight only (those the cost depends on).
+    """
+    fmax = float(np.max(np.abs(freq_hz)))
+    if fmax == 0.0:
+        raise DDFFInputError("freq_hz must have a nonzero frequency with a positive weight for a phase slope")
+    advice = (
+        "give the dead time instead (dead_time_s=..., CLI --dead-time SECONDS or latency), "
+        "a lower band_hz (CLI --band-hz LO HI) or a smaller max_dead_time_s"
+    )
+    wraps = fmax * max_dead_time_s
+    if wraps > _MAX_PHASE_WRAPS:
+        raise DDFFInputError(
+            f"the band reaches f_max = {fmax:.6g} Hz, where a dead time up to max_dead_time_s = "
+            f"{max_dead_time_s:.6g} s wraps the phase {wraps:.3g} times (at most {_MAX_PHASE_WRAPS:.0e}): "
+            f"no phase-slope estimate; {advice}"
+        )
+    # a step > max_dead_time_s changes nothing (the bounded search spans [0, max_dead_time_s])
+    step = min(1.0 / (_LAG_STEPS_PER_HZ * fmax), max_dead_time_s)
+    n_grid = int(math.ceil((max_dead_time_s + step) / step))  # the length of arange(0, lmax + step, step)
+    terms = float(n_grid) * freq_hz.size
+    if terms > _MAX_COST_TERMS:
+        raise DDFFInputError(
+            f"the band reaches f_max = {fmax:.6g} Hz, so a dead-time search over 0..max_dead_time_s = "
+            f"{max_dead_time_s:.6g} s needs {n_grid} lags x {freq_hz.size} lines = {terms:.3g} cost terms "
+            f"(at most {_MAX_COST_TERMS:.0e}); {advice}"
+        )
+    return step, n_grid
+
+
+def _powers(first: np.ndarray, phase: np.ndarray, out: np.ndarray) -> None:
+    """Fill ``out[m] = first e^{j phase m}`` (``m = 0..n-1``, ``out`` of shape ``(n, K)``) by
+    doubling: about ``log2(n)`` exponentials and ``n`` complex products (and as many
+    roundings) per line."""
+    n = out.shape[0]
+    out[0] = first
+    p = 1
+    while p < n:
+        q = min(p, n - p)
+        np.multiply(out[:q], np.exp(1j * p * phase), out=out[p : p + q])
+        p += q
+
+
+def _grid_argmax(w: np.ndarray, z: np.ndarray, step: float, n_grid: int) -> int:
+    """The first ``n < n_grid`` maximising ``Re sum_k z_k e^{2j w_k n step}``.
+
+    Baby steps times giant steps: with ``n = a + s b``, the sums over a block of ``s x s``
+    lags are ``Re (G B^T)``, ``G_bk = z_k e^{2j w_k s b step}``, ``B_ak = e^{2j w_k a step}``:
+    one real matrix product ``[Re G, -Im G] [Re B, Im B]^T`` and ``2 s`` complex products
+    per line and block (:func:`_powers`) instead of ``s^2`` exponentials. Lines go by
+    blocks; the buffers, allocated once, are <= 8 MiB each whatever ``n_grid``.
+    """
+    s = min(_LAG_BLOCK, math.isqrt(n_grid - 1) + 1)
+    kc = min(w.size, max(1, _LINE_BLOCK // s))
+    n_blocks = -(-w.size // kc)
+    g, b = np.empty((s, kc), complex), np.empty((s, kc), complex)
+    left, right = np.empty((s, 2 * kc)), np.empty((s, 2 * kc))
+    acc = np.empty((s, s))  # acc[b, a]: the lag n = a + s (c s + b)
+    tmp = np.empty((s, s)) if n_blocks > 1 else acc
+    best, arg = -math.inf, 0
+    for c in range(-(-n_grid // (s * s))):
+        for k in range(0, w.size, kc):
+            wk = w[k : k + kc]
+            m = wk.size
+            gk, lk, rk = g[:, :m], left[:, : 2 * m], right[:, : 2 * m]
+            _powers(z[k : k + kc] * np.exp(2j * step * s * s * c * wk), 2.0 * step * s * wk, gk)
+            lk[:, :m] = gk.real
+            np.negative(gk.imag, out=lk[:, m:])
+            if c == 0 or n_blocks > 1:  # the baby steps do not depend on c
+                bk = b[:, :m]
+                _powers(np.ones(m), 2.0 * step * wk, bk)
+                rk[:, :m], rk[:, m:] = bk.real, bk.imag
+            np.matmul(lk, rk.T, out=tmp if k else acc)
+            if k:
+                acc += tmp
+        flat = acc.ravel()  # in the order of n
+        i = int(np.argmax(flat[: n_grid - c * s * s]))
+        if flat[i] > best:
+            best, arg = float(flat[i]), c * s * s + i
+    return arg
+
+
 def estimate_dead_time(
     freq_hz: object,
     response: object,
@@ -139,20 +239,31 @@ def estimate_dead_time(
 ) -> float:
     """Dead time from the phase slope of a rigid body + modes response.
 
-    Minimises ``sum_k v_k sin^2(angle H_k + w_k L)`` over ``0 <= L <= max_dead_time_s``
-    (a grid of ``1/(40 f_max)`` steps, then a bounded scalar search). Eq. (1) without
-    delay is real up to its damping, so the minimiser is ``L``; ``sin^2`` has period
-    180 degrees, so the sign changes at resonances do not matter. ``weights`` ``v_k``
-    default to 1.
+    Minimises ``sum_k v_k sin^2(angle H_k + w_k L)`` over ``0 <= L <= max_dead_time_s``:
+    on a grid of ``1/(40 f_max)`` steps (20 points per period of the cost's fastest
+    oscillation), then by a bounded scalar search to 1e-12 s around the best grid point.
+    Eq. (1) without delay is real up to its damping, so the minimiser is ``L``; ``sin^2``
+    has period 180 degrees, so the sign changes at resonances do not matter. ``weights``
+    ``v_k`` default to 1; lines of zero weight are left out (also of ``f_max``).
+
+    The grid search never forms the lags x lines matrix of exponentials: blocks of up
+    to ``1024 x 1024`` lags are one real matrix product each (baby steps x giant steps),
+    with buffers of at most 8 MiB (32 MiB in all) whatever the band, and a time
+    near 0.05 ns per lag and line. A search over more than 1e6 phase wraps
+    ``f_max * max_dead_time_s``, or of more than 2e9 lags x lines (0.1-0.2 s; with the
+    default ``max_dead_time_s``, 10,000 lines reaching 10 MHz or more), is refused.
 
     Parameters
     ----------
     freq_hz : array_like, shape (K,)
-        Frequencies in Hz (K >= 2; the grid step is ``1 / (40 max(freq_hz))``).
+        Finite frequencies in Hz (K >= 2; the grid step is ``1 / (40 f_max)``, at most
+        ``max_dead_time_s``, ``f_max`` the largest ``|freq_hz|`` of a line with a
+        positive weight).
     response : array_like of complex, shape (K,)
-        The response whose phase is fitted (known factors already divided out).
+        The response whose phase is fitted (known factors already divided out), finite.
     weights : array_like, shape (K,), optional
-        Nonnegative weights ``v_k`` of the phase misfit; default all 1.
+        Finite nonnegative weights ``v_k`` of the phase misfit, not all zero; default
+        all 1.
     max_dead_time_s : float, default 500e-6
         Upper bound of the search in s (> 0).
 
@@ -164,43 +275,119 @@ def estimate_dead_time(
     Raises
     ------
     DDFFInputError
-        If ``freq_hz`` and ``response`` are not 1-D of equal length >= 2, or
-        ``max_dead_time_s`` is not > 0.
+        If ``freq_hz`` and ``response`` are not finite, 1-D of equal length >= 2,
+        ``weights`` not finite, nonnegative and of that length with a positive entry,
+        or ``max_dead_time_s`` is not > 0. Also, in one line naming ``f_max``,
+        ``max_dead_time_s`` and what to do instead (give the dead time, lower
+        ``band_hz`` or ``max_dead_time_s``), if the band and ``max_dead_time_s`` make
+        the phase wrap more than 1e6 times or the search exceed 2e9 lags x lines.
     """
     f = np.asarray(freq_hz, dtype=float)
     h = np.asarray(response, dtype=complex)
     if f.shape != h.shape or f.ndim != 1 or f.size < 2:
         raise DDFFInputError(f"freq_hz and response must be 1-D of equal length, got {f.shape}, {h.shape}")
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(h))):
+        raise DDFFInputError("freq_hz and response must be finite")
     v = np.ones(f.size) if weights is None else np.asarray(weights, dtype=float)
+    if v.shape != f.shape:
+        raise DDFFInputError(f"weights must be {f.size} finite values >= 0, not all zero, got shape {v.shape}")
+    if not (np.all(np.isfinite(v)) and np.all(v >= 0) and np.any(v > 0)):
+        i = np.flatnonzero(~(np.isfinite(v) & (v >= 0)))
+        bad = f"{float(v[i[0]])!r} at line {int(i[0])}" if i.size else "all zero"
+        raise DDFFInputError(f"weights must be {f.size} finite values >= 0, not all zero, got {bad}")
     lmax = positive_float("max_dead_time_s", max_dead_time_s)
+    used = v > 0  # a zero weight leaves the cost unchanged
+    step, n_grid = _dead_time_grid(f[used], lmax)
     z = v * np.exp(2j * np.angle(h))
     w = 2 * np.pi * f
 
     def cost(lag: float) -> float:  # sum v sin^2 = (sum v - Re sum v e^{2j(phi + w L)}) / 2
         return float(np.sum(v) - np.real(np.sum(z * np.exp(2j * w * lag)))) / 2
 
-    step = 1.0 / (40.0 * f.max())
-    grid = np.arange(0.0, lmax + step, step)
-    costs = np.sum(v) - np.real(np.exp(2j * np.outer(grid, w)) @ z)
-    i = int(np.argmin(costs))
-    lo, hi = max(grid[i] - step, 0.0), min(grid[i] + step, lmax)
+    best = _grid_argmax(w[used], z[used], step, n_grid) * step
+    lo, hi = max(best - step, 0.0), min(best + step, lmax)
     res = optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
     return float(res.x)
 
 
 # --------------------------------------------------------------------------- modal LS
-def _project(s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Real LS ``[K, K k_1, ...]`` of eq. (1) on fixed modes; returns (coefs, weighted residual)."""
-    a = modal_columns(s, modes) * wt[:, None]
-    ar = np.vstack([a.real, a.imag])
-    br = np.concatenate([(wt * h).real, (wt * h).imag])
-    scale = np.linalg.norm(ar, axis=0)
-    x = np.linalg.lstsq(ar / scale, br, rcond=None)[0] / scale
-    return x, ar @ x - br
+#: Modal forms of :func:`fit_modal`: ``"complex"`` adds ``c_i s`` to each mode's numerator.
+RESIDUE_FORMS = ("complex", "real")
+
+
+def _columns(s: np.ndarray, modes: np.ndarray, s_part: bool) -> np.ndarray:
+    """Eq. (1)'s columns (``1/s^2``, ``1/D_i``), and ``s/D_i`` per mode for complex residues."""
+    base = modal_columns(s, modes)
+    return np.hstack([base, s[:, None] * base[:, 1:]]) if s_part else base
+
+
+def _project(
+    s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray, s_part: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Real LS of the modal form on fixed modes, response by response.
+
+    ``h`` and ``wt`` of shape (R, K) (or (K,)); returns the coefficients, shape (R, p):
+    ``[K, K k_1.., K c_1..]`` (the ``c`` only with ``s_part``), and the weighted
+    residuals of every response, concatenated (real and imaginary parts).
+    """
+    h2, w2 = np.atleast_2d(h), np.atleast_2d(wt)
+    cols = _columns(s, modes, s_part)
+    coefs, resid = [], []
+    for hr, wr in zip(h2, np.broadcast_to(w2, h2.shape), strict=True):
+        a = cols * wr[:, None]
+        ar = np.vstack([a.real, a.imag])
+        br = np.concatenate([(wr * hr).real, (wr * hr).imag])
+        scale = np.linalg.norm(ar, axis=0)
+        scale[scale == 0.0] = 1.0
+        x = np.linalg.lstsq(ar / scale, br, rcond=None)[0] / scale
+        coefs.append(x)
+        resid.append(ar @ x - br)
+    return np.array(coefs), np.concatenate(resid)
+
+
+def _eq1_residual(s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray, coefs: np.ndarray) -> np.ndarray:
+    """Weighted residual (real, imaginary parts) of eq. (1) with the coefficients ``[K, K k_1..]``."""
+    r = wt * (modal_columns(s, modes) @ coefs - h)
+    return np.concatenate([r.real, r.imag])
 
 
 def _rms(residual: np.ndarray) -> float:
     return float(math.sqrt(2.0 * np.mean(residual**2)))  # complex misfit per frequency
+
+
+@dataclass(frozen=True)
+class OutputFit:
+    """A further response of the same input (e.g. the mirror) fitted on the motor's poles.
+
+    ``P_r(s) = K_r (1/s^2 + sum_i k_r,i / (s^2 + 2 zeta_i w_i s + w_i^2)) e^{-sL}``, the
+    modes and ``L`` shared with the motor (one structure, one actuator).
+
+    Attributes
+    ----------
+    name : str
+        The response's output name (``frf.output_name``, e.g. ``"y_mir"``).
+    gain : float
+        ``K_r`` in rad/s^2/V.
+    gain_ratio : float
+        ``K_r / K`` of the motor: 1 for a rigidly attached mirror seen in the same unit.
+    coefficients : tuple of float
+        ``k_r,i`` per mode, in the order of ``plant.modes`` (normalised by ``K_r``).
+    s_parts : tuple of float
+        ``c_r,i w_i / k_r,i`` per mode: the numerator's ``s`` term relative to its
+        constant at the mode (0 for real residues; ``residues="real"`` does not fit it).
+    rms_error : float
+        Weighted RMS misfit of this response's modal form.
+    frf : FRFData
+        The data fitted (inside the band).
+    """
+
+    name: str
+    gain: float
+    gain_ratio: float
+    coefficients: tuple[float, ...]
+    s_parts: tuple[float, ...]
+    rms_error: float
+    frf: FRFData
 
 
 @dataclass(frozen=True, eq=False)
@@ -210,13 +397,16 @@ class IdentificationResult:
     Attributes
     ----------
     plant : ModalPlant
-        The identified model (``ksa_nm_per_v = gain * inertia_kgm2``).
+        The identified model (``ksa_nm_per_v = gain * inertia_kgm2``); with further
+        responses fitted, each mode's ``mirror_coefficient`` is the first further
+        response's coefficient.
     frf : FRFData
-        The data fitted (inside ``band_hz``).
+        The data fitted (inside ``band_hz``), the motor's.
     band_hz : (float, float)
         Fitted band.
     vf : VectorFit
-        The final vector fit, every pole (spurious ones included).
+        The final vector fit, every pole (spurious ones included), one row of residues
+        per response.
     verdicts : tuple of PoleVerdict
         Per pole of ``vf``: mode or spurious and why.
     dead_time_s : float
@@ -228,15 +418,32 @@ class IdentificationResult:
     zoh_dt_s, known_lag_hz : float or None
         Known factors divided out before fitting (see :func:`known_factors`).
     rms_error : float
-        Weighted RMS misfit of the final eq. (1) model with the weights of
-        :func:`frf_weights`: 1 means one expected error (the model floor or the
-        coherence-predicted random error) per frequency.
+        Weighted RMS misfit of the motor's final eq. (1) model (:attr:`plant`) with the
+        weights of :func:`frf_weights`: 1 means one expected error (the model floor or
+        the coherence-predicted random error) per frequency.
     rms_error_vf : float
         Same for the rational vector fit with its spurious poles (a lower bound).
     refined : bool
         Whether the nonlinear least-squares polish ran.
     measurement : FRFMeasurement or None
         The measurement behind ``frf`` when :func:`identify_twin` made it.
+    residues : str
+        The modal form fitted: ``"complex"`` (each mode ``(K k_i + K c_i s) / D_i``) or
+        ``"real"`` (eq. (1) itself).
+    s_parts : tuple of float
+        The motor's ``c_i w_i / k_i`` per mode (see :class:`OutputFit`); eq. (1), and
+        so :attr:`plant`, keeps ``k_i`` and drops ``c_i``.
+    outputs : tuple of OutputFit
+        The further responses fitted on the same poles (e.g. the mirror).
+    rms_error_relative : float
+        RMS relative misfit ``|H_model - H| / |H|`` of the motor's modal form as fitted.
+    rms_error_vf_relative : float
+        The same of the vector fit.
+    notes : tuple of str
+        Model-structure findings passed with ``force=True`` (each also warned).
+    rms_error_modal : float
+        Weighted RMS misfit of the motor's modal form as fitted (with the ``c_i s``
+        terms for complex residues; equal to ``rms_error`` for ``"real"``).
     """
 
     plant: ModalPlant
@@ -253,26 +460,44 @@ class IdentificationResult:
     rms_error_vf: float
     refined: bool
     measurement: Any = None
+    residues: str = "complex"
+    s_parts: tuple[float, ...] = ()
+    outputs: tuple[OutputFit, ...] = ()
+    rms_error_relative: float = math.nan
+    rms_error_vf_relative: float = math.nan
+    notes: tuple[str, ...] = ()
+    rms_error_modal: float = math.nan
 
     @property
     def dropped(self) -> tuple[PoleVerdict, ...]:
         """The poles not taken as modes."""
         return tuple(v for v in self.verdicts if not v.is_mode)
 
-    def freqresp(self, freq_hz: object) -> np.ndarray:
-        """The model as the measurement sees it: ``plant.freqresp`` times the known factors.
+    def freqresp(self, freq_hz: object, output: int = 0) -> np.ndarray:
+        """The model as the measurement sees it: eq. (1) times the known factors.
 
         Parameters
         ----------
         freq_hz : array_like
             Frequencies in Hz (> 0).
+        output : int
+            0 (default): the motor, ``plant.freqresp``; ``i >= 1``: ``outputs[i - 1]``
+            (its gain and coefficients on the shared modes and dead time).
 
         Returns
         -------
         ndarray of complex
         """
         g = known_factors(freq_hz, zoh_dt_s=self.zoh_dt_s, known_lag_hz=self.known_lag_hz)
-        return self.plant.freqresp(freq_hz) * g
+        output = integer("output", output, minimum=0)
+        if output == 0:
+            return self.plant.freqresp(freq_hz) * g
+        if output > len(self.outputs):
+            raise DDFFInputError(f"output must be 0..{len(self.outputs)} (the motor and the further responses)")
+        out = self.outputs[output - 1]
+        modes = tuple(replace(m, coefficient=k) for m, k in zip(self.plant.modes, out.coefficients, strict=True))
+        other = replace(self.plant, ksa_nm_per_v=out.gain * self.plant.inertia_kgm2, modes=modes)
+        return other.freqresp(freq_hz) * g
 
     def response(self, freq_hz: object) -> np.ndarray:
         """Deprecated alias of :meth:`freqresp`."""
@@ -291,22 +516,40 @@ class IdentificationResult:
         """A readable summary (parameters, dead time, dropped poles, misfit)."""
         p = self.plant
         lines = [
-            f"eq. (1) fitted on {self.frf.freq_hz.size} lines, {self.band_hz[0]:g}-{self.band_hz[1]:g} Hz",
+            f"eq. (1) fitted on {self.frf.freq_hz.size} lines, {self.band_hz[0]:g}-{self.band_hz[1]:g} Hz"
+            + (f", {1 + len(self.outputs)} responses with shared poles" if self.outputs else ""),
             f"  gain K_sa/J = {p.gain:.6g} rad/s^2/V (K_sa = {p.ksa_nm_per_v:.6g} N m/V at "
             f"J = {p.inertia_kgm2:.6g} kg m^2)",
             f"  dead time L = {p.dead_time_s * 1e6:.3f} us ({self.dead_time_source})",
         ]
         for i, m in enumerate(p.modes, start=1):
-            lines.append(f"  mode {i}: f = {m.freq_hz:.2f} Hz, zeta = {m.damping:.4g}, k = {m.coefficient:.4g}")
+            extra = f", s-part {self.s_parts[i - 1]:+.2%}" if self.residues == "complex" and self.s_parts else ""
+            lines.append(f"  mode {i}: f = {m.freq_hz:.2f} Hz, zeta = {m.damping:.4g}, k = {m.coefficient:.4g}{extra}")
+        for out in self.outputs:
+            ks = ", ".join(f"{k:.4g}" for k in out.coefficients)
+            lines.append(
+                f"  {out.name}: gain {out.gain:.6g} rad/s^2/V ({out.gain_ratio:.4g} x the motor's), k = [{ks}], "
+                f"weighted RMS misfit {out.rms_error:.3g}"
+            )
         for v in self.dropped:
             lines.append(f"  dropped pole at {v.freq_hz:.5g} Hz (zeta {v.damping:.3g}): {v.reason}")
         known = [f"ZOH droop at dt = {self.zoh_dt_s:g} s"] if self.zoh_dt_s else []
         known += [f"lag at {self.known_lag_hz:g} Hz"] if self.known_lag_hz else []
         lines.append(f"  divided out: {', '.join(known) or 'nothing'}")
+        complex_form = self.residues == "complex" and math.isfinite(self.rms_error_modal)
         lines.append(
-            f"  weighted RMS misfit: eq. (1) {self.rms_error:.3g}, rational fit {self.rms_error_vf:.3g}"
+            f"  weighted RMS misfit: eq. (1) {self.rms_error:.3g}"
+            + (f", modal form with complex residues {self.rms_error_modal:.3g}" if complex_form else "")
+            + f", rational fit {self.rms_error_vf:.3g}"
             + (" (after the nonlinear polish)" if self.refined else "")
         )
+        if math.isfinite(self.rms_error_relative):
+            form = "modal form" if complex_form else "eq. (1)"
+            lines.append(
+                f"  RMS relative misfit: {form} {self.rms_error_relative:.3g}, rational fit "
+                f"{self.rms_error_vf_relative:.3g}"
+            )
+        lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
 
 
@@ -316,21 +559,27 @@ def _pole_modes(verdicts: list[PoleVerdict], idx: list[int] | tuple[int, ...]) -
 
 
 def _keep_modes(
-    verdicts: tuple[PoleVerdict, ...], n_modes: int | None, s: np.ndarray, h: np.ndarray, w: np.ndarray
+    verdicts: tuple[PoleVerdict, ...],
+    n_modes: int | None,
+    s: np.ndarray,
+    h: np.ndarray,
+    w: np.ndarray,
+    s_part: bool,
 ) -> tuple[np.ndarray, list[PoleVerdict]]:
-    """The modes to keep: all that pass, or the ``n_modes`` that fit eq. (1) best.
+    """The modes to keep: all that pass, or the ``n_modes`` that fit the modal form best.
 
     With more candidates than ``n_modes``, every subset of ``n_modes`` is projected onto
-    eq. (1) and the one with the smallest weighted residual (and a positive gain) wins:
-    a pole that only patches a distorted band loses to a real resonance.
+    the modal form (every response) and the one with the smallest weighted residual (and
+    a positive motor gain) wins: a pole that only patches a distorted band loses to a
+    real resonance.
     """
     out = list(verdicts)
     idx = [i for i, v in enumerate(out) if v.is_mode]
     if n_modes is not None and len(idx) > n_modes:
         scored = []
         for sub in itertools.combinations(idx, n_modes):
-            coefs, resid = _project(s, h, w, _pole_modes(out, sub))
-            scored.append((coefs[0] <= 0, float(np.sum(resid**2)), sub))
+            coefs, resid = _project(s, h, w, _pole_modes(out, sub), s_part)
+            scored.append((coefs[0, 0] <= 0, float(np.sum(resid**2)), sub))
         best = min(scored)[2]
         for i in set(idx) - set(best):
             v = out[i]
@@ -343,10 +592,23 @@ def _keep_modes(
     return mask, out
 
 
-def _vf_modes(s, f, h, w, n_pairs, band, n_modes, max_damping, min_contribution):
-    fit = vector_fit(f, h, n_pairs=n_pairs, weights=w)
-    verdicts = classify_poles(fit, band_hz=band, max_damping=max_damping, min_contribution=min_contribution)
-    mask, verdicts = _keep_modes(verdicts, n_modes, s, h, w)
+@dataclass(frozen=True)
+class _FitSettings:
+    """The vector-fitting and mode-selection settings of one :func:`fit_modal` (private)."""
+
+    n_pairs: int
+    n_iter: int
+    band: tuple[float, float]
+    n_modes: int | None
+    max_damping: float
+    min_contribution: float
+    s_part: bool
+
+
+def _vf_modes(s, f, h, w, cfg: _FitSettings):
+    fit = vector_fit(f, h, n_pairs=cfg.n_pairs, weights=w, n_iter=cfg.n_iter)
+    verdicts = classify_poles(fit, band_hz=cfg.band, max_damping=cfg.max_damping, min_contribution=cfg.min_contribution)
+    mask, verdicts = _keep_modes(verdicts, cfg.n_modes, s, h, w, cfg.s_part)
     return fit, tuple(verdicts), _pole_modes(verdicts, np.flatnonzero(mask))
 
 
@@ -362,8 +624,35 @@ def _band(name: str, band: object) -> tuple[float, float]:
     return lo, hi
 
 
+#: The rigid body's share ``(K / w^2) / |H|`` at the lowest fitted line below which
+#: :func:`fit_modal` finds no rigid body (eq. (1) needs one that dominates below the
+#: first mode; a grounded structure has ~0).
+MIN_RIGID_SHARE = 0.3
+#: The modal form's weighted misfit above this many times the vector fit's, and its
+#: RMS relative misfit above :data:`MAX_MISFIT_RELATIVE`: :func:`fit_modal` finds the
+#: data not of eq. (1)'s form. (An unmodelled lag, the paper's situation when the dead
+#: time is the DSP's latency, costs the twin 20-60 times the vector fit's misfit.)
+MAX_MISFIT_RATIO = 100.0
+MAX_MISFIT_RELATIVE = 0.01
+#: Weights of :func:`fit_modal`: ``"relative"`` (:func:`frf_weights`) or ``"unit"``.
+WEIGHTS = ("relative", "unit")
+
+
+def _as_frfs(frf: object) -> list[FRFData]:
+    items = [frf] if isinstance(frf, FRFData) else list(frf) if isinstance(frf, (list, tuple)) else None
+    if not items or not all(isinstance(x, FRFData) for x in items):
+        raise DDFFInputError(
+            f"frf must be an FRFData or a non-empty list of them (motor first), got {type(frf).__name__}"
+        )
+    return items
+
+
+def _relative_rms(model: np.ndarray, data: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.abs((model - data) / data) ** 2)))
+
+
 def fit_modal(
-    frf: FRFData,
+    frf: FRFData | list[FRFData] | tuple[FRFData, ...],
     *,
     n_modes: int | None = 2,
     band_hz: tuple[float, float] | None = None,
@@ -372,27 +661,33 @@ def fit_modal(
     zoh: bool | None = None,
     inertia_kgm2: float | None = None,
     n_pairs: int | None = None,
+    n_iter: int = 30,
+    weights: str = "relative",
     weight_floor: float = 1e-3,
     max_damping: float = 0.2,
     min_contribution: float = 0.05,
     refine: bool = True,
     max_dead_time_s: float = 500e-6,
+    residues: str = "complex",
+    force: bool = False,
 ) -> IdentificationResult:
-    """Fit eq. (1) to a measured FRF by weighted vector fitting (see the module docstring).
+    """Fit eq. (1) to a measured FRF, or to several with shared poles (module docstring).
 
     Parameters
     ----------
-    frf : FRFData
-        Measured ``u -> y`` response (e.g. :func:`ddff.frf.read_frf`).
+    frf : FRFData or list of FRFData
+        Measured ``u -> y`` response(s) (e.g. :func:`ddff.frf.read_frf`): the motor
+        first (eq. (1), the design model), then any further outputs of the same input on
+        the same lines (e.g. the mirror), fitted with the same poles and dead time.
     n_modes : int or None
         Modes to keep: of the poles that pass :func:`ddff.vectfit.classify_poles`, the
-        ``n_modes`` that together fit eq. (1) best; None keeps every one that passes.
-        Default 2, as in the paper.
+        ``n_modes`` that together fit the modal form best; None keeps every one that
+        passes. Default 2, as in the paper.
     band_hz : (float, float), optional
         Fitted band; default the FRF's whole band.
     dead_time_s : float, optional
         Known dead time (equivalent, with the ZOH's half sample) in s; default:
-        estimated from the phase slope and refined by the fit.
+        estimated from the motor's phase slope and refined by the fit.
     known_lag_hz : float, optional
         Bandwidth of a known first-order lag in series (amplifier), divided out.
     zoh : bool or None
@@ -401,6 +696,11 @@ def fit_modal(
         J used to split the gain (default Table II's 1.62e-6).
     n_pairs : int, optional
         Pole pairs of the vector fit (default ``n_modes + 2``, or 6).
+    n_iter : int
+        Pole-relocation iterations of the vector fit (default 30).
+    weights : {"relative", "unit"}
+        ``"relative"`` (default): :func:`frf_weights` (relative error, coherence-aware);
+        ``"unit"``: every line weighted 1 (absolute error, in the response's unit).
     weight_floor : float
         See :func:`frf_weights`.
     max_damping, min_contribution : float
@@ -409,6 +709,17 @@ def fit_modal(
         Run the final nonlinear least-squares polish (default True).
     max_dead_time_s : float
         Upper bound of the dead-time search (default 500 us).
+    residues : {"complex", "real"}
+        The modal form fitted to the data. ``"complex"`` (default): each mode
+        ``(K k_i + K c_i s) / (s^2 + 2 zeta_i w_i s + w_i^2)``, exact for
+        non-proportional damping and for a sensor away from the actuator; the plant keeps
+        ``k_i`` (eq. (1)) and the summary reports ``c_i w_i / k_i``. ``"real"``: eq. (1)
+        itself (real ``k_i``), which biases ``f_i`` and ``zeta_i`` when the residues are
+        complex.
+    force : bool
+        Accept a model-structure finding (no rigid body, a modal misfit far above the
+        vector fit's, a mode outside the band) with an :class:`IdentificationWarning`
+        instead of an error.
 
     Returns
     -------
@@ -417,12 +728,15 @@ def fit_modal(
     Raises
     ------
     DDFFInputError
-        Bad arguments; no mode found.
+        Bad arguments; no mode found; a model-structure finding (unless ``force``);
+        a rigid-body gain <= 0.
 
     Warns
     -----
     IdentificationWarning
-        Fewer modes than ``n_modes`` pass the tests.
+        Fewer modes than ``n_modes`` pass the tests; eq. (1) with real ``k_i`` misfits
+        the data far more than the complex-residue form; a finding accepted with
+        ``force``.
 
     Examples
     --------
@@ -436,38 +750,61 @@ def fit_modal(
     >>> [round(m.freq_hz, 3) for m in res.plant.modes], round(res.plant.dead_time_s * 1e6, 3)
     ([2925.0, 6053.0], 29.49)
     """
-    if not isinstance(frf, FRFData):
-        raise DDFFInputError(f"frf must be an FRFData, got {type(frf).__name__}")
+    frfs = _as_frfs(frf)
     if n_modes is not None:
         n_modes = integer("n_modes", n_modes, minimum=1)
-    data = frf if band_hz is None else frf.select(*_band("band_hz", band_hz))
+    if residues not in RESIDUE_FORMS:
+        raise DDFFInputError(f"residues must be one of {', '.join(RESIDUE_FORMS)}, got {residues!r}")
+    if weights not in WEIGHTS:
+        raise DDFFInputError(f"weights must be one of {', '.join(WEIGHTS)}, got {weights!r}")
+    s_part = residues == "complex"
+    datas = [x if band_hz is None else x.select(*_band("band_hz", band_hz)) for x in frfs]
+    data = datas[0]
+    for i, other in enumerate(datas[1:], start=1):
+        if other.freq_hz.shape != data.freq_hz.shape or not np.array_equal(other.freq_hz, data.freq_hz):
+            raise DDFFInputError(
+                f"frf[{i}] ({other.output_name}): its {other.freq_hz.size} frequency lines differ from frf[0]'s "
+                f"({data.freq_hz.size}); shared poles need the responses of one measurement, on the same lines"
+            )
     band = data.band_hz
     f = data.freq_hz
-    use_zoh = frf.dt_s is not None if zoh is None else bool(zoh)
-    if use_zoh and frf.dt_s is None:
+    use_zoh = frfs[0].dt_s is not None if zoh is None else bool(zoh)
+    if use_zoh and frfs[0].dt_s is None:
         raise DDFFInputError("zoh=True needs frf.dt_s (the sample time of the measurement)")
-    zoh_dt = frf.dt_s if use_zoh else None
-    h = data.response / known_factors(f, zoh_dt_s=zoh_dt, known_lag_hz=known_lag_hz)
-    w = frf_weights(data, floor=weight_floor)
+    zoh_dt = frfs[0].dt_s if use_zoh else None
+    g = known_factors(f, zoh_dt_s=zoh_dt, known_lag_hz=known_lag_hz)
+    h = np.array([d.response / g for d in datas])
+    if weights == "relative":
+        w = np.array([frf_weights(d, floor=weight_floor) for d in datas])
+    else:
+        w = np.ones(h.shape)
     s = 2j * np.pi * f
-    npairs = integer("n_pairs", n_pairs, minimum=1) if n_pairs is not None else (n_modes or 4) + 2
-    args = (npairs, band, n_modes, max_damping, min_contribution)
+    cfg = _FitSettings(
+        n_pairs=integer("n_pairs", n_pairs, minimum=1) if n_pairs is not None else (n_modes or 4) + 2,
+        n_iter=integer("n_iter", n_iter, minimum=0),
+        band=band,
+        n_modes=n_modes,
+        max_damping=positive_float("max_damping", max_damping),
+        min_contribution=nonnegative_float("min_contribution", min_contribution),
+        s_part=s_part,
+    )
     if dead_time_s is not None:
         lag, lag0, source = nonnegative_float("dead_time_s", dead_time_s), math.nan, "given"
     else:
-        lag0 = estimate_dead_time(f, h, weights=(w * np.abs(h)) ** 2, max_dead_time_s=max_dead_time_s)
+        lag0 = estimate_dead_time(f, h[0], weights=(w[0] * np.abs(h[0])) ** 2, max_dead_time_s=max_dead_time_s)
         lag, source = lag0, "phase slope"
-    vf, verdicts, modes = _vf_modes(s, f, h * np.exp(s * lag), w, *args)
+    vf, verdicts, modes = _vf_modes(s, f, h * np.exp(s * lag), w, cfg)
     if dead_time_s is None and modes.shape[0]:
         span = 1.0 / (8.0 * band[1])
         res = optimize.minimize_scalar(
-            lambda x: float(np.sum(_project(s, h * np.exp(s * x), w, modes)[1] ** 2)),
+            lambda x: float(np.sum(_project(s, h * np.exp(s * x), w, modes, s_part)[1] ** 2)),
             bounds=(max(lag0 - span, 0.0), lag0 + span),
             method="bounded",
             options={"xatol": 1e-13},
         )
         lag, source = float(res.x), "phase slope, refined by the fit"
-        vf, verdicts, modes = _vf_modes(s, f, h * np.exp(s * lag), w, *args)
+        vf, verdicts, modes = _vf_modes(s, f, h * np.exp(s * lag), w, cfg)
+    lag_vf = lag
     if modes.shape[0] == 0:
         raise DDFFInputError(
             f"no vibration mode found in {band[0]:g}-{band[1]:g} Hz (poles: "
@@ -482,9 +819,47 @@ def fit_modal(
             stacklevel=2,
         )
     if refine:
-        modes, lag = _polish(s, h, w, modes, lag, fixed_lag=dead_time_s is not None, lmax=max_dead_time_s)
-    coefs, resid = _project(s, h * np.exp(s * lag), w, modes)
-    plant = _to_plant(coefs, modes, lag, inertia_kgm2)
+        modes, lag = _polish(
+            s, h, w, modes, lag, fixed_lag=dead_time_s is not None, lmax=max_dead_time_s, s_part=s_part
+        )
+    modes = modes[np.argsort(modes[:, 0])]
+    hd = h * np.exp(s * lag)
+    n = modes.shape[0]
+    # the modal form fitted (poles, K, k_i, s-parts); the plant, eq. (1), drops the c_i s terms
+    coefs_m, resid_m = _project(s, hd, w, modes, s_part)
+    coefs = coefs_m[:, : 1 + n]
+    k2 = 2 * f.size
+    resid = np.concatenate([_eq1_residual(s, hd[i], w[i], modes, coefs[i]) for i in range(h.shape[0])])
+    rms_modal, rms_vf = _rms(resid_m[:k2]), float(vf.rms_errors[0])
+    rel = _relative_rms(_columns(s, modes, s_part) @ coefs_m[0], hd[0])
+    rel_vf = _relative_rms(np.atleast_2d(vf.evaluate(f))[0], h[0] * np.exp(s * lag_vf))
+    findings = _structure_findings(f, band, hd[0], float(coefs[0, 0]), modes, (rms_modal, rms_vf, rel), residues)
+    notes = []
+    for text in findings:
+        if not force:
+            raise DDFFInputError(f"{text} (force=True accepts the fit anyway; ddff identify: --force)")
+        warnings.warn(text, IdentificationWarning, stacklevel=2)
+        notes.append(text)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_parts = coefs_m[:, 1 + n :] * modes[:, 0] / coefs_m[:, 1 : 1 + n] if s_part else np.zeros((h.shape[0], n))
+    outputs = []
+    for i in range(1, len(datas)):
+        gain_i = float(coefs[i, 0])
+        if not gain_i != 0.0:
+            raise DDFFInputError(f"frf[{i}] ({datas[i].output_name}): no rigid-body gain fitted (0)")
+        outputs.append(
+            OutputFit(
+                name=datas[i].output_name,
+                gain=gain_i,
+                gain_ratio=gain_i / float(coefs[0, 0]),
+                coefficients=tuple(float(x) for x in coefs[i, 1 : 1 + n] / gain_i),
+                s_parts=tuple(float(x) for x in s_parts[i]),
+                rms_error=_rms(resid[i * k2 : (i + 1) * k2]),
+                frf=datas[i],
+            )
+        )
+    mirror = outputs[0].coefficients if outputs else None
+    plant = _to_plant(coefs[0], modes, lag, inertia_kgm2, mirror=mirror)
     return IdentificationResult(
         plant=plant,
         frf=data,
@@ -496,14 +871,73 @@ def fit_modal(
         dead_time_phase_slope_s=lag0,
         zoh_dt_s=zoh_dt,
         known_lag_hz=known_lag_hz,
-        rms_error=_rms(resid),
-        rms_error_vf=vf.rms_error,
+        rms_error=_rms(resid[:k2]),
+        rms_error_vf=rms_vf,
+        rms_error_modal=rms_modal,
         refined=bool(refine),
+        residues=residues,
+        s_parts=tuple(float(x) for x in s_parts[0]),
+        outputs=tuple(outputs),
+        rms_error_relative=rel,
+        rms_error_vf_relative=rel_vf,
+        notes=tuple(notes),
     )
 
 
-def _polish(s, h, w, modes, lag, *, fixed_lag: bool, lmax: float) -> tuple[np.ndarray, float]:
-    """Variable-projection NLS over (ln w_i, ln zeta_i[, L]); K and k_i solved linearly."""
+def _structure_findings(
+    f: np.ndarray,
+    band: tuple[float, float],
+    h: np.ndarray,
+    gain: float,
+    modes: np.ndarray,
+    misfits: tuple[float, float, float],
+    residues: str,
+) -> list[str]:
+    """What makes the fitted modal model unfit for eq. (1), each in one line (none: fine).
+
+    ``gain``: the modal fit's ``K``; ``misfits``: the weighted RMS misfit of the modal
+    form and of the vector fit, and the modal form's RMS relative misfit. A modal form
+    that misfits is reported as such, not by its consequences (a rigid-body gain that
+    absorbs what the form cannot fit).
+    """
+    out = []
+    rms_modal, rms_vf, rel = misfits
+    if rms_modal > MAX_MISFIT_RATIO * rms_vf and rel > MAX_MISFIT_RELATIVE:
+        hint = (
+            "complex residues (non-proportional damping)? fit with residues='complex' (--residues complex)"
+            if residues == "real"
+            else "more modes (--n-modes)? a response that is not a galvo's?"
+        )
+        out.append(
+            f"the modal model misfits the data {rms_modal / rms_vf:.3g} times more than the rational (vector) fit "
+            f"(weighted RMS {rms_modal:.3g} vs {rms_vf:.3g}; {rel:.3g} RMS relative): the response is not of "
+            f"eq. (1)'s form; {hint}"
+        )
+    w_lo = 2 * math.pi * float(f[0])
+    share = gain / w_lo**2 / float(np.abs(h[0]))
+    if not out and share <= -MIN_RIGID_SHARE:  # a rigid body, upside down: a sign error, not a finding
+        raise DDFFInputError(
+            f"the fitted rigid-body gain K_sa/J is {gain:.4g} rad/s^2/V (expected > 0): the response does not "
+            "look like eq. (1) (wrong sign or unit?)"
+        )
+    if not out and share < MIN_RIGID_SHARE:
+        out.append(
+            f"no rigid body found: at {f[0]:g} Hz the fitted 1/s^2 term is {share:.3g} of |H| (eq. (1) needs a free "
+            f"rigid body dominating below the first mode, share >= {MIN_RIGID_SHARE:g}); a grounded structure "
+            "needs a transfer-function plant (plant.form = 'tf'), or the band must start lower"
+        )
+    lo, hi = band
+    for wn, _ in modes:
+        fn = wn / (2 * math.pi)
+        if not lo <= fn <= hi:
+            out.append(
+                f"a mode at {fn:.6g} Hz is outside the measured band {lo:g}-{hi:g} Hz: the data do not support it"
+            )
+    return out
+
+
+def _polish(s, h, w, modes, lag, *, fixed_lag: bool, lmax: float, s_part: bool) -> tuple[np.ndarray, float]:
+    """Variable-projection NLS over (ln w_i, ln zeta_i[, L]); the linear coefficients solved linearly."""
     n = modes.shape[0]
     lag_scale = 1e-6
 
@@ -513,7 +947,7 @@ def _polish(s, h, w, modes, lag, *, fixed_lag: bool, lmax: float) -> tuple[np.nd
 
     def residual(x: np.ndarray) -> np.ndarray:
         m, lg = unpack(x)
-        return _project(s, h * np.exp(s * lg), w, m)[1]
+        return _project(s, h * np.exp(s * lg), w, m, s_part)[1]
 
     x0 = np.concatenate([np.log(modes[:, 0]), np.log(modes[:, 1])] + ([] if fixed_lag else [[lag / lag_scale]]))
     lo = np.full(x0.size, -np.inf)
@@ -526,7 +960,15 @@ def _polish(s, h, w, modes, lag, *, fixed_lag: bool, lmax: float) -> tuple[np.nd
     return m, lg
 
 
-def _to_plant(coefs: np.ndarray, modes: np.ndarray, lag: float, inertia_kgm2: float | None) -> ModalPlant:
+def _to_plant(
+    coefs: np.ndarray,
+    modes: np.ndarray,
+    lag: float,
+    inertia_kgm2: float | None,
+    *,
+    mirror: tuple[float, ...] | None = None,
+) -> ModalPlant:
+    """Eq. (1) from the motor's coefficients ``[K, K k_1..]`` on ``modes`` (sorted by frequency)."""
     gain = float(coefs[0])
     if not gain > 0:
         raise DDFFInputError(
@@ -534,8 +976,15 @@ def _to_plant(coefs: np.ndarray, modes: np.ndarray, lag: float, inertia_kgm2: fl
             "look like eq. (1) (wrong sign or unit?)"
         )
     j = ModalPlant().inertia_kgm2 if inertia_kgm2 is None else positive_float("inertia_kgm2", inertia_kgm2)
-    order = np.argsort(modes[:, 0])
-    ms = tuple(Mode(float(modes[i, 0] / (2 * math.pi)), float(modes[i, 1]), float(coefs[1 + i] / gain)) for i in order)
+    ms = tuple(
+        Mode(
+            float(modes[i, 0] / (2 * math.pi)),
+            float(modes[i, 1]),
+            float(coefs[1 + i] / gain),
+            None if mirror is None else float(mirror[i]),
+        )
+        for i in range(modes.shape[0])
+    )
     return ModalPlant(ksa_nm_per_v=gain * j, inertia_kgm2=j, dead_time_s=max(float(lag), 0.0), modes=ms)
 
 

@@ -54,16 +54,26 @@ class Mode:
         Modal damping ratio ``zeta`` (dimensionless, >= 0).
     coefficient : float
         Mode influence coefficient ``k`` (dimensionless, may be negative).
+    mirror_coefficient : float or None
+        The same mode's coefficient at the mirror (beam) output, when it was identified
+        (``ddff identify`` with the mirror's FRF): ``P_mir = K_mir (1/s^2 + sum
+        k_mir,i / (s^2 + 2 zeta_i w_i s + w_i^2))``, shared poles. Not part of the design
+        model eq. (1); the axis twin uses it for its mirror output. None: not known.
     """
 
     freq_hz: float
     damping: float
     coefficient: float
+    mirror_coefficient: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "freq_hz", positive_float("freq_hz", self.freq_hz))
         object.__setattr__(self, "damping", nonnegative_float("damping", self.damping))
         object.__setattr__(self, "coefficient", finite_float("coefficient", self.coefficient))
+        if self.mirror_coefficient is not None:
+            object.__setattr__(
+                self, "mirror_coefficient", finite_float("mirror_coefficient", self.mirror_coefficient)
+            )
 
     @property
     def omega_rad_s(self) -> float:

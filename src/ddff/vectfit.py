@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import as_array, integer, positive_float
-from ._compat import warn_renamed
 from .errors import DDFFInputError
 
 __all__ = [
@@ -41,77 +40,130 @@ __all__ = [
 ]
 
 _REAL_POLE_RTOL = 1e-8  # |Im a| <= this * |a|: a real pole
+#: :func:`vector_fit` warns when its last misfit is this fraction below the best of the
+#: three iterations before (the fit was still improving when ``n_iter`` ran out).
+_STILL_FALLING = 0.01
 
 
 @dataclass(frozen=True, eq=False)
 class VectorFit:
     """A rational fit in pole-residue form (physical units: rad/s).
 
+    One response ``H(s) = sum_n r_n / (s - a_n) + g_1 / s + g_2 / s^2 + d + e s`` or
+    ``R`` responses sharing the poles ``a_n`` (each with its own residues and terms).
+
     Attributes
     ----------
     poles : ndarray of complex, shape (n,)
-        Free poles, one per conjugate pair (``Im >= 0``), all with ``Re < 0``.
-    residues : ndarray of complex, shape (n,)
-        Residue of each pole (its conjugate pair has the conjugate residue).
-    rigid : ndarray of float, shape (2,)
+        Free poles, one per conjugate pair (``Im >= 0``; real poles have ``Im = 0``), all
+        with ``Re < 0``, in rad/s, sorted by ``|a|``.
+    residues : ndarray of complex, shape (n,) or (R, n)
+        Residue of each pole (its conjugate pair has the conjugate residue); one row per
+        response when ``R`` responses were fitted.
+    rigid : ndarray of float, shape (2,) or (R, 2)
         Coefficients ``(g_1, g_2)`` of the fixed terms ``g_1 / s + g_2 / s^2`` (zeros when
         the fit had no rigid body).
-    direct : float
+    direct : float or ndarray of float, shape (R,)
         Constant term ``d``.
     rms_error : float
-        Weighted RMS misfit ``sqrt(mean |w (H_fit - H)|^2)``; with the default relative
-        weights it is the RMS relative error.
+        Weighted RMS misfit ``sqrt(mean |w (H_fit - H)|^2)`` over every response and
+        frequency; with the default relative weights it is the RMS relative error.
     iterations : int
         Pole-relocation iterations run.
     converged : bool
-        True when the poles moved by less than ``tol`` (relative) in the last iteration.
+        True when the iteration stopped because the poles stopped moving (relative move
+        below ``tol``), the misfit reached rounding level, or the misfit stopped
+        changing (by less than ``tol_rms``) for 3 iterations.
+    proportional : float or ndarray of float, shape (R,)
+        Coefficient ``e`` (s) of the proportional term ``e s``; 0 when not fitted.
+    rms_errors : ndarray of float, shape (R,), optional
+        The weighted RMS misfit of each response (default: ``rms_error`` for each).
     """
 
     poles: np.ndarray
     residues: np.ndarray
     rigid: np.ndarray
-    direct: float
+    direct: float | np.ndarray
     rms_error: float
     iterations: int
     converged: bool
+    proportional: float | np.ndarray = 0.0
+    rms_errors: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.poles, dtype=complex).ravel()
-        r = np.asarray(self.residues, dtype=complex).ravel()
-        if p.shape != r.shape:
-            raise DDFFInputError(f"residues must have one value per pole ({p.size}), got {r.size}")
-        g = np.asarray(self.rigid, dtype=float).ravel()
-        if g.shape != (2,):
-            raise DDFFInputError(f"rigid must have 2 values (1/s and 1/s^2 terms), got {g.size}")
-        for name, arr in (("poles", p), ("residues", r), ("rigid", g)):
-            arr.flags.writeable = False
+        r = np.asarray(self.residues, dtype=complex)
+        if r.ndim not in (1, 2) or r.shape[-1] != p.size:
+            raise DDFFInputError(f"residues must have one value per pole ({p.size}) per response, got {r.shape}")
+        lead = r.shape[:-1]
+        g = np.asarray(self.rigid, dtype=float)
+        if g.shape != lead + (2,):
+            raise DDFFInputError(f"rigid must have shape {lead + (2,)} (1/s and 1/s^2 terms), got {g.shape}")
+        terms = {}
+        for name in ("direct", "proportional"):
+            v = np.broadcast_to(np.asarray(getattr(self, name), dtype=float), lead).copy()
+            terms[name] = float(v) if not lead else v
+        rms_each = np.full(lead or (1,), float(self.rms_error)) if self.rms_errors is None else self.rms_errors
+        rms_each = np.asarray(rms_each, dtype=float).reshape(lead or (1,))
+        for name, arr in (("poles", p), ("residues", r), ("rigid", g), ("rms_errors", rms_each), *terms.items()):
+            if isinstance(arr, np.ndarray):
+                arr = arr.copy()
+                arr.flags.writeable = False
             object.__setattr__(self, name, arr)
-        object.__setattr__(self, "direct", float(self.direct))
+
+    @property
+    def n_responses(self) -> int:
+        """Number of responses fitted with these poles (1 for a 1-D fit)."""
+        return 1 if self.residues.ndim == 1 else int(self.residues.shape[0])
 
     def evaluate(self, freq_hz: object) -> np.ndarray:
-        """Deprecated alias of :meth:`freqresp`."""
-        warn_renamed("VectorFit.evaluate", "VectorFit.freqresp")
-        return self.freqresp(freq_hz)
-
-    def freqresp(self, freq_hz: object) -> np.ndarray:
-        """The fitted ``H(j 2 pi f)`` at ``freq_hz`` (Hz, > 0).
+        """The fitted ``H(j 2 pi f)`` at ``freq_hz`` (Hz, >= 0; 0 only without rigid body).
 
         Parameters
         ----------
-        freq_hz : array_like
-            Frequencies in Hz (> 0).
+        freq_hz : array_like, shape (K,)
+            Frequencies in Hz.
 
         Returns
         -------
-        ndarray of complex
+        ndarray of complex, shape (K,) or (R, K)
+            One row per response when ``R`` responses were fitted.
         """
-        s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
-        h = self.rigid[0] / s + self.rigid[1] / s**2 + self.direct
-        for a, r in zip(self.poles, self.residues, strict=True):
-            h = h + r / (s - a)
-            if a.imag != 0.0:
-                h = h + np.conj(r) / (s - np.conj(a))
-        return h
+        f = np.asarray(freq_hz, dtype=float)
+        s = 2j * np.pi * f
+        res = np.atleast_2d(self.residues)
+        g = np.atleast_2d(self.rigid)
+        d = np.atleast_1d(self.direct)
+        e = np.atleast_1d(self.proportional)
+        out = np.empty((res.shape[0],) + s.shape, complex)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv1 = 1.0 / s
+            for i in range(res.shape[0]):
+                h = d[i] + e[i] * s + 0j
+                if g[i, 0] != 0.0:
+                    h = h + g[i, 0] * inv1
+                if g[i, 1] != 0.0:
+                    h = h + g[i, 1] * inv1**2
+                for a, r in zip(self.poles, res[i], strict=True):
+                    h = h + r / (s - a)
+                    if a.imag != 0.0:
+                        h = h + np.conj(r) / (s - np.conj(a))
+                out[i] = h
+        return out[0] if self.residues.ndim == 1 else out
+
+    def freqresp(self, freq_hz: object) -> np.ndarray:
+        """The fitted response at ``freq_hz``: the same as :meth:`evaluate`.
+
+        Parameters
+        ----------
+        freq_hz : array_like, shape (K,)
+            Frequencies in Hz.
+
+        Returns
+        -------
+        ndarray of complex, shape (K,) or (R, K)
+        """
+        return self.evaluate(freq_hz)
 
 
 @dataclass(frozen=True)
@@ -240,36 +292,57 @@ def _lstsq_real(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x / scale
 
 
-def _fixed_basis(s: np.ndarray, rigid: bool, direct: bool) -> np.ndarray:
+def _fixed_basis(s: np.ndarray, rigid: bool, direct: bool, proportional: bool = False) -> np.ndarray:
+    """Columns of the terms that are fitted but never relocated: ``1/s, 1/s^2``, ``1``, ``s``."""
     cols = []
     if rigid:
         cols += [1.0 / s, 1.0 / s**2]
     if direct:
         cols.append(np.ones_like(s))
+    if proportional:
+        cols.append(s)
     return np.column_stack(cols) if cols else np.zeros((s.size, 0), complex)
 
 
+def _real_rows(a: np.ndarray) -> np.ndarray:
+    return np.vstack([a.real, a.imag])
+
+
 def _relocate(s: np.ndarray, h: np.ndarray, w: np.ndarray, poles: list[complex], fixed: np.ndarray) -> np.ndarray:
-    """One relaxed pole-relocation step; returns the zeros of sigma (new poles)."""
+    """One relaxed pole-relocation step for ``R`` responses sharing sigma; the new poles.
+
+    Each response ``r`` has its own numerator unknowns (residues and fixed terms) and
+    the shared ``sigma = sum c~_n phi_n + d~``. The numerator unknowns of a response are
+    eliminated by a QR of its block ``[w phi, w F | -w h phi, -w h]`` (fast vector
+    fitting, Deschrijver et al. 2008): the trailing block of its R factor is what the
+    response adds to the least-squares problem of ``sigma``. Those blocks are stacked with
+    the relaxation row ``Re sum_k sigma(s_k) = K`` (Gustavsen 2006: excludes sigma = 0) and
+    solved. For one response this is the full least-squares problem, to rounding.
+    """
     phi = _basis(s, poles)
     nb, nf, ns = phi.shape[1], fixed.shape[1], s.size
-    wh = (w * h)[:, None]
-    a = np.hstack([w[:, None] * phi, w[:, None] * fixed, -wh * phi, -wh])
-    ar = np.vstack([a.real, a.imag])
-    # relaxation (Gustavsen 2006): Re sum_k sigma(s_k) = Ns, so sigma = 0 is excluded
-    beta = float(np.linalg.norm(w * h)) / ns
-    extra = np.zeros(ar.shape[1])
-    extra[nb + nf : nb + nf + nb] = beta * np.sum(phi, axis=0).real
+    n_resp = h.shape[0]
+    blocks = []
+    for i in range(n_resp):
+        wi, whi = w[i][:, None], (w[i] * h[i])[:, None]
+        a = _real_rows(np.hstack([wi * phi, wi * fixed, -whi * phi, -whi]))
+        scale = np.linalg.norm(a, axis=0)
+        scale[scale == 0.0] = 1.0
+        r = np.linalg.qr(a / scale, mode="r")
+        k = nb + nf
+        blocks.append(r[k:, k:] * scale[k:])  # back to the unscaled sigma unknowns
+    r22 = np.vstack(blocks)
+    beta = float(np.sqrt(np.sum(np.abs(w * h) ** 2))) / (ns * math.sqrt(n_resp))
+    extra = np.zeros(nb + 1)
+    extra[:nb] = beta * np.sum(phi, axis=0).real
     extra[-1] = beta * ns
-    rhs = np.zeros(ar.shape[0] + 1)
+    rhs = np.zeros(r22.shape[0] + 1)
     rhs[-1] = beta * ns
-    x = _lstsq_real(np.vstack([ar, extra]), rhs)
-    c_sig, d_sig = x[nb + nf : nb + nf + nb], x[-1]
+    x = _lstsq_real(np.vstack([r22, extra]), rhs)
+    c_sig, d_sig = x[:nb], x[-1]
     if abs(d_sig) < 1e-8 * max(1.0, float(np.max(np.abs(c_sig), initial=0.0))):
         # relaxed solution degenerate: fall back to the classical sigma(inf) = 1
-        a2 = np.hstack([w[:, None] * phi, w[:, None] * fixed, -wh * phi])
-        x = _lstsq_real(a2, (w * h).astype(complex))
-        c_sig, d_sig = x[nb + nf :], 1.0
+        c_sig, d_sig = _lstsq_real(r22[:, :nb], -r22[:, nb]), 1.0
     am, bm = _state_space(poles)
     return np.linalg.eigvals(am - np.outer(bm, c_sig) / d_sig)
 
@@ -294,104 +367,182 @@ def _stabilise(new: np.ndarray) -> np.ndarray:
     return np.where(new.real > 0.0, -new.real + 1j * new.imag, new)
 
 
+@dataclass(frozen=True)
+class _Terms:
+    """Residue-step result in scaled units (private): one row per response."""
+
+    residues: np.ndarray  # (R, n) complex
+    rigid: np.ndarray  # (R, 2)
+    direct: np.ndarray  # (R,)
+    proportional: np.ndarray  # (R,)
+    rms_each: np.ndarray  # (R,)
+    rms: float
+
+
 def _residues(
-    s: np.ndarray, h: np.ndarray, w: np.ndarray, poles: list[complex], rigid: bool, direct: bool
-) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Residue step on fixed poles: (residues, rigid coefs, direct, weighted RMS misfit)."""
+    s: np.ndarray, h: np.ndarray, w: np.ndarray, poles: list[complex], rigid: bool, direct: bool, proportional: bool
+) -> _Terms:
+    """Residue step on fixed poles, response by response (``h``, ``w`` of shape (R, K))."""
     phi = _basis(s, poles)
-    fixed = _fixed_basis(s, rigid, direct)
+    fixed = _fixed_basis(s, rigid, direct, proportional)
     a = np.hstack([phi, fixed])
-    x = _lstsq_real(w[:, None] * a, w * h)
-    misfit = w * (a @ x - h)
-    res, i = [], 0
-    for p in poles:
-        if p.imag == 0.0:
-            res.append(complex(x[i]))
-            i += 1
-        else:
-            res.append(complex(x[i], x[i + 1]))
-            i += 2
-    g = np.zeros(2)
-    if rigid:
-        g, i = x[i : i + 2].copy(), i + 2
-    d = float(x[i]) if direct else 0.0
-    return np.array(res, dtype=complex), g, d, float(np.sqrt(np.mean(np.abs(misfit) ** 2)))
+    n_resp = h.shape[0]
+    res = np.zeros((n_resp, len(poles)), complex)
+    g, d, e, rms = np.zeros((n_resp, 2)), np.zeros(n_resp), np.zeros(n_resp), np.zeros(n_resp)
+    for k in range(n_resp):
+        x = _lstsq_real(w[k][:, None] * a, w[k] * h[k])
+        misfit = w[k] * (a @ x - h[k])
+        rms[k] = float(np.sqrt(np.mean(np.abs(misfit) ** 2)))
+        i = 0
+        for j, p in enumerate(poles):
+            if p.imag == 0.0:
+                res[k, j] = x[i]
+                i += 1
+            else:
+                res[k, j] = complex(x[i], x[i + 1])
+                i += 2
+        if rigid:
+            g[k], i = x[i : i + 2], i + 2
+        if direct:
+            d[k], i = x[i], i + 1
+        if proportional:
+            e[k] = x[i]
+    return _Terms(res, g, d, e, rms, float(np.sqrt(np.mean(rms**2))))
 
 
-def _checked_data(freq_hz: object, response: object, weights: object) -> tuple[np.ndarray, ...]:
+def _checked_data(
+    freq_hz: object, response: object, weights: object, *, rigid_body: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """``(f, h, w, one)``: ``h`` and ``w`` of shape (R, K); ``one`` when ``response`` was 1-D."""
     f = as_array("freq_hz", freq_hz)
     h = as_array("response", response, complex)
     if f.ndim != 1 or f.size < 4:
         raise DDFFInputError(f"freq_hz must be 1-D with at least 4 frequencies, got shape {f.shape}")
-    if h.shape != f.shape:
-        raise DDFFInputError(f"response must have the shape of freq_hz {f.shape}, got {h.shape}")
-    if not (np.all(np.isfinite(f)) and np.all(f > 0)):
-        raise DDFFInputError("freq_hz must be finite and > 0 (the rigid body is infinite at 0 Hz)")
-    if not np.all(np.isfinite(h)):
-        raise DDFFInputError("response must be finite")
-    w = relative_weights(h) if weights is None else as_array("weights", weights)
-    if w.shape != f.shape or not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.any(w > 0)):
-        raise DDFFInputError(f"weights must be finite, >= 0, not all zero, with the shape of freq_hz {f.shape}")
-    return f, h, w
+    one = h.ndim == 1
+    if h.ndim not in (1, 2) or h.shape[-1] != f.size or h.size == 0:
+        raise DDFFInputError(
+            f"response must have shape (K,) or (R, K) with K = {f.size} (the frequencies), got {h.shape}"
+        )
+    h2 = h.reshape(-1, f.size)
+    if not np.all(np.isfinite(f)):
+        raise DDFFInputError("freq_hz must be finite")
+    if rigid_body and not np.all(f > 0):
+        raise DDFFInputError(
+            f"freq_hz must be > 0 with rigid_body=True (the terms g_1/s + g_2/s^2 are infinite at 0 Hz), "
+            f"got {float(f.min())!r}; drop the 0 Hz line or fit with rigid_body=False"
+        )
+    if not np.all(f >= 0):
+        raise DDFFInputError(f"freq_hz must be >= 0, got {float(f.min())!r}")
+    if not np.all(np.isfinite(h2)):
+        bad = np.argwhere(~np.isfinite(h2))[0]
+        where = f"response[{bad[0]}, {bad[1]}]" if not one else f"response[{bad[1]}]"
+        raise DDFFInputError(f"response must be finite, got {h2[tuple(bad)]!r} at {where} ({f[bad[1]]:g} Hz)")
+    if weights is None:
+        w = relative_weights(h2)
+    else:
+        w = as_array("weights", weights)
+        if w.shape == f.shape:
+            w = np.broadcast_to(w, h2.shape)
+        if w.shape != h2.shape or not (np.all(np.isfinite(w)) and np.all(w >= 0) and np.all(np.any(w > 0, axis=-1))):
+            raise DDFFInputError(
+                f"weights must be finite, >= 0, not all zero, of shape (K,) = {f.shape} or that of response "
+                f"{h.shape}, got {np.shape(weights)}"
+            )
+    return f, h2, np.asarray(w, dtype=float), one
+
+
+def _as_start(poles: object, f: np.ndarray, n_pairs: int, n_real: int) -> np.ndarray:
+    if poles is not None:
+        start = np.asarray(poles, dtype=complex)
+        if start.ndim != 1 or start.size == 0 or not np.all(np.isfinite(start)):
+            raise DDFFInputError(f"poles must be a non-empty 1-D array of finite values in rad/s, got {start!r}")
+        return start
+    n_pairs = integer("n_pairs", n_pairs, minimum=0)
+    n_real = integer("n_real", n_real, minimum=0)
+    if n_pairs + n_real == 0:
+        raise DDFFInputError("n_pairs + n_real must be >= 1 (the fit needs at least one free pole)")
+    out = [initial_poles(f, n_pairs)] if n_pairs else []
+    if n_real:
+        pos = f[f > 0]
+        lo = float(pos.min()) if pos.size else float(f.max()) / 1e3
+        out.append(-2.0 * np.pi * np.geomspace(lo, float(f.max()), n_real + 2)[1:-1] + 0j)
+    return np.concatenate(out)
 
 
 def vector_fit(
     freq_hz: object,
     response: object,
     *,
+    poles: object = None,
     n_pairs: int = 4,
+    n_real: int = 0,
     weights: object = None,
     rigid_body: bool = True,
     direct: bool = True,
-    poles: object = None,
+    proportional: bool = False,
     n_iter: int = 30,
     tol: float = 1e-10,
     tol_rms: float = 1e-6,
 ) -> VectorFit:
-    """Relaxed vector fitting of ``response(freq_hz)`` with a fixed double pole at 0.
+    """Relaxed vector fitting of one response, or of several with shared poles.
+
+    Fits ``H_r(s) = sum_n r_{r,n} / (s - a_n) [+ g_1 / s + g_2 / s^2] [+ d] [+ e s]``
+    to samples ``H_r(j 2 pi f_k)``, ``r = 1..R``, all responses sharing the poles
+    ``a_n`` (modes of one structure seen at several outputs); docs/identify.md.
 
     Parameters
     ----------
     freq_hz : array_like, shape (K,)
-        Frequencies in Hz (> 0).
-    response : array_like of complex, shape (K,)
-        ``H(j 2 pi f)``; remove any known dead time first (vector fitting is rational).
+        Frequencies in Hz (> 0; 0 allowed with ``rigid_body=False``), K >= 4.
+    response : array_like of complex, shape (K,) or (R, K)
+        ``H(j 2 pi f)``, one row per response; remove any known dead time first
+        (vector fitting is rational).
+    poles : array_like of complex, optional
+        Starting poles in rad/s (real ones, and one or both of each complex pair);
+        default ``n_pairs`` lightly damped pairs spread over the band
+        (:func:`initial_poles`) and ``n_real`` real poles spread logarithmically.
     n_pairs : int
-        Number of free complex pole pairs when ``poles`` is not given (default 4: room
-        for two modes and for poles that only absorb noise and unmodelled effects;
-        :func:`classify_poles` tells them apart).
-    weights : array_like, shape (K,), optional
-        Per-frequency weights ``w_k`` (the fit minimises ``sum |w_k (H_fit - H_k)|^2``).
-        Default :func:`relative_weights` (``1/|H|``).
+        Number of starting complex pole pairs when ``poles`` is not given (default 4:
+        room for two modes and for poles that only absorb noise and unmodelled
+        effects; :func:`classify_poles` tells them apart).
+    n_real : int
+        Number of starting real poles when ``poles`` is not given (default 0).
+    weights : array_like, shape (K,) or (R, K), optional
+        Per-frequency weights ``w_k`` (the fit minimises ``sum |w_k (H_fit - H_k)|^2``);
+        default :func:`relative_weights` (``1/|H_r|``, each response to the same
+        relative accuracy).
     rigid_body : bool
-        Include the fixed rigid-body terms ``g_1/s + g_2/s^2`` (default True).
+        Include the fixed rigid-body terms ``g_1/s + g_2/s^2`` (default True): the double
+        pole at 0 is fitted but never relocated.
     direct : bool
         Include a constant term ``d`` (default True).
-    poles : array_like of complex, optional
-        Starting poles in rad/s (one per pair, or both of a pair); default
-        :func:`initial_poles`.
+    proportional : bool
+        Include a proportional term ``e s`` (default False).
     n_iter : int
         Maximum pole-relocation iterations (default 30).
     tol : float
         Convergence: largest relative pole move in an iteration (default 1e-10).
     tol_rms : float
-        Convergence: the iteration stops when the RMS misfit has not improved by this
-        fraction for 3 iterations (default 1e-6); poles that only absorb noise can
-        wander or cycle once the fit has settled. The best iterate is returned.
+        Convergence: the misfit changed by less than this fraction for 3 iterations
+        (default 1e-6); poles that only absorb noise wander once the fit has settled.
 
     Returns
     -------
     VectorFit
+        The last iterate (under noise the lowest-misfit iterate tends to be an
+        overfitted pole set; the plain iteration keeps the physical poles better).
 
     Raises
     ------
     DDFFInputError
-        Bad shapes, non-finite or non-positive frequencies, bad weights.
+        Bad shapes, non-finite or negative frequencies, bad weights or poles.
 
     Warns
     -----
     RuntimeWarning
-        When the poles have not converged after ``n_iter`` iterations.
+        Only when the misfit was still falling when ``n_iter`` ran out: the last is more
+        than 1 % below the best of the three before (a fit at rounding level, or one
+        whose misfit has settled while noise-fitting poles wander, does not warn).
 
     Notes
     -----
@@ -412,52 +563,63 @@ def vector_fit(
     >>> round(abs(a) / (2 * np.pi), 6), round(-a.real / abs(a), 8), round(float(fit.rigid[1]), 6)
     (3000.0, 0.01, 1000.0)
     """
-    f, h, w = _checked_data(freq_hz, response, weights)
+    f, h, w, one = _checked_data(freq_hz, response, weights, rigid_body=rigid_body)
     n_iter = integer("n_iter", n_iter, minimum=0)
     tol = positive_float("tol", tol)
     tol_rms = positive_float("tol_rms", tol_rms)
+    start = _as_start(poles, f, n_pairs, n_real)
     w0 = 2.0 * math.pi * float(f.max())
     s = 2j * np.pi * f / w0
-    start = initial_poles(f, n_pairs) if poles is None else np.asarray(poles, dtype=complex)
-    if start.ndim != 1 or start.size == 0 or not np.all(np.isfinite(start)):
-        raise DDFFInputError(f"poles must be a non-empty 1-D array of finite values, got {start!r}")
     current = _split(_stabilise(start / w0))
-    fixed = _fixed_basis(s, rigid_body, direct)
-    converged, it, stall = False, 0, 0
-    data_rms = float(np.sqrt(np.mean(np.abs(w * h) ** 2)))  # rounding level below 1e-10 of it
-    best = (current, *_residues(s, h, w, current, rigid_body, direct))
+    flags = (bool(rigid_body), bool(direct), bool(proportional))
+    fixed = _fixed_basis(s, *flags)
+    data_rms = float(np.sqrt(np.mean(np.abs(w * h) ** 2)))
+    floor = 1e-10 * data_rms  # rounding level of the misfit
+    terms = _residues(s, h, w, current, *flags)
+    history = [terms.rms]
+    converged, it, stall = n_iter == 0, 0, 0
     for it in range(1, n_iter + 1):  # noqa: B007 - the count is reported
         new = _split(_stabilise(_relocate(s, h, w, current, fixed)))
         move = _max_move(current, new)
         current = new
-        trial = (current, *_residues(s, h, w, current, rigid_body, direct))
-        # keep the best fit; poles that only absorb noise can cycle once the fit has settled
-        if trial[4] < best[4] * (1.0 - tol_rms) - 1e-10 * data_rms:
-            best, stall = trial, 0
-        else:
-            best, stall = (trial if trial[4] <= best[4] else best), stall + 1
-        if move < tol or stall >= 3:
+        terms = _residues(s, h, w, current, *flags)
+        change = abs(history[-1] - terms.rms) / max(terms.rms, floor)
+        history.append(terms.rms)
+        stall = stall + 1 if change < tol_rms else 0
+        if move < tol or terms.rms <= floor or stall >= 3:
             converged = True
             break
-    if n_iter and not converged:
+    # only a misfit still falling is a fit that more iterations would improve; one that
+    # jitters (poles fitting noise wander) has settled
+    falling = 1.0 - history[-1] / min(history[-4:-1]) if len(history) > 1 else 0.0
+    if not converged and falling > _STILL_FALLING:
         warnings.warn(
-            f"vector_fit: the fit still changes after n_iter={n_iter} iterations "
-            f"(RMS misfit {best[4]:.3g}); raise n_iter or check the data",
+            f"vector_fit: the misfit still fell by {falling:.2g} of itself in the last iterations of "
+            f"n_iter={n_iter} (RMS misfit {terms.rms:.3g}); raise n_iter or check the data",
             RuntimeWarning,
             stacklevel=2,
         )
-    current, res, g, d, rms = best
-    p = np.array(current, dtype=complex)
-    order = np.argsort(np.abs(p))
-    # back to physical units: r~/(s~ - a~) = r~ w0 / (s - a); g1~/s~ = g1~ w0 / s ...
+    return _physical(current, terms, w0, one, it, converged)
+
+
+def _physical(poles: list[complex], terms: _Terms, w0: float, one: bool, iterations: int, converged: bool) -> VectorFit:
+    """A :class:`VectorFit` in physical units from the scaled fit (poles sorted by |a|)."""
+    p = np.array(poles, dtype=complex)
+    order = np.argsort(np.abs(p), kind="stable")
+    # r~/(s~ - a~) = r~ w0 / (s - a); g1~/s~ = g1~ w0 / s; e~ s~ = (e~ / w0) s
+    res = terms.residues[:, order] * w0
+    rigid = terms.rigid * np.array([w0, w0**2])
+    pick = (lambda x: x[0]) if one else (lambda x: x)
     return VectorFit(
         poles=p[order] * w0,
-        residues=res[order] * w0,
-        rigid=g * np.array([w0, w0**2]),
-        direct=d,
-        rms_error=rms,
-        iterations=it,
-        converged=converged or n_iter == 0,
+        residues=pick(res),
+        rigid=pick(rigid),
+        direct=pick(terms.direct),
+        rms_error=terms.rms,
+        iterations=iterations,
+        converged=converged,
+        proportional=pick(terms.proportional / w0),
+        rms_errors=terms.rms_each,
     )
 
 
@@ -478,6 +640,7 @@ def refit_residues(
     weights: object = None,
     rigid_body: bool = True,
     direct: bool = True,
+    proportional: bool = False,
 ) -> VectorFit:
     """Residue step again on ``fit``'s poles (only those where ``keep`` is True).
 
@@ -490,47 +653,41 @@ def refit_residues(
         The fit whose poles (rad/s) are kept fixed.
     freq_hz : array_like, shape (K,)
         Frequencies in Hz (> 0, K >= 4), normally the ones ``fit`` was made on.
-    response : array_like of complex, shape (K,)
+    response : array_like of complex, shape (K,) or (R, K)
         ``H(j 2 pi f)`` to fit (dead time removed, as for :func:`vector_fit`).
     keep : array_like of bool, shape (n,), optional
         Which of ``fit.poles`` to keep (e.g. ``[v.is_mode for v in verdicts]``);
         default all.
-    weights : array_like, shape (K,), optional
+    weights : array_like, shape (K,) or (R, K), optional
         Per-frequency weights, finite, >= 0, not all zero; default
         :func:`relative_weights`.
     rigid_body : bool, default True
         Include the fixed rigid-body terms ``g_1/s + g_2/s^2``.
     direct : bool, default True
         Include a constant term ``d``.
+    proportional : bool, default False
+        Include a proportional term ``e s``.
 
     Returns
     -------
     VectorFit
-        The kept poles with their new residues, rigid and direct terms and RMS
-        misfit; ``iterations`` and ``converged`` are copied from ``fit``.
+        The kept poles with their new residues, rigid, direct and proportional terms
+        and RMS misfit; ``iterations`` and ``converged`` are copied from ``fit``.
 
     Raises
     ------
     DDFFInputError
         Bad shapes or values of the data, or ``keep`` not of one value per pole.
     """
-    f, h, w = _checked_data(freq_hz, response, weights)
+    f, h, w, one = _checked_data(freq_hz, response, weights, rigid_body=rigid_body)
     mask = np.ones(fit.poles.size, bool) if keep is None else np.asarray(keep, dtype=bool)
     if mask.shape != fit.poles.shape:
         raise DDFFInputError(f"keep must have one value per pole ({fit.poles.size}), got {mask.size}")
     w0 = 2.0 * math.pi * float(f.max())
     s = 2j * np.pi * f / w0
     poles = _split(fit.poles[mask] / w0)
-    res, g, d, rms = _residues(s, h, w, poles, rigid_body, direct)
-    return VectorFit(
-        np.array(poles, dtype=complex) * w0,
-        res * w0,
-        g * np.array([w0, w0**2]),
-        d,
-        rms,
-        fit.iterations,
-        fit.converged,
-    )
+    terms = _residues(s, h, w, poles, bool(rigid_body), bool(direct), bool(proportional))
+    return _physical(poles, terms, w0, one, fit.iterations, fit.converged)
 
 
 def classify_poles(
@@ -570,14 +727,18 @@ def classify_poles(
     if lo >= hi:
         raise DDFFInputError(f"band_hz must be (f_min, f_max) with f_min < f_max, got {band_hz!r}")
     out: list[PoleVerdict] = []
-    for a, r in zip(fit.poles, fit.residues, strict=True):
+    residues = np.atleast_2d(fit.residues)
+    for j, a in enumerate(fit.poles):
         fn = abs(a) / (2 * math.pi)
         zeta = -a.real / abs(a)
         if a.imag == 0.0:
             contrib, reason = math.nan, "real pole"
         else:
-            total = abs(complex(fit.freqresp(a.imag / (2 * math.pi))))
-            contrib = abs(r) / abs(a.real) / total if total > 0 else math.inf
+            # of several responses, the one the pole matters most to
+            total = np.abs(np.atleast_1d(fit.evaluate(np.array([a.imag / (2 * math.pi)]))[..., 0]))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(total > 0, np.abs(residues[:, j]) / abs(a.real) / total, math.inf)
+            contrib = float(np.max(ratio))
             if not lo <= fn <= hi:
                 reason = f"outside the band {lo:g}-{hi:g} Hz"
             elif zeta > max_damping:

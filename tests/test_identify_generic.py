@@ -1,0 +1,253 @@
+"""Identification beyond the paper's galvo: shared poles (motor + mirror), complex residues
+(non-proportional damping), model-structure verdicts (issue 18).
+
+The non-proportional structure is ``tests/_chain.py``'s lumped-mass chain (rotor, shaft,
+mirror; dampers not proportional to the springs), an independent reference: its FRF is a
+dense solve per frequency, its modal truth the state-space eigendecomposition.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from _chain import Chain, frf, modal_truth, proportional
+from ddff import ModalPlant
+from ddff.errors import DDFFInputError
+from ddff.frf import FRFData
+from ddff.identify import MIN_RIGID_SHARE, IdentificationWarning, _structure_findings, fit_modal
+from ddff.twin import GalvoTwin, TwinParams
+
+F = np.arange(200.0, 12000.0, 10.0)
+
+
+def _chain_fit(chain, **kw):
+    h0, h2 = frf(chain, F), frf(chain, F, out=-1)
+    data = [FRFData(F, h0), FRFData(F, h2, output_name="y_mir")]
+    return fit_modal(data, dead_time_s=0.0, inertia_kgm2=1.0, **kw)
+
+
+@pytest.mark.parametrize("refine", [True, False])
+def test_non_proportional_chain_modal_parameters(refine):
+    """Complex residues (Im/Re of the modal constants up to 5 % at the motor, 9 % at the
+    mirror): f and zeta within 0.1 %, k within 1 % asked; noise-free data of the exact
+    complex-residue form, so measured 1e-14. The s-parts are the truth's c_i w_i / k_i."""
+    chain = Chain()
+    truth, mirror = modal_truth(chain), modal_truth(chain, out=-1)
+    assert np.max(np.abs(truth.im_re)) > 0.02  # the residues really are complex
+    res = _chain_fit(chain, refine=refine)
+    modes = res.plant.modes
+    assert len(modes) == 2
+    for i, m in enumerate(modes):
+        assert m.freq_hz == pytest.approx(truth.f_hz[i], rel=1e-3)
+        assert m.damping == pytest.approx(truth.zeta[i], rel=1e-3)
+        assert m.coefficient == pytest.approx(truth.k[i], rel=1e-2)
+        assert m.mirror_coefficient == pytest.approx(mirror.k[i], rel=1e-2)
+        assert res.outputs[0].coefficients[i] == m.mirror_coefficient
+        assert res.s_parts[i] == pytest.approx(truth.c[i] * truth.w[i] / truth.k[i], rel=1e-6)
+    assert res.plant.gain == pytest.approx(truth.rigid, rel=1e-9)
+    assert res.outputs[0].gain_ratio == pytest.approx(1.0, rel=1e-9)  # one rigid body, seen twice
+    assert res.rms_error_modal < 1e-9 and not res.notes
+
+
+def test_real_residues_on_the_chain_are_refused_and_biased():
+    """eq. (1) with real k_i cannot fit complex residues: the misfit finding names the
+    way out; forced, the fit is biased (why "complex" is the default)."""
+    with pytest.raises(DDFFInputError, match="residues='complex'") as err:
+        _chain_fit(Chain(), residues="real")
+    assert "\n" not in str(err.value)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = _chain_fit(Chain(), residues="real", force=True)
+    assert [w.category for w in caught] == [IdentificationWarning] and res.notes
+    truth = modal_truth(Chain())
+    zeta_err = max(abs(m.damping / z - 1) for m, z in zip(res.plant.modes, truth.zeta, strict=True))
+    assert zeta_err > 1e-3  # measured ~1e-2: beyond the acceptance's 0.1 %
+
+
+def test_proportional_chain_has_no_s_part():
+    """Classical normal modes: real modal constants, so the s-parts vanish (to the fit's
+    rounding, 1e-9 asked) and "real" and "complex" agree."""
+    chain = proportional(Chain())
+    a, b = _chain_fit(chain), _chain_fit(chain, residues="real")
+    assert max(abs(x) for x in a.s_parts) < 1e-9
+    for ma, mb in zip(a.plant.modes, b.plant.modes, strict=True):
+        assert ma.freq_hz == pytest.approx(mb.freq_hz, rel=1e-9)
+        assert ma.damping == pytest.approx(mb.damping, rel=1e-8)
+        assert ma.coefficient == pytest.approx(mb.coefficient, rel=1e-8)
+
+
+def _twin_frfs(params):
+    twin = GalvoTwin(params)
+    f = np.arange(100.0, 10001.0, 10.0)
+    mot = FRFData(f, twin.freqresp(f, output="y_mot"), dt_s=twin.dt)
+    mir = FRFData(f, twin.freqresp(f, output="y_mir"), dt_s=twin.dt, output_name="y_mir")
+    return twin, mot, mir
+
+
+def test_twin_motor_and_mirror_with_shared_poles():
+    """The linear twin's two FRFs, its amplifier lag known: one fit gives the motor's
+    eq. (1) and the mirror's coefficients (the twin's mirror_coefficients, 1e-6 asked: the
+    data are exact, the twin's lag and ZOH divided out), and the same modes as the motor
+    alone (to 1e-6)."""
+    params = TwinParams().linear()
+    twin, mot, mir = _twin_frfs(params)
+    both = fit_modal([mot, mir], known_lag_hz=params.amp_bandwidth_hz)
+    alone = fit_modal(mot, known_lag_hz=params.amp_bandwidth_hz)
+    # the sampled twin is eq. (1) only up to its discretisation: measured 3e-7 (f), 2.4e-4
+    # (zeta), 3e-5 (k), 1.5e-4 (mirror k)
+    for m, true, mc in zip(both.plant.modes, params.modes, params.mirror_coefficients, strict=True):
+        assert m.freq_hz == pytest.approx(true.freq_hz, rel=1e-5)
+        assert m.damping == pytest.approx(true.damping, rel=1e-3)
+        assert m.coefficient == pytest.approx(true.coefficient, rel=1e-3)
+        assert m.mirror_coefficient == pytest.approx(mc, rel=1e-3)
+    for a, b in zip(both.plant.modes, alone.plant.modes, strict=True):
+        assert a.freq_hz == pytest.approx(b.freq_hz, rel=1e-5)
+        assert a.coefficient == pytest.approx(b.coefficient, rel=1e-3)
+    assert both.outputs[0].name == "y_mir" and both.outputs[0].gain_ratio == pytest.approx(1.0, rel=1e-3)
+    # the mirror model as the measurement sees it (eq. (1) drops the tiny s-parts)
+    np.testing.assert_allclose(both.freqresp(mir.freq_hz, output=1), mir.response, rtol=5e-3)
+    with pytest.raises(DDFFInputError, match="output must be 0..1"):
+        both.freqresp(mir.freq_hz, output=2)
+
+
+def test_responses_on_different_lines_are_refused():
+    params = TwinParams().linear()
+    _, mot, mir = _twin_frfs(params)
+    other = FRFData(mir.freq_hz[::2], mir.response[::2], output_name="y_mir")
+    with pytest.raises(DDFFInputError, match=r"frf\[1\] \(y_mir\).*frequency lines differ"):
+        fit_modal([mot, other])
+    with pytest.raises(DDFFInputError, match="non-empty list"):
+        fit_modal([])
+
+
+def _grounded(f, noise=0.0, seed=0):
+    """A grounded two-mode structure (no rigid body): static compliance at 0 Hz."""
+    s = 2j * np.pi * f
+    h = np.zeros(f.size, complex)
+    for fn, z, k in ((900.0, 0.02, 1.0), (4200.0, 0.01, 0.3)):
+        w = 2 * np.pi * fn
+        h += k / (s**2 + 2 * z * w * s + w**2)
+    rng = np.random.default_rng(seed)
+    return h * (1 + noise * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / math.sqrt(2))
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_grounded_structure_no_rigid_body(noise):
+    """No rigid body where eq. (1) requires one: one line naming the figure, not "wrong
+    sign or unit"; with force, a warning and a note, and the plant as fitted."""
+    f = np.arange(100.0, 8000.0, 10.0)
+    data = FRFData(f, _grounded(f, noise))
+    with pytest.raises(DDFFInputError, match="no rigid body found") as err:
+        fit_modal(data, dead_time_s=0.0)
+    assert "\n" not in str(err.value) and "--force" in str(err.value)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            res = fit_modal(data, dead_time_s=0.0, force=True)
+        except DDFFInputError as exc:  # a rigid-body gain <= 0 cannot be forced into eq. (1)
+            assert "expected > 0" in str(exc)
+            return
+    assert any("no rigid body found" in str(w.message) for w in caught)
+    assert any("no rigid body found" in n for n in res.notes)
+
+
+def test_non_galvo_response_misfit_verdict():
+    """A rigid body behind a third-order real-pole low-pass is not of eq. (1)'s form: the
+    vector fit (real poles allowed) fits it, the modal model cannot: an error naming both
+    misfits."""
+    f = np.arange(100.0, 10000.0, 10.0)
+    s = 2j * np.pi * f
+    h = ModalPlant(dead_time_s=0.0).freqresp(f) / (1 + s / (2 * np.pi * 1500.0)) ** 3
+    with pytest.raises(DDFFInputError, match="times more than the rational") as err:
+        fit_modal(FRFData(f, h), dead_time_s=0.0)
+    assert "\n" not in str(err.value)
+
+
+def test_mode_outside_the_band_is_a_finding():
+    """The verdict on a mode the polish moved out of the measured band (the function the
+    fit calls, on a constructed case: such a fit is hard to provoke on purpose)."""
+    f = np.arange(100.0, 1000.0, 10.0)
+    s = 2j * np.pi * f
+    h = 1e3 / s**2
+    modes = np.array([[2 * np.pi * 500.0, 0.01], [2 * np.pi * 95.85e9, 0.01]])
+    out = _structure_findings(f, (100.0, 990.0), h, 1e3, modes, (1.0, 1.0, 0.0), "complex")
+    assert len(out) == 1 and "9.585e+10 Hz is outside the measured band 100-990 Hz" in out[0]
+    # and the rigid-body share at the band's start: 1 for a pure rigid body
+    assert not _structure_findings(f, (100.0, 990.0), h, 1e3, modes[:1], (1.0, 1.0, 0.0), "complex")
+    assert MIN_RIGID_SHARE < 1.0
+
+
+def test_unit_weights_and_settings_reach_the_fit():
+    """weights="unit" fits absolute error (the misfit is then in the response's unit);
+    n_iter, max_damping, min_contribution reach the vector fit and the pole tests."""
+    true = ModalPlant()
+    f = np.arange(100.0, 10e3, 10.0)
+    data = FRFData(f, true.freqresp(f))
+    res = fit_modal(data, weights="unit", n_iter=5)
+    assert [round(m.freq_hz, 6) for m in res.plant.modes] == [2925.0, 6053.0]
+    assert res.vf.iterations <= 5
+    strict = fit_modal(data, min_contribution=0.9, n_modes=None, force=True)
+    assert all(v.contribution >= 0.9 for v in strict.verdicts if v.is_mode)
+    with pytest.raises(DDFFInputError, match="weights must be one of relative, unit"):
+        fit_modal(data, weights="equal")
+    with pytest.raises(DDFFInputError, match="residues must be one of complex, real"):
+        fit_modal(data, residues="imaginary")
+
+
+def _cli(argv):
+    from ddff.cli import main
+
+    return main(argv)
+
+
+def test_cli_identify_motor_and_mirror(tmp_path, capsys):
+    """``ddff identify --frf motor --frf mirror``: shared poles, the mirror's coefficients
+    written as mirror_coefficient (read back by the config, used by the axis twin), the new
+    flags reaching the fit; a grounded structure refused in one line, accepted with --force."""
+    from ddff.config import load_config
+    from ddff.frf import write_frf
+
+    cfg_path = tmp_path / "axis.toml"
+    assert _cli(["init", str(cfg_path)]) == 0
+    params = TwinParams().linear()
+    _, mot, mir = _twin_frfs(params)
+    write_frf(tmp_path / "mot.csv", mot)
+    write_frf(tmp_path / "mir.csv", mir)
+    out = tmp_path / "identified.toml"
+    argv = ["identify", "--config", str(cfg_path), "--frf", str(tmp_path / "mot.csv")]
+    argv += ["--frf", str(tmp_path / "mir.csv"), "--out", str(out), "--known-lag-hz", str(params.amp_bandwidth_hz)]
+    flags = ["--pairs", "5", "--n-iter", "40", "--weights", "relative", "--min-contribution", "0.04"]
+    assert _cli(argv + flags + ["--max-damping", "0.15"]) == 0
+    printed = capsys.readouterr().out
+    assert "2 responses with shared poles" in printed and "y_mir: gain" in printed
+    cfg = load_config(out)
+    got = [m.mirror_coefficient for m in cfg.plant.modes]
+    assert got == pytest.approx(list(params.mirror_coefficients), rel=1e-3)
+    assert "mirror_coefficient: from" in out.read_text()
+    from ddff.axis_twin import axis_twin
+
+    twin = axis_twin(cfg.plant, cfg.dt)  # the axis twin's mirror follows the identified coefficients
+    assert twin.params.mirror_coefficients == pytest.approx(tuple(got), rel=1e-12)
+    capsys.readouterr()
+    assert _cli(argv + ["--pairs", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--pairs must be" in err and err.count("\n") == 1
+    with pytest.raises(SystemExit):
+        _cli(argv + ["--weights", "equal"])
+    # a grounded structure: refused in one line, nothing written; --force writes it with a note
+    f = np.arange(100.0, 8000.0, 10.0)
+    write_frf(tmp_path / "grounded.csv", FRFData(f, _grounded(f)))
+    out2 = tmp_path / "grounded.toml"
+    bad = ["identify", "--config", str(cfg_path), "--frf", str(tmp_path / "grounded.csv"), "--out", str(out2)]
+    bad += ["--dead-time", "0"]
+    capsys.readouterr()
+    assert _cli(bad) == 2
+    err = capsys.readouterr().err
+    assert "no rigid body found" in err and "--force" in err and err.count("\n") == 1
+    assert not out2.exists()
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        code = _cli(bad + ["--force"])
+    assert code == 0 and out2.exists() and "note: no rigid body found" in capsys.readouterr().out
