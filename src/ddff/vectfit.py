@@ -480,7 +480,7 @@ def vector_fit(
     rigid_body: bool = True,
     direct: bool = True,
     proportional: bool = False,
-    n_iter: int = 30,
+    n_iter: int = 100,
     tol: float = 1e-10,
     tol_rms: float = 1e-6,
 ) -> VectorFit:
@@ -519,7 +519,8 @@ def vector_fit(
     proportional : bool
         Include a proportional term ``e s`` (default False).
     n_iter : int
-        Maximum pole-relocation iterations (default 30).
+        Maximum pole-relocation iterations (default 100, what the standard toolboxes
+        allow; :func:`ddff.identify.fit_modal` passes its own default, 30).
     tol : float
         Convergence: largest relative pole move in an iteration (default 1e-10).
     tol_rms : float
