@@ -251,3 +251,20 @@ def test_cli_identify_motor_and_mirror(tmp_path, capsys):
         warnings.simplefilter("always")
         code = _cli(bad + ["--force"])
     assert code == 0 and out2.exists() and "note: no rigid body found" in capsys.readouterr().out
+
+
+def test_cli_identify_frf_to_100_ghz_is_refused_not_a_crash(tmp_path, capsys):
+    """ddff 0.1 asked numpy for 16 GiB here (the dead-time grid over a band reaching
+    ~100 GHz): now one line naming the band and the ways out, exit 2, no output."""
+    from ddff.frf import write_frf
+
+    cfg_path = tmp_path / "axis.toml"
+    assert _cli(["init", str(cfg_path)]) == 0
+    f = np.geomspace(100.0, 1e11, 5000)
+    write_frf(tmp_path / "wide.csv", FRFData(f, ModalPlant().freqresp(f)))
+    out = tmp_path / "o.toml"
+    capsys.readouterr()
+    code = _cli(["identify", "--config", str(cfg_path), "--frf", str(tmp_path / "wide.csv"), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--dead-time" in err and "--band-hz" in err
+    assert not out.exists()

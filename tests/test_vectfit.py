@@ -314,3 +314,23 @@ def test_dc_sample_without_rigid_body():
     assert fit.evaluate(np.array([0.0]))[0] == pytest.approx(2.1, rel=1e-9)
     with pytest.raises(DDFFInputError, match="rigid_body=False"):
         vector_fit(f, h, n_pairs=1)
+
+
+def test_hostile_inputs_are_one_clear_error():
+    """More free poles than the data determine, a starting pole at 0, complex frequencies,
+    a non-finite response: each a DDFFInputError naming the argument (no overfit returned,
+    no ComplexWarning, no numpy repr in the message)."""
+    f = np.linspace(10.0, 1000.0, 50)
+    h = _eq1(2j * np.pi * f)
+    with pytest.raises(DDFFInputError, match="400 free poles .* need at least 402 frequencies, got 50"):
+        vector_fit(f, h, n_pairs=200)
+    with pytest.raises(DDFFInputError, match="poles must be nonzero"):
+        vector_fit(f, h, poles=[0.0, -1.0 + 5e3j])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DDFFInputError, match="freq_hz must be real numbers"):
+            vector_fit(f + 0j, h)
+    with pytest.raises(DDFFInputError, match=r"response must be finite, got \(inf\+0j\) at response\[0\] \(10 Hz\)"):
+        vector_fit(f, np.r_[np.inf, h[1:]])
+    with pytest.raises(DDFFInputError, match=r"response\[1, 3\]"):
+        vector_fit(f, np.vstack([h, np.r_[h[:3], np.nan, h[4:]]]))

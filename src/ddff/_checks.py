@@ -65,10 +65,18 @@ def as_coefficients(name: str, x: object) -> np.ndarray:
 
 
 def as_array(name: str, x: object, dtype: type = float) -> np.ndarray:
-    """``np.asarray(x, dtype)`` or a DDFFInputError naming ``name`` (no finiteness check)."""
+    """``np.asarray(x, dtype)`` or a DDFFInputError naming ``name`` (no finiteness check).
+
+    Complex values where real ones are wanted are refused, not cast (numpy would drop the
+    imaginary parts with only a warning).
+    """
     try:
+        if dtype is float and np.iscomplexobj(x):
+            raise DDFFInputError(f"{name} must be real numbers, got complex values {_short(x)}")
         return np.asarray(x, dtype=dtype)
     except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, DDFFInputError):
+            raise
         kind = "complex numbers" if dtype is complex else "numbers"
         raise DDFFInputError(f"{name} must be an array of {kind}, got {type(x).__name__} {_short(x)}") from exc
 

@@ -436,7 +436,7 @@ def _checked_data(
     if not np.all(np.isfinite(h2)):
         bad = np.argwhere(~np.isfinite(h2))[0]
         where = f"response[{bad[0]}, {bad[1]}]" if not one else f"response[{bad[1]}]"
-        raise DDFFInputError(f"response must be finite, got {h2[tuple(bad)]!r} at {where} ({f[bad[1]]:g} Hz)")
+        raise DDFFInputError(f"response must be finite, got {complex(h2[tuple(bad)])} at {where} ({f[bad[1]]:g} Hz)")
     if weights is None:
         w = relative_weights(h2)
     else:
@@ -453,9 +453,13 @@ def _checked_data(
 
 def _as_start(poles: object, f: np.ndarray, n_pairs: int, n_real: int) -> np.ndarray:
     if poles is not None:
-        start = np.asarray(poles, dtype=complex)
+        start = as_array("poles", poles, complex)
         if start.ndim != 1 or start.size == 0 or not np.all(np.isfinite(start)):
             raise DDFFInputError(f"poles must be a non-empty 1-D array of finite values in rad/s, got {start!r}")
+        if np.any(start == 0):
+            raise DDFFInputError(
+                "poles must be nonzero (a starting pole at 0 duplicates the rigid body: rigid_body=True fits it)"
+            )
         return start
     n_pairs = integer("n_pairs", n_pairs, minimum=0)
     n_real = integer("n_real", n_real, minimum=0)
@@ -574,6 +578,12 @@ def vector_fit(
     current = _split(_stabilise(start / w0))
     flags = (bool(rigid_body), bool(direct), bool(proportional))
     fixed = _fixed_basis(s, *flags)
+    n_free = sum(1 if a.imag == 0.0 else 2 for a in current)
+    if 2 * n_free + fixed.shape[1] + 1 > 2 * f.size:  # the relocation's unknowns, real and imaginary rows
+        raise DDFFInputError(
+            f"{n_free} free poles (n_pairs/n_real or poles) and {fixed.shape[1]} fixed terms need at least "
+            f"{(2 * n_free + fixed.shape[1] + 2) // 2} frequencies, got {f.size}: use fewer poles"
+        )
     data_rms = float(np.sqrt(np.mean(np.abs(w * h) ** 2)))
     floor = 1e-10 * data_rms  # rounding level of the misfit
     terms = _residues(s, h, w, current, *flags)
