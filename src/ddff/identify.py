@@ -12,13 +12,18 @@ Pipeline of :func:`fit_modal` (``docs/identify.md`` has the reasoning and number
 3. Weighted, relaxed vector fitting with the rigid-body double pole fixed at 0
    (:func:`ddff.vectfit.vector_fit`); spurious poles are classified and dropped
    (:func:`ddff.vectfit.classify_poles`), the residues refitted without them.
-4. Poles and residues to eq. (1): ``w_i = |a_i|``, ``zeta_i = -Re a_i / |a_i|``; the
-   gain and the real coefficients ``k_i`` by the least-squares projection of the data
-   onto ``K (1/s^2 + sum k_i / (s^2 + 2 zeta_i w_i s + w_i^2))`` (eq. (1) has real
-   ``k_i``: a pole pair's residue must be imaginary, the projection enforces it).
+4. Poles and residues to the modal form: ``w_i = |a_i|``, ``zeta_i = -Re a_i / |a_i|``;
+   the gain and the coefficients by the least-squares projection of the data onto
+   ``K (1/s^2 + sum (k_i + c_i s) / (s^2 + 2 zeta_i w_i s + w_i^2))`` (``residues=
+   "complex"``, the default: a pole pair's residue may be complex, as non-proportional
+   damping or a sensor away from the actuator make it) or onto eq. (1) itself (``"real"``:
+   ``c_i = 0``). Several responses of one input (motor, mirror) share the modes.
 5. An estimated ``L`` is refined on the fit residual, and (``refine=True``) all
    nonlinear parameters ``(w_i, zeta_i, L)`` are polished by weighted nonlinear least
-   squares with ``K, k_i`` solved linearly at every step (variable projection).
+   squares with the linear coefficients solved at every step (variable projection).
+6. Model-structure verdicts: no rigid body, a modal misfit far above the vector fit's,
+   a mode outside the band are errors (warnings with ``force=True``). The plant is
+   eq. (1): ``K``, ``w_i``, ``zeta_i``, ``k_i``; the ``c_i`` are reported as s-parts.
 
 Only ``K_sa / J`` is identifiable from an FRF; ``J`` is taken from ``inertia_kgm2``
 and ``K_sa = gain * J``.

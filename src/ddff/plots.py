@@ -251,7 +251,8 @@ def plot_identification(result: Any, path: str | Path, *, full: Any = None, titl
     Parameters
     ----------
     result : IdentificationResult
-        The fit to draw (its ``frf``, ``band_hz``, ``plant`` and ``freqresp``).
+        The fit to draw (its ``frf``, ``band_hz``, ``plant`` and ``freqresp``; further
+        responses fitted with shared poles, ``outputs``, are drawn too, in the fitted band).
     path : str or Path
         PNG file to write.
     full : FRFData, optional
@@ -281,6 +282,15 @@ def plot_identification(result: Any, path: str | Path, *, full: Any = None, titl
             ax[1].semilogx(f[k], ph_data[k], ".", ms=2.5, color=col)
     ax[0].semilogx(f, 20 * np.log10(np.abs(model)), "k-", lw=1, label="fitted eq. (1)")
     ax[1].semilogx(f, ph_model, "k-", lw=1)
+    for i, out in enumerate(getattr(result, "outputs", ()), start=1):  # further responses, shared poles
+        fo, ho = out.frf.freq_hz, out.frf.response
+        mo = result.freqresp(fo, output=i)
+        ph_mo = np.degrees(np.unwrap(np.angle(mo)))
+        col = ("tab:purple", "tab:green", "tab:brown")[(i - 1) % 3]
+        ax[0].semilogx(fo, 20 * np.log10(np.abs(ho)), ".", ms=2.0, color=col, alpha=0.6, label=f"measured {out.name}")
+        ax[1].semilogx(fo, ph_mo + np.degrees(np.angle(ho / mo)), ".", ms=2.0, color=col, alpha=0.6)
+        ax[0].semilogx(fo, 20 * np.log10(np.abs(mo)), "--", color="0.2", lw=0.9, label=f"fitted {out.name}")
+        ax[1].semilogx(fo, ph_mo, "--", color="0.2", lw=0.9)
     if data.coherence is not None:
         ax[2].semilogx(f, data.coherence, "-", color="tab:blue", lw=0.8)
     ax[2].set_ylim(max(0.0, float(np.min(data.coherence)) - 0.02) if data.coherence is not None else 0, 1.005)
