@@ -52,11 +52,44 @@ def _plt() -> type[_Figures]:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.set_layout_engine("tight")  # laid out in the one draw of savefig, not in an extra one
+    """Lay ``fig`` out, draw it once and write it atomically to ``path`` (PNG, or by suffix).
+
+    A PNG is drawn by one ``FigureCanvasAgg.draw`` (the tight layout runs inside it) and
+    its buffer encoded as ``savefig`` encodes it: the same bytes as ``fig.savefig``, which
+    would first make a full dry-run draw for the layout engine and then the real one
+    (~15 % of the time of ``ddff reproduce``'s figures). Axes on matplotlib's default
+    tick locator get at most 6 intervals, the text drawn most.
+    """
+    import matplotlib as mpl
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
     from ._io import write_atomic_with
 
-    write_atomic_with(path, lambda fh: fig.savefig(fh, format=Path(path).suffix[1:].lower() or None))
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if type(axis.get_major_locator()) is AutoLocator:
+                axis.set_major_locator(MaxNLocator(nbins=_MAX_TICK_INTERVALS, steps=[1, 2, 2.5, 5, 10]))
+    fig.set_layout_engine("tight")
+    fmt = Path(path).suffix[1:].lower() or "png"
+    if fmt != "png":
+        write_atomic_with(path, lambda fh: fig.savefig(fh, format=fmt))
+        return path
+    canvas = FigureCanvasAgg(fig)
+
+    def write(fh: Any) -> None:
+        canvas.draw()
+        software = f"Matplotlib version{mpl.__version__}, https://matplotlib.org/"  # what savefig writes
+        mpl.image.imsave(
+            fh, canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi, metadata={"Software": software}
+        )
+
+    write_atomic_with(path, write)
     return path
+
+
+#: Most major tick intervals on an axis left to matplotlib's default locator.
+_MAX_TICK_INTERVALS = 6
 
 
 def _color(name: str) -> str:
@@ -459,12 +492,13 @@ def _fig9(results: Sequence[ConditionResult], path: Path) -> Path:
 
 
 def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
-    """Run the figure functions ``(key, fn, args)``, every other one in a forked child process.
+    """Run the figure functions ``(key, fn, args)``, about half of them in a forked child process.
 
     Drawing is ~95 % of ``ddff reproduce``'s figures and Agg holds the GIL, so the second
     core needs a process: a ``fork`` of this one (the data and the imported matplotlib
-    come along; nothing is pickled). Each figure is written atomically by its own
-    function; the child reports which it wrote. Where ``fork`` does not exist (Windows,
+    come along; nothing is pickled); the figures of :func:`write_figures` are shared by their
+    measured drawing times, any others every other one. Each figure is written atomically
+    by its own function; the child reports which it wrote. Where ``fork`` does not exist (Windows,
     or a child that fails for any reason), on one CPU, while other Python threads run,
     or with the environment variable ``DDFF_FIGURES_SERIAL=1``, the figures are drawn
     here, in order.
@@ -480,8 +514,7 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
     import matplotlib.figure  # noqa: F401
 
     out: dict[str, Path] = {}
-    child_part = jobs[1::2]
-    mine = jobs[0::2]
+    mine, child_part = _split(jobs)
     proc = None
     import threading
     import warnings
@@ -513,6 +546,37 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
             for key, _fn, args in child_part:
                 out[key] = Path(args[-1])
     return {key: out[key] for key, _fn, _args in jobs}
+
+
+#: Drawing time of each figure of :func:`write_figures` in s, measured on the reference
+#: machine (``benchmarks/reproduce_time.py``). Only how the figures are shared between the
+#: two processes depends on it, never what is drawn; an unknown key counts as 0.2 s.
+_FIGURE_COST_S = {
+    "2": 0.26,
+    "4": 0.12,
+    "5": 0.12,
+    "6": 0.36,
+    "7": 0.18,
+    "8": 0.07,
+    "9": 0.29,
+    "10": 0.42,
+    "11": 0.19,
+    "safe": 0.39,
+    "effort": 0.15,
+}
+
+
+def _split(jobs: list[tuple[str, Any, tuple]]) -> tuple[list, list]:
+    """(this process's, the child's) jobs: longest first to the less loaded one, each in
+    the order of ``jobs``; without known costs, every other one."""
+    if not all(key in _FIGURE_COST_S for key, _fn, _args in jobs):
+        return jobs[0::2], jobs[1::2]
+    load, side = [0.0, 0.0], {}
+    for i in sorted(range(len(jobs)), key=lambda i: -_FIGURE_COST_S[jobs[i][0]]):
+        k = 0 if load[0] <= load[1] else 1
+        side[i] = k
+        load[k] += _FIGURE_COST_S[jobs[i][0]]
+    return [j for i, j in enumerate(jobs) if side[i] == 0], [j for i, j in enumerate(jobs) if side[i] == 1]
 
 
 def _render_all(jobs: list[tuple[str, Any, tuple]]) -> None:
