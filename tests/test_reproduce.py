@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 
 import pytest
 
@@ -213,3 +214,50 @@ def _draw_one(k, path):
 
     path.with_suffix(".pid").write_text(str(os.getpid()))
     return _save(fig, path)
+
+
+def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path, monkeypatch):
+    """A FigureWorker forked before the work (matplotlib imported there meanwhile) draws
+    the share render_parallel hands it: the same PNG bytes as drawn serially; one that is
+    never used, or closed twice, just exits."""
+    import threading
+
+    from ddff import plots
+
+    def job(k):
+        return (str(k), _draw_one, (k, tmp_path / f"{k}.png"))
+
+    monkeypatch.setenv("DDFF_FIGURES_SERIAL", "1")
+    assert plots.FigureWorker.start() is None  # serial asked: no second process
+    ser = plots.render_parallel([job(k) for k in range(4)])
+    first = {k: p.read_bytes() for k, p in ser.items()}
+    monkeypatch.delenv("DDFF_FIGURES_SERIAL")
+    if threading.active_count() > 1 or (os.cpu_count() or 1) < 2:
+        pytest.skip("no second process here (another thread runs, or one CPU)")
+    idle = plots.FigureWorker.start()
+    assert idle is not None
+    idle.close()
+    idle.close()
+    worker = plots.FigureWorker.start()
+    par = plots.render_parallel([job(k) for k in range(4)], worker)
+    assert {k: p.read_bytes() for k, p in par.items()} == first
+    pids = {int((tmp_path / f"{k}.pid").read_text()) for k in range(4)}
+    assert len(pids) == 2 and os.getpid() in pids  # two processes drew
+
+
+def test_figure_worker_failure_falls_back_to_drawing_here(tmp_path):
+    """Jobs that cannot be pickled (a local function) are drawn in this process."""
+    import threading
+
+    from ddff import plots
+
+    if threading.active_count() > 1 or (os.cpu_count() or 1) < 2:
+        pytest.skip("no second process here")
+
+    def local(k, path):
+        return _draw_one(k, path)
+
+    worker = plots.FigureWorker.start()
+    out = plots.render_parallel([(str(k), local, (k, tmp_path / f"{k}.png")) for k in range(3)], worker)
+    assert list(out) == ["0", "1", "2"]
+    assert {int((tmp_path / f"{k}.pid").read_text()) for k in range(3)} == {os.getpid()}

@@ -438,7 +438,12 @@ def fig_joint(joint: Any, path: Path) -> Path:
 
 
 def write_figures(
-    results: Sequence[ConditionResult], out_dir: Path, *, model: Any, twin: Any
+    results: Sequence[ConditionResult],
+    out_dir: Path,
+    *,
+    model: Any,
+    twin: Any,
+    worker: FigureWorker | None = None,
 ) -> dict[str, Path]:
     """Write every figure as PNG into ``out_dir``; returns {figure number: path}.
 
@@ -457,6 +462,9 @@ def write_figures(
         returning rad/V).
     twin : GalvoTwin
         The plant drawn in Fig. 2 (needs ``freqresp(freq_hz, output="y_mot"|"y_mir")``).
+    worker : FigureWorker, optional
+        A second process started earlier (:meth:`FigureWorker.start`) that draws part of
+        the figures; it is stopped when they are done.
 
     Returns
     -------
@@ -480,7 +488,7 @@ def write_figures(
             ("safe", fig_safe, (results, out_dir / "fig_safe.png")),
             ("effort", fig_effort, (results, out_dir / "fig_effort.png")),
         ]
-    return render_parallel(jobs)
+    return render_parallel(jobs, worker)
 
 
 def _fig6(results: Sequence[ConditionResult], path: Path) -> Path:
@@ -491,48 +499,173 @@ def _fig9(results: Sequence[ConditionResult], path: Path) -> Path:
     return _positions(results, path, with_fa=True, number=9)
 
 
-def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
-    """Run the figure functions ``(key, fn, args)``, about half of them in a forked child process.
+class FigureWorker:
+    """A forked process that imports matplotlib while the caller still computes.
+
+    ``ddff reproduce`` starts one before its simulations (:meth:`start`) and hands it part
+    of the figures when they are due (:func:`render_parallel`): the child's matplotlib
+    import then costs no wall time. The figures are the same bytes whichever process
+    draws them. Where a second process may not draw (see :func:`render_parallel`),
+    :meth:`start` returns None.
+    """
+
+    def __init__(self, proc: Any, conn: Any) -> None:
+        self._proc, self._conn, self._sent = proc, conn, False
+
+    @classmethod
+    def start(cls) -> FigureWorker | None:
+        """Fork the worker (None where a second process may not draw)."""
+        import multiprocessing as mp
+
+        if not _may_fork():
+            return None
+        parent, child = mp.get_context("fork").Pipe()
+        proc = _fork(_worker_main, (child,))
+        if proc is None:
+            return None
+        child.close()
+        return cls(proc, parent)
+
+    def send(self, jobs: list[tuple[str, Any, tuple]]) -> bool:
+        """Hand ``jobs`` to the worker; False (nothing sent) if it cannot take them."""
+        import pickle
+
+        if self._sent or not self._proc.is_alive():
+            return False
+        try:
+            payload = pickle.dumps(jobs)
+            self._conn.send_bytes(payload)
+        except Exception:  # noqa: BLE001 - unpicklable, or the pipe is gone: drawn here instead
+            return False
+        self._sent = True
+        return True
+
+    def wait(self) -> bool:
+        """True once the worker has drawn every job it was sent."""
+        try:
+            done = self._conn.recv()
+        except (EOFError, OSError):
+            done = False
+        self.close()
+        return done is True
+
+    def close(self) -> None:
+        """Stop the worker (idempotent); one never sent any job just exits."""
+        if self._conn.closed:
+            return
+        if not self._sent:
+            try:
+                self._conn.send_bytes(b"")
+            except OSError:
+                pass
+            self._sent = True
+        self._conn.close()
+        self._proc.join(timeout=10)
+        if self._proc.is_alive():  # pragma: no cover - a hung child
+            self._proc.terminate()
+            self._proc.join()
+
+
+def _worker_main(conn: Any) -> None:
+    """The worker: import matplotlib, then draw what arrives (an empty message: exit)."""
+    import pickle
+
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+    try:
+        payload = conn.recv_bytes()
+    except (EOFError, OSError):
+        return
+    if not payload:
+        return
+    try:
+        _render_all(pickle.loads(payload))
+    except BaseException:
+        conn.send(False)
+        raise
+    conn.send(True)
+
+
+def _may_fork() -> bool:
+    """A second process may draw: fork exists, two CPUs, no other Python thread, not serial."""
+    import multiprocessing as mp
+    import threading
+
+    serial = os.environ.get("DDFF_FIGURES_SERIAL", "") not in ("", "0")  # benchmarks/reproduce_time.py's baseline
+    # a fork copies only the calling thread: with other Python threads running (a GUI, a
+    # Dask client) one of them may hold a lock the child needs, so draw here instead
+    alone = threading.active_count() == 1
+    return not serial and alone and "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1
+
+
+def _fork(target: Any, args: tuple) -> Any:
+    """A started, forked daemon process running ``target(*args)``, or None."""
+    import multiprocessing as mp
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns on fork() whenever native threads exist; the only ones
+            # here are the BLAS pool's, which OpenBLAS shuts down and restarts around a fork
+            warnings.simplefilter("ignore", DeprecationWarning)
+            proc = mp.get_context("fork").Process(target=target, args=args, daemon=True)
+            proc.start()
+    except OSError:
+        return None
+    return proc
+
+
+def render_parallel(jobs: list[tuple[str, Any, tuple]], worker: FigureWorker | None = None) -> dict[str, Path]:
+    """Run the figure functions ``(key, fn, args)``, about half of them in a second process.
 
     Drawing is ~95 % of ``ddff reproduce``'s figures and Agg holds the GIL, so the second
-    core needs a process: a ``fork`` of this one (the data and the imported matplotlib
-    come along; nothing is pickled); the figures of :func:`write_figures` are shared by their
-    measured drawing times, any others every other one. Each figure is written atomically
-    by its own function; the child reports which it wrote. Where ``fork`` does not exist (Windows,
-    or a child that fails for any reason), on one CPU, while other Python threads run,
-    or with the environment variable ``DDFF_FIGURES_SERIAL=1``, the figures are drawn
-    here, in order.
+    core needs a process. With a started :class:`FigureWorker` (matplotlib already
+    imported there) the jobs are pickled to it; without one, a ``fork`` of this process
+    takes them (the data and the imported matplotlib come along). The figures of
+    :func:`write_figures` are shared by their measured drawing times (this process
+    counted behind by a matplotlib import it still has to make), any others every other
+    one. Each figure is written atomically by its own function; the child reports which
+    it wrote. Where ``fork`` does not exist (Windows, or a child that fails for any
+    reason), on one CPU, while other Python threads run, or with the environment variable
+    ``DDFF_FIGURES_SERIAL=1``, the figures are drawn here, in order.
+
+    Parameters
+    ----------
+    jobs : list of (str, callable, tuple)
+        Key, figure function and its arguments (the path written last).
+    worker : FigureWorker, optional
+        A worker started earlier; closed when the figures are done.
 
     Returns
     -------
     dict of str to Path
         In the order of ``jobs``.
     """
-    import multiprocessing as mp
+    import sys
 
+    out: dict[str, Path] = {}
+    if worker is not None and len(jobs) > 1:
+        handicap = 0.0 if "matplotlib.backends.backend_agg" in sys.modules else _MATPLOTLIB_IMPORT_S
+        mine, theirs = _split(jobs, handicap)
+        if not worker.send(theirs):
+            worker.close()
+            mine, theirs = jobs, []
+        for key, fn, args in mine:
+            out[key] = fn(*args)
+        if theirs:
+            if worker.wait():
+                out.update((key, Path(args[-1])) for key, _fn, args in theirs)
+            else:
+                out.update((key, fn(*args)) for key, fn, args in theirs)
+        return {key: out[key] for key, _fn, _args in jobs}
+    if worker is not None:
+        worker.close()
     import matplotlib.backends.backend_agg  # noqa: F401 - imported once, before the fork, for both processes
     import matplotlib.figure  # noqa: F401
 
-    out: dict[str, Path] = {}
     mine, child_part = _split(jobs)
-    proc = None
-    import threading
-    import warnings
-
-    serial = os.environ.get("DDFF_FIGURES_SERIAL", "") not in ("", "0")  # benchmarks/reproduce_time.py's baseline
-    # a fork copies only the calling thread: with other Python threads running (a GUI, a
-    # Dask client) one of them may hold a lock the child needs, so draw here instead
-    alone = threading.active_count() == 1
-    if not serial and alone and len(jobs) > 1 and "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1:
-        try:
-            with warnings.catch_warnings():
-                # Python >= 3.12 warns on fork() whenever native threads exist; the only ones
-                # here are the BLAS pool's, which OpenBLAS shuts down and restarts around a fork
-                warnings.simplefilter("ignore", DeprecationWarning)
-                proc = mp.get_context("fork").Process(target=_render_all, args=(child_part,), daemon=True)
-                proc.start()
-        except OSError:
-            proc = None
+    proc = _fork(_render_all, (child_part,)) if _may_fork() and len(jobs) > 1 else None
     if proc is None:
         mine = jobs
     for key, fn, args in mine:
@@ -546,6 +679,10 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]]) -> dict[str, Path]:
             for key, _fn, args in child_part:
                 out[key] = Path(args[-1])
     return {key: out[key] for key, _fn, _args in jobs}
+
+
+#: What importing matplotlib costs a process that has not yet (s, reference machine).
+_MATPLOTLIB_IMPORT_S = 0.3
 
 
 #: Drawing time of each figure of :func:`write_figures` in s, measured on the reference
@@ -566,12 +703,12 @@ _FIGURE_COST_S = {
 }
 
 
-def _split(jobs: list[tuple[str, Any, tuple]]) -> tuple[list, list]:
-    """(this process's, the child's) jobs: longest first to the less loaded one, each in
-    the order of ``jobs``; without known costs, every other one."""
+def _split(jobs: list[tuple[str, Any, tuple]], handicap_s: float = 0.0) -> tuple[list, list]:
+    """(this process's, the child's) jobs: longest first to the less loaded one (this one
+    ``handicap_s`` behind), each in the order of ``jobs``; without known costs, every other one."""
     if not all(key in _FIGURE_COST_S for key, _fn, _args in jobs):
         return jobs[0::2], jobs[1::2]
-    load, side = [0.0, 0.0], {}
+    load, side = [handicap_s, 0.0], {}
     for i in sorted(range(len(jobs)), key=lambda i: -_FIGURE_COST_S[jobs[i][0]]):
         k = 0 if load[0] <= load[1] else 1
         side[i] = k

@@ -34,9 +34,7 @@ def _finite(v: Any) -> Any:
     return v
 
 
-def results_dict(
-    results: Sequence[ConditionResult], settings: dict[str, Any], version: str
-) -> dict[str, Any]:
+def results_dict(results: Sequence[ConditionResult], settings: dict[str, Any], version: str) -> dict[str, Any]:
     """The results.json document (SI units).
 
     Non-finite floats (a run that never settles has settling time ``inf``) become
@@ -100,9 +98,7 @@ def table4_markdown(results: Sequence[ConditionResult]) -> str:
         for label, mot, mir, mot0, mir0, with_fa in rows:
             paper = PAPER_TABLE4.get((name, with_fa)) if with_fa is not None else None
             p_rms = f"{paper.rms_motor_rad * 1e6:.2f} / {paper.rms_mirror_rad * 1e6:.2f}" if paper else "—"
-            p_st = (
-                f"{paper.settling_motor_s * 1e3:.2f} / {paper.settling_mirror_s * 1e3:.2f}" if paper else "—"
-            )
+            p_st = f"{paper.settling_motor_s * 1e3:.2f} / {paper.settling_mirror_s * 1e3:.2f}" if paper else "—"
             cells = [
                 f"{mot.rms_rad * 1e6:.2f}" + (_pct(mot.rms_rad, mot0.rms_rad) if mot0 else ""),
                 f"{mir.rms_rad * 1e6:.2f}" + (_pct(mir.rms_rad, mir0.rms_rad) if mir0 else ""),
@@ -203,9 +199,7 @@ def report_html(
         parts.append(f"<h2>Fig. {html.escape(number)}</h2>")
         parts.append(f"<img alt='Fig. {html.escape(number)}' src='data:image/png;base64,{data}'>")
     all_settings = {"experiment": settings, **extra_settings}
-    parts.append(
-        "<h2>Settings</h2><pre>" + html.escape(json.dumps(all_settings, indent=2, default=str)) + "</pre>"
-    )
+    parts.append("<h2>Settings</h2><pre>" + html.escape(json.dumps(all_settings, indent=2, default=str)) + "</pre>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
@@ -269,6 +263,28 @@ def reproduce(
     -------
     Reproduction
     """
+    from .plots import FigureWorker
+
+    out = Path(out_dir)
+    settings = settings or ExperimentSettings()
+    say = progress or (lambda msg: None)
+    worker = FigureWorker.start()  # imports matplotlib in a second process while this one computes
+    try:
+        return _reproduce_with(out, settings, identified, joint, say, worker)
+    finally:
+        if worker is not None:
+            worker.close()
+
+
+def _reproduce_with(
+    out: Path,
+    settings: ExperimentSettings,
+    identified: str | None,
+    joint: bool,
+    say: Callable[[str], None],
+    worker: Any,
+) -> Reproduction:
+    """:func:`reproduce` once its figure worker (or None) is started."""
     from ._version import __version__
     from .experiment import identified_design_plant, run_experiment
     from .feedback import default_feedback
@@ -277,9 +293,6 @@ def reproduce(
     from .plots import write_figures
     from .twin import GalvoTwin, TwinParams
 
-    out = Path(out_dir)
-    settings = settings or ExperimentSettings()
-    say = progress or (lambda msg: None)
     controller = default_feedback(settings.dt)
     twin_params = TwinParams(**settings.twin_overrides)
     twin = GalvoTwin(twin_params, dt=settings.dt)
@@ -302,7 +315,7 @@ def reproduce(
             results, model=model, controller=controller, twin=twin, settings=settings, progress=say
         )
     say("figures")
-    figures = write_figures(results, out, model=model, twin=twin)
+    figures = write_figures(results, out, model=model, twin=twin, worker=worker)
     if joint_result is not None:
         from .plots import fig_joint
 
