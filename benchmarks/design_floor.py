@@ -16,7 +16,7 @@ here and run in the same process:
    stacked and factored again; ``rho`` and the cost from the final (N + 2)^2 R factor.
 
 ddff's design (``ddff.design_additive_ff``, the prediction filter cached: built once) is
-timed on the same data; both are the median of 5 interleaved runs. "Before" (ddff's
+timed on the same data; both are the median of 9 interleaved runs. "Before" (ddff's
 general row-block path, which long FIR windows took until issue 17) is timed apart,
 median of 3. Peak memory is
 measured with ``tracemalloc`` over one call (the inputs are allocated before), in bytes
@@ -147,7 +147,7 @@ def main() -> None:
                 additive._LONG_FIR_FAST = True
 
         d, (rho_f, cost_f), d_before = run_ddff(), run_floor(), run_before()
-        t = _median_interleaved({"ddff": run_ddff, "floor": run_floor})
+        t = _median_interleaved({"ddff": run_ddff, "floor": run_floor}, rounds=9)
         # the old path apart: its large work arrays would fragment the heap of the pair above
         t["before"] = _median_interleaved({"before": run_before}, rounds=3)["before"]
         peak = {"ddff": _peak_bytes(run_ddff), "floor": _peak_bytes(run_floor), "before": _peak_bytes(run_before)}

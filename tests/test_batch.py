@@ -298,9 +298,70 @@ def test_long_fir_one_pass_path_equals_the_row_block_path(monkeypatch, with_rho0
     np.testing.assert_allclose(fast.cost, ref.cost, rtol=1e-9)
     np.testing.assert_allclose(fast.condition_number, ref.condition_number, rtol=1e-9)
     np.testing.assert_allclose(fast.condition_number_normal, ref.condition_number_normal, rtol=1e-9)
+    np.testing.assert_allclose(fast.cost0, ref.cost0, rtol=1e-12)  # J(rho0) from the R factor, or summed
+    np.testing.assert_allclose(fast.predict(), ref.predict(), rtol=0, atol=1e-12 * np.max(np.abs(y)))
 
 
-def test_swapped_columns_are_noticed_on_long_records_too():
+@pytest.mark.parametrize("extra", [0, 5, 9])
+def test_long_fir_path_with_a_short_last_block(monkeypatch, extra):
+    """A window whose last block has fewer rows than the factor (5 < N + 2) or exactly as
+    many: its rows join the stack as they are; rho equals the row-block path's (1e-10)."""
+    import ddff.additive as add
+
+    rng = np.random.default_rng(5)
+    m = 24 + 3 * add._FIR_BLOCK_ROWS + extra
+    y = np.cumsum(rng.standard_normal(m)) * 1e-9
+    y -= y[0]
+    r = y + 2e-9 * np.concatenate([[0.0], rng.standard_normal(m - 1)])
+    fast = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1))
+    monkeypatch.setattr(add, "_LONG_FIR_FAST", False)
+    ref = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1))
+    np.testing.assert_allclose(fast.rho, ref.rho, rtol=0, atol=1e-10 * np.max(np.abs(ref.rho)))
+    np.testing.assert_allclose(fast.cost0, ref.cost0, rtol=1e-12)
+
+
+def test_long_record_design_keeps_views_and_refuses_changed_inputs():
+    """A long record's design holds read-only views of the caller's r and y_mot (no
+    copies: issue 17's floor); a later change to either array makes every prediction a
+    DDFFInputError instead of a silently wrong answer; unchanged, predictions work. The
+    batch design and its single designs are guarded the same way; a short record keeps
+    copies (no guard)."""
+    rng = np.random.default_rng(6)
+    m = 40_000
+    y = np.cumsum(rng.standard_normal(m)) * 1e-9
+    y -= y[0]
+    r = y + 2e-9 * np.concatenate([[0.0], rng.standard_normal(m - 1)])
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=(24, m - 1))
+    assert d.inputs is not None and np.shares_memory(d.r, r) and np.shares_memory(d.y0, y)
+    assert not d.r.flags.writeable and not d.y0.flags.writeable and r.flags.writeable
+    before = d.predict().copy()
+    np.testing.assert_array_equal(d.predict(), before)
+    for arr, where in ((r, 0), (r, 30_000), (y, 5), (y, m - 1)):
+        old = arr[where]
+        arr[where] = old + 1e-12
+        with pytest.raises(DDFFInputError, match="changed after the design"):
+            d.predict()
+        with pytest.raises(DDFFInputError, match="changed after the design"):
+            d.predicted_error()
+        arr[where] = old
+    np.testing.assert_array_equal(d.predict(), before)  # restored: the same again
+    # the same change to both (an offset) is seen too
+    r += 1e-9
+    y += 1e-9
+    with pytest.raises(DDFFInputError, match="changed after the design"):
+        d.predict()
+    r -= 1e-9
+    y -= 1e-9
+    batch = design_additive_ff_batch(
+        np.vstack([r, r]), np.vstack([y, y]), model=MODEL, controller=C, window=(24, m - 1)
+    )
+    assert batch.inputs is not None
+    batch.predict()
+    one = batch.design(1)
+    one.predict()
+    short = design_additive_ff(r[:2000], y[:2000], model=MODEL, controller=C, window=(24, 1999))
+    assert short.inputs is None and not np.shares_memory(short.r, r)
+
     """The roughness check reads 64 pieces of a long record (not all of it): r and y_mot
     swapped in a 300,000-sample record still give the DataWarning; unswapped, none."""
     from ddff.errors import DataWarning

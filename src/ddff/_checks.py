@@ -11,8 +11,13 @@ import numpy as np
 from .errors import DDFFInputError
 
 
-def as_signal(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
-    """Return ``x`` as a finite 1-D float array or raise naming ``name``."""
+def as_signal(name: str, x: object, *, min_length: int = 1, finite: bool = True) -> np.ndarray:
+    """Return ``x`` as a finite 1-D float array or raise naming ``name``.
+
+    ``finite=False`` leaves the finiteness to the caller, who reads every sample anyway
+    (:func:`ddff.sanity.check_learning_runs` takes ``r``'s max and min, which a NaN or an
+    infinity makes non-finite).
+    """
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -21,7 +26,7 @@ def as_signal(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
         raise DDFFInputError(f"{name} must be 1-D (one value per sample), got shape {arr.shape}")
     if arr.size < min_length:
         raise DDFFInputError(f"{name} must have at least {min_length} samples, got {arr.size}")
-    if _all_finite(arr):
+    if not finite or _all_finite(arr):
         return arr
     bad = ~np.isfinite(arr)
     if bad.any():

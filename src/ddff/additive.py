@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, as_signals, check_window, integer, positive_float
+from ._checks import _all_finite, as_signal, as_signals, check_window, integer, positive_float
 from ._compat import warn_renamed
 from ._exact import exact_poly, poly_exact_div, poly_gcd
 from ._lazy import signal
@@ -96,6 +96,68 @@ STATE_SPACE_RTOL = 1e-5
 _BLOCK_VALUES = 1 << 19
 
 
+def _block_fingerprint(x: np.ndarray) -> float:
+    """One block's fingerprint: a fixed pseudo-random weighting of its samples (BLAS ``ddot``
+    of at most ``_FIR_BLOCK_ROWS`` values, which OpenBLAS never splits over threads: the
+    same value on the same memory, whatever the thread count)."""
+    return float(np.dot(_fingerprint_weights()[: x.size], x))
+
+
+@functools.cache
+def _fingerprint_weights() -> np.ndarray:
+    w = np.random.default_rng(0x5EED).uniform(0.5, 1.5, _FIR_BLOCK_ROWS)
+    w.flags.writeable = False
+    return w
+
+
+@dataclass(frozen=True, eq=False)
+class _InputGuard:
+    """What a design made without copying ``r`` and ``y0`` checks before it uses them.
+
+    A long record's design keeps read-only views of the caller's arrays instead of
+    copies (two fresh copies were most of its time above the floor; ``benchmarks/
+    design_floor.py``). So that a caller who later changes an array gets an error, not a
+    silently wrong prediction, every block of ``_FIR_BLOCK_ROWS`` samples from ``M_st`` on
+    has a fingerprint (:func:`_block_fingerprint`, computed while the design reads the
+    block anyway) and the samples before ``M_st`` are kept. A change below the rounding
+    of a block's weighted sum (~1e-16 of it) is not seen, nor does it matter.
+    """
+
+    head: np.ndarray  # (runs, 2, M_st): r and y0 before M_st
+    prints: np.ndarray  # (runs, blocks, 2): r and y0 from M_st on
+    m_st: int
+
+    def verify(self, r: np.ndarray, y0: np.ndarray) -> None:
+        """Raise DDFFInputError if ``r`` or ``y0`` (shape (runs, M) or (M,)) changed."""
+        r2, y2 = np.atleast_2d(r), np.atleast_2d(y0)
+        for j in range(r2.shape[0]):
+            same = np.array_equal(self.head[j, 0], r2[j, : self.m_st]) and np.array_equal(
+                self.head[j, 1], y2[j, : self.m_st]
+            )
+            if same:
+                same = np.array_equal(_fingerprints(r2[j], y2[j], self.m_st), self.prints[j])
+            if not same:
+                raise DDFFInputError(
+                    "r or y_mot changed after the design: a design from a long record keeps the caller's arrays "
+                    "(no copies) and they no longer hold what it was made from; do not modify them while the "
+                    "design is in use (or pass copies)"
+                )
+
+    def row(self, i: int) -> _InputGuard:
+        """The guard of run ``i`` alone."""
+        return _InputGuard(self.head[i : i + 1], self.prints[i : i + 1], self.m_st)
+
+
+def _fingerprints(r: np.ndarray, y0: np.ndarray, m_st: int) -> np.ndarray:
+    """(blocks, 2) fingerprints of ``r`` and ``y0`` from ``m_st`` on, as the long FIR path takes them."""
+    m = r.size
+    out = np.empty((-(-(m - m_st) // _FIR_BLOCK_ROWS), 2))
+    for k, t0 in enumerate(range(m_st, m, _FIR_BLOCK_ROWS)):
+        t1 = min(t0 + _FIR_BLOCK_ROWS, m)
+        out[k] = _block_fingerprint(r[t0:t1]), _block_fingerprint(y0[t0:t1])
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class AdditiveFFDesign:
     """Result of :func:`design_additive_ff`.
@@ -126,6 +188,11 @@ class AdditiveFFDesign:
     condition_number_normal : float
         Condition number of the paper's normal matrix ``W^T W`` (eq. (18)) for the same
         data and basis, for comparison.
+    inputs : _InputGuard or None
+        For a long record (FIR basis, window over ``ddff._lstsq.BLOCK_ROWS`` samples),
+        ``r`` and ``y0`` are read-only views of the caller's arrays, not copies; the guard
+        makes every prediction raise a DDFFInputError if those arrays were changed since.
+        None: ``r`` and ``y0`` are the design's own copies.
     """
 
     rho: np.ndarray
@@ -140,6 +207,11 @@ class AdditiveFFDesign:
     cost0: float
     condition_number: float
     condition_number_normal: float
+    inputs: _InputGuard | None = field(default=None, repr=False)
+
+    def _verify_inputs(self) -> None:
+        if self.inputs is not None:
+            self.inputs.verify(self.r, self.y0)
 
     # ------------------------------------------------------------------ prediction
     @property
@@ -160,6 +232,7 @@ class AdditiveFFDesign:
         ndarray, shape (M_ed+1,)
         """
         p = self.rho if rho is None else _as_rho("rho", rho, self.basis.size)
+        self._verify_inputs()
         return self.y0 + self.q @ (p - self.rho0)
 
     def predicted_error(self, rho: object = None) -> np.ndarray:
@@ -295,6 +368,8 @@ class ConstrainedDesign(AdditiveFFDesign):
     condition_number, condition_number_normal
         Of the stacked, column-equilibrated least-squares matrix that was solved, and of
         the motor's ``W^T W``.
+    inputs : None
+        The safe design keeps its own copies of the signals (no guard).
     signals : dict of str to (ndarray, ndarray)
         ``name -> (v_0, v_S)`` over the whole record: ``"y_mot"``, and ``"y_mir"`` /
         ``"u"`` when measured (``v_hat(rho) = v_0 + [Psi_i v_S] (rho - rho_0)``).
@@ -425,6 +500,9 @@ class BatchDesign:
     r_factor : ndarray, shape (runs, N+1, N+1)
         R factor of each run's ``W H`` (``H`` orthogonal): its singular values are
         those of ``W``, from which :attr:`condition_number_normal` is computed on demand.
+    inputs : _InputGuard or None
+        As :attr:`AdditiveFFDesign.inputs` (long records: views of the caller's arrays,
+        checked before every prediction).
     """
 
     rho: np.ndarray
@@ -439,6 +517,7 @@ class BatchDesign:
     cost0: np.ndarray
     condition_number: np.ndarray
     r_factor: np.ndarray
+    inputs: _InputGuard | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("rho", "rho0", "r", "y0", "y_s", "cost", "cost0", "condition_number", "r_factor"):
@@ -487,6 +566,8 @@ class BatchDesign:
         ndarray, shape (runs, M_ed+1)
         """
         p = self.rho if rho is None else _as_rho_rows("rho", rho, len(self), self.basis.size)
+        if self.inputs is not None:
+            self.inputs.verify(self.r, self.y0)
         q = self.basis.apply(self.y_s)
         return self.y0 + (q @ (p - self.rho0)[:, :, None])[:, :, 0]
 
@@ -519,6 +600,7 @@ class BatchDesign:
             cost0=float(self.cost0[i]),
             condition_number=float(self.condition_number[i]),
             condition_number_normal=float(condition_number_normal(self.r_factor[i])),
+            inputs=None if self.inputs is None else self.inputs.row(i % len(self)),
         )
 
     def summary(self) -> str:
@@ -1008,7 +1090,7 @@ def design_additive_ff(
 
     ``examples/design_from_run.py`` is a complete run on the digital twin.
     """
-    r_arr = as_signal("r", r)
+    r_arr = as_signal("r", r, finite=False)  # finite: checked with its max and min (check_learning_runs)
     y_arr = as_signal("y_mot", y_mot)
     if r_arr.size != y_arr.size:
         raise DDFFInputError(f"r and y_mot must have the same length, got {r_arr.size} and {y_arr.size}")
@@ -1347,7 +1429,7 @@ def _design(
     r_win, y_win = r_arr[:, : m_ed + 1], y[:, : m_ed + 1]
     g = psi.dc_gains()
     hp = reflector(g)[0]
-    r_a, cost0 = _r_factors(psi, y_s, r_win, y_win, p0, m_st, hp)
+    r_a, cost0, guard = _r_factors(psi, y_s, r_win, y_win, p0, m_st, hp)
     rho, cond, zero_column, r_w = solve_from_r(r_a, g)
     bad = np.flatnonzero(zero_column | ~(cond < RANK_TOL))
     if bad.size:
@@ -1361,13 +1443,14 @@ def _design(
         basis=psi,
         window=window,
         dt=dt,
-        r=np.array(r_win),
-        y0=np.array(y_win),
+        r=r_win if guard is not None else np.array(r_win),  # long records: views, checked on use
+        y0=y_win if guard is not None else np.array(y_win),
         y_s=y_s,
         cost=residual_norm2(r_a, rho, hp),
         cost0=cost0,
         condition_number=cond,
         r_factor=r_w,
+        inputs=guard,
     )
 
 
@@ -1379,8 +1462,9 @@ def _r_factors(
     p0: np.ndarray,
     m_st: int,
     hp: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """R factors (runs, N+2, N+2) of every run's ``[W H_p, b]``, ``b = e_0 + W rho_0``, and J(rho_0).
+) -> tuple[np.ndarray, np.ndarray, _InputGuard | None]:
+    """R factors (runs, N+2, N+2) of every run's ``[W H_p, b]``, ``b = e_0 + W rho_0``, J(rho_0),
+    and, on the long FIR path, the fingerprints of ``r`` and ``y0`` (:class:`_InputGuard`).
 
     ``W`` (rows ``M_st..M_ed`` of ``Q``) is never built whole for a long window: blocks of
     :data:`ddff._lstsq.BLOCK_ROWS` rows are built from ``y_S``, factored, and their R
@@ -1390,10 +1474,13 @@ def _r_factors(
     n = psi.size
     out = np.empty((n_runs, n + 1, n + 1))
     cost0 = np.empty(n_runs)
-    if _LONG_FIR_FAST and m_win > BLOCK_ROWS and psi.kind == "fir" and m_st >= n:  # long FIR windows
+    if long_fir(psi, m_st, m_win):
+        prints = []
         for j in range(n_runs):
-            out[j], cost0[j] = _r_factor_fir_long(y_s[j], r_win[j], y_win[j], p0[j], m_st, hp)
-        return out, cost0
+            out[j], cost0[j], fp = _r_factor_fir_long(y_s[j], r_win[j], y_win[j], p0[j], m_st, hp)
+            prints.append(fp)
+        guard = _InputGuard(np.stack([r_win[:, :m_st], y_win[:, :m_st]], axis=1), np.array(prints), m_st)
+        return out, cost0, guard
     if m_win > BLOCK_ROWS:  # long windows: run by run, block by block
         for j in range(n_runs):
             parts = []
@@ -1412,7 +1499,7 @@ def _r_factors(
                 a = augmented_matrix(w, b, hp)
                 parts.append(r_factor(a) if t1 - t0 >= n + 1 else a)
             out[j] = r_factor(np.concatenate(parts, axis=0))
-        return out, cost0
+        return out, cost0, None
     # a block of runs at a time: its work arrays (a few MB, reused) stay in cache and
     # cost no fresh pages
     e0_all = r_win[:, m_st:] - y_win[:, m_st:]
@@ -1429,7 +1516,12 @@ def _r_factors(
         if np.any(has_p0):
             b[has_p0] += (wj[has_p0] @ p0[j0:j1][has_p0][:, :, None])[:, :, 0]
         out[j0:j1] = r_factor(augmented_matrix(wj, b, hp, out=aj))
-    return out, cost0
+    return out, cost0, None
+
+
+def long_fir(psi: Basis, m_st: int, m_win: int) -> bool:
+    """The long FIR path of :func:`_r_factors` applies (its result keeps views, not copies)."""
+    return _LONG_FIR_FAST and m_win > BLOCK_ROWS and psi.kind == "fir" and m_st >= psi.size
 
 
 #: Rows of one Fortran-order block of the long FIR path (fits the L2 cache with N ~ 7).
@@ -1440,7 +1532,7 @@ _LONG_FIR_FAST = True
 
 def _r_factor_fir_long(
     y_s: np.ndarray, r: np.ndarray, y0: np.ndarray, rho0: np.ndarray, m_st: int, hp: np.ndarray
-) -> tuple[np.ndarray, float]:
+) -> tuple[np.ndarray, float, np.ndarray]:
     """R factor of ``[W H_p, b]`` for a long window and the FIR basis, at the cost of the floor.
 
     ``W`` is never formed, nor ``W H_p`` row by row: with ``T = [d_0 .. d_{N-1}, e_0]``
@@ -1452,7 +1544,9 @@ def _r_factor_fir_long(
     difference columns only (``T^-1 Z`` has no ``e_0`` part), so they keep the accuracy
     of forming ``W Z`` from the data (``docs/design.md``); ``rho`` equals the row-block
     path's to ~1e-12 (``tests/test_additive.py``). ``benchmarks/design_floor.py`` times it
-    against the floor (one filter pass, shifted columns, blocked ``dgeqrf``).
+    against the floor (one filter pass, shifted columns, blocked ``dgeqrf``). The third
+    value is the blocks' fingerprints of ``r`` and ``y0`` (:class:`_InputGuard`), taken as
+    the blocks are read.
     """
     import scipy.linalg
 
@@ -1466,37 +1560,45 @@ def _r_factor_fir_long(
     rows = _FIR_BLOCK_ROWS
     work = np.empty((rows, n + 1), order="F")
     delta = np.empty(rows + n)  # Delta y_S over the block and the N samples before it (in cache)
+    # shifts[i, n - 2 - j] = delta[i + n - 2 - j]: the N difference columns in one assignment
+    shifts = np.lib.stride_tricks.sliding_window_view(delta, n - 1)[:, ::-1]
     n_blocks = -(-(m - m_st) // rows)
-    factors = np.zeros((n_blocks * (n + 1), n + 1), order="F")  # every block's R, factored at the end
-    lower = np.tril(np.ones((n + 1, n + 1), dtype=bool), -1)
+    factors = np.empty((n_blocks, n + 1, n + 1))  # every block's R, factored at the end
+    prints = np.empty((n_blocks, 2))
     geqrf = scipy.linalg.lapack.dgeqrf
     cost0 = 0.0
+    tail = None  # a last block shorter than the factor: its rows join the stack as they are
     for k, t0 in enumerate(range(m_st, m, rows)):
         t1 = min(t0 + rows, m)
         h = t1 - t0
-        a, d = work[:h], delta[: h + n - 2]
-        np.subtract(y_s[t0 - n + 2 : t1], y_s[t0 - n + 1 : t1 - 1], out=d)  # d[i] = Delta y_S(t0 - n + 2 + i)
-        for j in range(n - 1):  # column j: Delta y_S(t - j)
-            a[:, j] = d[n - 2 - j : n - 2 - j + h]
+        a = work[:h]
+        np.subtract(y_s[t0 - n + 2 : t1], y_s[t0 - n + 1 : t1 - 1], out=delta[: h + n - 2])
+        a[:, : n - 1] = shifts[:h]  # column j: Delta y_S(t - j)
         a[:, n - 1] = y_s[t0:t1]
         e0 = a[:, n]
-        np.subtract(r[t0:t1], y0[t0:t1], out=e0)
-        cost0 += float(e0 @ e0)
+        rb, yb = r[t0:t1], y0[t0:t1]
+        prints[k] = _block_fingerprint(rb), _block_fingerprint(yb)  # while the block is in cache
+        np.subtract(rb, yb, out=e0)
         if c0 is not None:
+            cost0 += float(e0 @ e0)
             e0 += a[:, :n] @ c0
-        block = factors[k * (n + 1) : (k + 1) * (n + 1)]
-        if h < n + 1:  # a last block shorter than the factor: its rows join the stack as they are
-            block[:h] = a
+        if h < n + 1:
+            tail = a.copy()
         else:
-            qr = geqrf(a, overwrite_a=1)[0]
-            block[:] = qr[: n + 1]
-            block[lower] = 0.0
-    r_acc = np.triu(geqrf(factors, overwrite_a=1)[0][: n + 1]) if n_blocks > 1 else factors[: n + 1]
+            factors[k] = geqrf(a, overwrite_a=1)[0][: n + 1]
+    factors[:, np.tri(n + 1, k=-1, dtype=bool)] = 0.0  # the Householder vectors below the R factors
+    if tail is not None:
+        factors[-1] = 0.0
+        factors[-1, : tail.shape[0]] = tail
+    stack = factors.reshape(n_blocks * (n + 1), n + 1)
+    r_acc = np.triu(geqrf(stack, overwrite_a=1)[0][: n + 1]) if n_blocks > 1 else stack[: n + 1]
+    if c0 is None:  # b = e_0: J(rho_0) is the norm of the factor's last column, as of [W T, b]'s
+        cost0 = float(r_acc[:, n] @ r_acc[:, n])
     # [W T, b] -> [W H_p, b]: the small factor times diag(T^-1 H_p, 1), factored again
     small = np.empty((n + 1, n + 1))
     small[:, :n] = r_acc[:, :n] @ np.linalg.solve(t_mat, hp)
     small[:, n] = r_acc[:, n]
-    return np.linalg.qr(small, mode="r"), cost0
+    return np.linalg.qr(small, mode="r"), cost0, prints
 
 
 # --------------------------------------------------------------------------- inputs
@@ -1508,7 +1610,7 @@ def _as_runs(name: str, x: object) -> np.ndarray:
         raise DDFFInputError(f"{name} must be a 2-D array of numbers (runs x samples), got {type(x).__name__}") from exc
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise DDFFInputError(f"{name} must be 2-D (one row per run, one column per sample), got shape {arr.shape}")
-    if not np.isfinite(arr).all():
+    if not _all_finite(arr):  # one sum, no temporary
         i = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         as_signal(f"{name}[{i}]", arr[i])  # raises, naming the run and the sample
     return arr

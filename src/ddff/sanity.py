@@ -35,6 +35,7 @@ import warnings
 
 import numpy as np
 
+from ._checks import as_signal
 from .errors import DataWarning, DDFFInputError
 
 __all__ = [
@@ -64,21 +65,21 @@ def _runs_word(rows: np.ndarray, n_runs: int) -> str:
 
 
 #: Records longer than this are judged on :data:`_ROUGH_BLOCKS` evenly spread pieces.
-_ROUGH_SAMPLES = 1 << 15
+_ROUGH_SAMPLES = 1 << 14
 _ROUGH_BLOCKS = 16
 
 
 def _roughness(x: np.ndarray) -> np.ndarray:
     """Median ``|second difference|`` per row; of a long record, of 16 evenly spread pieces
-    of 2,048 consecutive samples (a warning's heuristic need not read 1e7 samples twice:
-    the median of 32,768 values is known to well under 1 %, the threshold is a factor 10)."""
+    of 1,024 consecutive samples (a warning's heuristic need not read 1e7 samples twice:
+    the median of 16,384 values is known to well under 1 %, the threshold is a factor 10)."""
     m = x.shape[1]
     if m <= _ROUGH_SAMPLES:
         return np.median(np.abs(np.diff(x, 2, axis=1)), axis=1)
     size = _ROUGH_SAMPLES // _ROUGH_BLOCKS
     starts = np.linspace(0, m - size, _ROUGH_BLOCKS).astype(int)
-    pieces = np.concatenate([np.diff(x[:, s0 : s0 + size], 2, axis=1) for s0 in starts], axis=1)
-    return np.median(np.abs(pieces), axis=1)
+    pieces = x[:, starts[:, None] + np.arange(size)]  # (runs, pieces, size), one gather
+    return np.median(np.abs(np.diff(pieces, 2, axis=2)).reshape(x.shape[0], -1), axis=1)
 
 
 def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int]) -> None:
@@ -87,8 +88,8 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     Parameters
     ----------
     r, y_mot : ndarray, shape (runs, M)
-        References and measured motor positions, rad, one run per row (finite; checked
-        by the caller).
+        References and measured motor positions, rad, one run per row. ``y_mot`` finite
+        (checked by the caller); ``r`` is checked here, with its max and min.
     window : (int, int)
         ``(M_st, M_ed)`` of the design (valid for ``M`` samples).
 
@@ -107,6 +108,10 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     n_runs, m = y_mot.shape
     m_st, m_ed = window
     r_max, r_min = np.max(r, axis=1), np.min(r, axis=1)  # two passes, no |r| temporary
+    bad_r = np.flatnonzero(~(np.isfinite(r_max) & np.isfinite(r_min)))  # a NaN or an infinity
+    if bad_r.size:
+        i = int(bad_r[0])
+        as_signal("r" if n_runs == 1 else f"r[{i}]", r[i])  # raises, naming the sample
     peak = np.maximum(r_max, -r_min)
     span = r_max - r_min
     still = np.flatnonzero(~(span > 0.0))
@@ -135,7 +140,10 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
         ratio = level / np.where(usable, r_end, 1.0)
         back = np.flatnonzero(~usable)
         if back.size:  # the least-squares gain, only where it is needed (two passes over the record)
-            rb, yb = r[back, : m_ed + 1], y_mot[back, : m_ed + 1]
+            if back.size == n_runs:  # views, not a fancy-indexed copy of the whole record
+                rb, yb = r[:, : m_ed + 1], y_mot[:, : m_ed + 1]
+            else:
+                rb, yb = r[back, : m_ed + 1], y_mot[back, : m_ed + 1]
             ratio[back] = np.einsum("ij,ij->i", rb, yb) / np.einsum("ij,ij->i", rb, rb)
     lo, hi = FOLLOW_RANGE
     bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
