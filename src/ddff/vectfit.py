@@ -152,16 +152,12 @@ class VectorFit:
         return out[0] if self.residues.ndim == 1 else out
 
     def freqresp(self, freq_hz: object) -> np.ndarray:
-        """The fitted response at ``freq_hz``: the same as :meth:`evaluate`.
+        """:meth:`evaluate` under the name the rest of ddff gives a frequency response.
 
         Parameters
         ----------
-        freq_hz : array_like, shape (K,)
-            Frequencies in Hz.
-
-        Returns
-        -------
-        ndarray of complex, shape (K,) or (R, K)
+        freq_hz : array_like
+            As :meth:`evaluate`.
         """
         return self.evaluate(freq_hz)
 
