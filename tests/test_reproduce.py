@@ -216,48 +216,55 @@ def _draw_one(k, path):
     return _save(fig, path)
 
 
-def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path, monkeypatch):
+_WORKER_SCRIPT = r"""
+import os, sys, threading
+from pathlib import Path
+from ddff import plots
+
+out = Path(sys.argv[1])
+
+def draw(k, path):
+    fig, ax = plots._plt().subplots(figsize=(3, 2))
+    ax.plot([0, 1, 2], [0, k, 2 * k])
+    ax.set_title(f"figure {k}")
+    path.with_suffix(".pid").write_text(str(os.getpid()))
+    return plots._save(fig, path)
+
+def jobs(tag):
+    return [(str(k), draw, (k, out / f"{tag}{k}.png")) for k in range(4)]
+
+assert threading.active_count() == 1
+os.environ["DDFF_FIGURES_SERIAL"] = "1"
+assert plots.FigureWorker.start() is None          # serial asked: no second process
+ser = plots.render_parallel(jobs("s"))
+del os.environ["DDFF_FIGURES_SERIAL"]
+idle = plots.FigureWorker.start()                  # never used: exits when closed (twice is fine)
+idle.close()
+idle.close()
+worker = plots.FigureWorker.start()
+par = plots.render_parallel(jobs("p"), worker)
+same = all(ser[k].read_bytes() == par[k].read_bytes() for k in ser)
+pids = {int((out / f"p{k}.pid").read_text()) for k in range(4)}
+
+fall = [(str(k), lambda k, path: draw(k, path), (k, out / f"f{k}.png")) for k in range(3)]  # unpicklable: here
+fallback = plots.render_parallel(fall, plots.FigureWorker.start())
+fpids = {int((out / f"f{k}.pid").read_text()) for k in range(3)}
+print(same, len(pids), os.getpid() in pids, list(fallback) == ["0", "1", "2"], fpids == {os.getpid()})
+"""
+
+
+def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path):
     """A FigureWorker forked before the work (matplotlib imported there meanwhile) draws
-    the share render_parallel hands it: the same PNG bytes as drawn serially; one that is
-    never used, or closed twice, just exits."""
-    import threading
+    the share render_parallel hands it: the same PNG bytes as drawn serially, two
+    processes drawing; one never used just exits; unpicklable jobs are drawn here. Run in
+    a fresh interpreter: this session's other threads (a Dask client) forbid a fork."""
+    import subprocess
+    import sys
 
-    from ddff import plots
-
-    def job(k):
-        return (str(k), _draw_one, (k, tmp_path / f"{k}.png"))
-
-    monkeypatch.setenv("DDFF_FIGURES_SERIAL", "1")
-    assert plots.FigureWorker.start() is None  # serial asked: no second process
-    ser = plots.render_parallel([job(k) for k in range(4)])
-    first = {k: p.read_bytes() for k, p in ser.items()}
-    monkeypatch.delenv("DDFF_FIGURES_SERIAL")
-    if threading.active_count() > 1 or (os.cpu_count() or 1) < 2:
-        pytest.skip("no second process here (another thread runs, or one CPU)")
-    idle = plots.FigureWorker.start()
-    assert idle is not None
-    idle.close()
-    idle.close()
-    worker = plots.FigureWorker.start()
-    par = plots.render_parallel([job(k) for k in range(4)], worker)
-    assert {k: p.read_bytes() for k, p in par.items()} == first
-    pids = {int((tmp_path / f"{k}.pid").read_text()) for k in range(4)}
-    assert len(pids) == 2 and os.getpid() in pids  # two processes drew
-
-
-def test_figure_worker_failure_falls_back_to_drawing_here(tmp_path):
-    """Jobs that cannot be pickled (a local function) are drawn in this process."""
-    import threading
-
-    from ddff import plots
-
-    if threading.active_count() > 1 or (os.cpu_count() or 1) < 2:
-        pytest.skip("no second process here")
-
-    def local(k, path):
-        return _draw_one(k, path)
-
-    worker = plots.FigureWorker.start()
-    out = plots.render_parallel([(str(k), local, (k, tmp_path / f"{k}.png")) for k in range(3)], worker)
-    assert list(out) == ["0", "1", "2"]
-    assert {int((tmp_path / f"{k}.pid").read_text()) for k in range(3)} == {os.getpid()}
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one CPU: no second process")
+    run = subprocess.run(
+        [sys.executable, "-c", _WORKER_SCRIPT, str(tmp_path)], capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["True", "2", "True", "True", "True"]
