@@ -362,7 +362,7 @@ def test_long_record_design_keeps_views_and_refuses_changed_inputs():
     short = design_additive_ff(r[:2000], y[:2000], model=MODEL, controller=C, window=(24, 1999))
     assert short.inputs is None and not np.shares_memory(short.r, r)
 
-    """The roughness check reads 64 pieces of a long record (not all of it): r and y_mot
+    """The roughness check reads 16 pieces of a long record (not all of it): r and y_mot
     swapped in a 300,000-sample record still give the DataWarning; unswapped, none."""
     from ddff.errors import DataWarning
     from ddff.sanity import check_learning_runs
@@ -378,3 +378,28 @@ def test_long_record_design_keeps_views_and_refuses_changed_inputs():
         check_learning_runs(r[None, :], y[None, :], (24, m - 1))
     with pytest.warns(DataWarning, match="swapped"):
         check_learning_runs(y[None, :], r[None, :], (24, m - 1))
+
+
+@pytest.mark.parametrize("where", [3, 100, 30_000, 39_999])
+@pytest.mark.parametrize("name", ["r", "y_mot"])
+def test_long_record_non_finite_sample_is_the_usual_error(name, where):
+    """A long record's y_mot is judged finite by the fingerprints the design takes anyway,
+    r by its max and min (no extra pass over either): a NaN or an infinity anywhere is
+    still the one message naming the array and the sample, before any other finding, and
+    no numpy RuntimeWarning on the way."""
+    rng = np.random.default_rng(6)
+    m = 40_000
+    y = np.cumsum(rng.standard_normal(m)) * 1e-9
+    y -= y[0]
+    r = y + 2e-9 * np.concatenate([[0.0], rng.standard_normal(m - 1)])
+    for bad in (np.nan, np.inf):
+        rr, yy = r.copy(), y.copy()
+        (rr if name == "r" else yy)[where] = bad
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(DDFFInputError, match=rf"^{name} must be finite, got {bad} at sample {where} "):
+                design_additive_ff(rr, yy, model=MODEL, controller=C, window=(24, m - 1))
+    yy = y.copy()
+    yy[-1] = np.inf  # after the window: not used, still refused
+    with pytest.raises(DDFFInputError, match="y_mot must be finite, got inf at sample 39999"):
+        design_additive_ff(r, yy, model=MODEL, controller=C, window=(24, m - 100))

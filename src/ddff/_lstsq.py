@@ -26,6 +26,7 @@ rounding of ``W``'s scale into them (measured: 4e-10 instead of 4e-11 relative i
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -43,8 +44,20 @@ def reflector(g: np.ndarray) -> tuple[np.ndarray, int]:
     """``(H_p, k)``: orthogonal ``H_p`` whose first ``k`` columns span ``{rho : g rho = 0}``.
 
     ``H_p = [Z, h_0]`` with ``h_0`` parallel to ``g`` and ``k = n - 1``; the identity and
-    ``k = n`` when ``g`` is zero (no constraint).
+    ``k = n`` when ``g`` is zero (no constraint). Cached by the values of ``g`` (a basis
+    has one; every design asks twice); the array returned is read-only.
     """
+    return _reflector_cached(np.asarray(g, dtype=float).tobytes())
+
+
+@functools.lru_cache(maxsize=64)
+def _reflector_cached(key: bytes) -> tuple[np.ndarray, int]:
+    hp, k = _reflector(np.frombuffer(key, dtype=float).copy())
+    hp.flags.writeable = False
+    return hp, k
+
+
+def _reflector(g: np.ndarray) -> tuple[np.ndarray, int]:
     n = g.size
     norm = float(np.linalg.norm(g))
     if norm == 0.0:

@@ -1090,8 +1090,10 @@ def design_additive_ff(
 
     ``examples/design_from_run.py`` is a complete run on the digital twin.
     """
-    r_arr = as_signal("r", r, finite=False)  # finite: checked with its max and min (check_learning_runs)
-    y_arr = as_signal("y_mot", y_mot)
+    # finite: r with its max and min (check_learning_runs), y_mot before the design or, for
+    # a long record, by the fingerprints the design takes of it anyway (_design)
+    r_arr = as_signal("r", r, finite=False)
+    y_arr = as_signal("y_mot", y_mot, finite=False)
     if r_arr.size != y_arr.size:
         raise DDFFInputError(f"r and y_mot must have the same length, got {r_arr.size} and {y_arr.size}")
     if structure is None:
@@ -1107,6 +1109,7 @@ def design_additive_ff(
     p0 = np.zeros((1, psi.size)) if rho0 is None else _as_rho("rho0", rho0, psi.size)[None, :]
     extras = (outputs, weights, u, fa_input, effort, limits, rho0_miss_rms, max_order)
     if any(v is not None for v in extras):
+        as_signal("y_mot", y_arr)
         return _design_safe(
             r_arr,
             y_arr,
@@ -1125,7 +1128,7 @@ def design_additive_ff(
             max_order=max_order,
         )
     groups = [((predictor, c), np.array([0]))]
-    return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0).design(0)
+    return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0, y_finite=False).design(0)
 
 
 def _filter_for(predictor: Any, ctrl: DiscreteTF, fa0: DiscreteTF | None, label: str = "") -> DiscreteTF:
@@ -1398,11 +1401,23 @@ def _design(
     psi: Basis,
     window: tuple[int, int],
     p0: np.ndarray,
+    *,
+    y_finite: bool = True,
 ) -> BatchDesign:
-    """The one design path: prediction filter per group, blocked R factors, stacked solve."""
+    """The one design path: prediction filter per group, blocked R factors, stacked solve.
+
+    ``y_finite=False``: ``y`` (one run) is not yet known to be finite. A long FIR record
+    is then checked by the fingerprints the design takes of every block (a NaN or an
+    infinity makes its block's non-finite), before the data checks that read ``y``; any
+    other one is checked first, as always.
+    """
     n_runs = y.shape[0]
     m_st, m_ed = window
-    check_learning_runs(r_arr, y, window)
+    long = long_fir(psi, m_st, m_ed + 1 - m_st)
+    if not y_finite and not long:
+        as_signal("y_mot", y[0])
+    if not long:
+        check_learning_runs(r_arr, y, window)
     y_s: np.ndarray | None = None  # one group of every run: its filter pass is y_S (no copy)
     nmp: list[tuple[DiscreteTF, np.ndarray, str]] = []  # filters whose end effect is checked after the solve
     for (predictor, ctrl), idx in groups:
@@ -1430,6 +1445,10 @@ def _design(
     g = psi.dc_gains()
     hp = reflector(g)[0]
     r_a, cost0, guard = _r_factors(psi, y_s, r_win, y_win, p0, m_st, hp)
+    if long:
+        if not y_finite and not _finite_by_prints(guard, y, m_ed):
+            as_signal("y_mot", y[0])  # raises, naming the sample
+        check_learning_runs(r_arr, y, window)
     rho, cond, zero_column, r_w = solve_from_r(r_a, g)
     bad = np.flatnonzero(zero_column | ~(cond < RANK_TOL))
     if bad.size:
@@ -1517,6 +1536,15 @@ def _r_factors(
             b[has_p0] += (wj[has_p0] @ p0[j0:j1][has_p0][:, :, None])[:, :, 0]
         out[j0:j1] = r_factor(augmented_matrix(wj, b, hp, out=aj))
     return out, cost0, None
+
+
+def _finite_by_prints(guard: _InputGuard, y: np.ndarray, m_ed: int) -> bool:
+    """``y`` finite, judged by its blocks' fingerprints (from ``M_st`` to ``M_ed``), the
+    samples before ``M_st`` and those after ``M_ed``; a fingerprint that overflowed on
+    finite data gets the elementwise check."""
+    if not (np.all(np.isfinite(guard.head[:, 1])) and _all_finite(y[:, m_ed + 1 :])):
+        return False
+    return bool(np.all(np.isfinite(guard.prints[:, :, 1]))) or bool(np.isfinite(y[:, : m_ed + 1]).all())
 
 
 def long_fir(psi: Basis, m_st: int, m_win: int) -> bool:

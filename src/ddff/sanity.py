@@ -65,14 +65,14 @@ def _runs_word(rows: np.ndarray, n_runs: int) -> str:
 
 
 #: Records longer than this are judged on :data:`_ROUGH_BLOCKS` evenly spread pieces.
-_ROUGH_SAMPLES = 1 << 14
+_ROUGH_SAMPLES = 1 << 12
 _ROUGH_BLOCKS = 16
 
 
 def _roughness(x: np.ndarray) -> np.ndarray:
     """Median ``|second difference|`` per row; of a long record, of 16 evenly spread pieces
-    of 1,024 consecutive samples (a warning's heuristic need not read 1e7 samples twice:
-    the median of 16,384 values is known to well under 1 %, the threshold is a factor 10)."""
+    of 256 consecutive samples (a warning's heuristic need not read 1e7 samples twice: the
+    median of 4,096 values is known to a few per cent, the threshold is a factor 10)."""
     m = x.shape[1]
     if m <= _ROUGH_SAMPLES:
         return np.median(np.abs(np.diff(x, 2, axis=1)), axis=1)
