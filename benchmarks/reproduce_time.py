@@ -1,4 +1,4 @@
-"""Benchmark: ``ddff reproduce`` wall time, figures drawn in two processes against one.
+"""Benchmark: ``ddff reproduce`` wall time, figures drawn by worker processes against one process.
 
 Run from the repository root::
 
@@ -8,6 +8,10 @@ Medians of 5 interleaved fresh runs of ``ddff reproduce --out DIR`` (the README'
 command), wall time including the interpreter's start. Baseline: the same command with
 ``DDFF_FIGURES_SERIAL=1`` (every figure drawn in the main process, as before the
 parallel drawing). Target: <= 3 s. Not a test: it prints.
+
+The package's bytecode is compiled first (``compileall``), as a user's first run writes
+it: where ``PYTHONDONTWRITEBYTECODE`` is set (this sandbox sets it), stale or missing
+``.pyc`` files would otherwise make every run recompile ddff (~0.15 s).
 """
 
 from __future__ import annotations
@@ -40,6 +44,11 @@ def _run(out: Path, serial: bool) -> float:
 
 
 def main() -> None:
+    import compileall
+
+    import ddff
+
+    compileall.compile_dir(str(Path(ddff.__file__).parent), quiet=1)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
         par, ser = [], []
@@ -51,7 +60,8 @@ def main() -> None:
         f"python {platform.python_version()}"
     )
     mp, ms = statistics.median(par), statistics.median(ser)
-    print(f"ddff reproduce, figures in two processes: median {mp:.2f} s  (runs {', '.join(f'{x:.2f}' for x in par)})")
+    runs = ", ".join(f"{x:.2f}" for x in par)
+    print(f"ddff reproduce, figures by two worker processes: median {mp:.2f} s  (runs {runs})")
     print(f"ddff reproduce, figures in one (baseline): median {ms:.2f} s  (runs {', '.join(f'{x:.2f}' for x in ser)})")
     print(f"ratio {mp / ms:.2f}; target <= 3 s")
 

@@ -249,15 +249,21 @@ pids = {int((out / f"p{k}.pid").read_text()) for k in range(4)}
 fall = [(str(k), lambda k, path: draw(k, path), (k, out / f"f{k}.png")) for k in range(3)]  # unpicklable: here
 fallback = plots.render_parallel(fall, plots.FigureWorker.start())
 fpids = {int((out / f"f{k}.pid").read_text()) for k in range(3)}
-print(same, len(pids), os.getpid() in pids, list(fallback) == ["0", "1", "2"], fpids == {os.getpid()})
+pair = plots.start_figure_workers(2)               # two workers draw everything, this process waits
+two = plots.render_parallel(jobs("q"), pair)
+same2 = all(ser[k].read_bytes() == two[k].read_bytes() for k in ser)
+qpids = {int((out / f"q{k}.pid").read_text()) for k in range(4)}
+print(same, len(pids), os.getpid() in pids, list(fallback) == ["0", "1", "2"], fpids == {os.getpid()},
+      same2, len(pair), len(qpids), os.getpid() in qpids)
 """
 
 
 def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path):
     """A FigureWorker forked before the work (matplotlib imported there meanwhile) draws
     the share render_parallel hands it: the same PNG bytes as drawn serially, two
-    processes drawing; one never used just exits; unpicklable jobs are drawn here. Run in
-    a fresh interpreter: this session's other threads (a Dask client) forbid a fork."""
+    processes drawing; one never used just exits; unpicklable jobs are drawn here; two
+    workers (ddff reproduce's) draw everything between them. Run in a fresh interpreter:
+    this session's other threads (a Dask client) forbid a fork."""
     import subprocess
     import sys
 
@@ -267,4 +273,4 @@ def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path):
         [sys.executable, "-c", _WORKER_SCRIPT, str(tmp_path)], capture_output=True, text=True, timeout=120
     )
     assert run.returncode == 0, run.stderr
-    assert run.stdout.split() == ["True", "2", "True", "True", "True"]
+    assert run.stdout.split() == ["True", "2", "True", "True", "True", "True", "2", "2", "False"]

@@ -443,7 +443,7 @@ def write_figures(
     *,
     model: Any,
     twin: Any,
-    worker: FigureWorker | None = None,
+    worker: FigureWorker | tuple[FigureWorker, ...] | None = None,
 ) -> dict[str, Path]:
     """Write every figure as PNG into ``out_dir``; returns {figure number: path}.
 
@@ -462,9 +462,9 @@ def write_figures(
         returning rad/V).
     twin : GalvoTwin
         The plant drawn in Fig. 2 (needs ``freqresp(freq_hz, output="y_mot"|"y_mir")``).
-    worker : FigureWorker, optional
-        A second process started earlier (:meth:`FigureWorker.start`) that draws part of
-        the figures; it is stopped when they are done.
+    worker : FigureWorker or tuple of FigureWorker, optional
+        One or two processes started earlier (:func:`start_figure_workers`) that draw the
+        figures with (or for) this one; they are stopped when the figures are done.
 
     Returns
     -------
@@ -502,9 +502,9 @@ def _fig9(results: Sequence[ConditionResult], path: Path) -> Path:
 class FigureWorker:
     """A forked process that imports matplotlib while the caller still computes.
 
-    ``ddff reproduce`` starts one before its simulations (:meth:`start`) and hands it part
-    of the figures when they are due (:func:`render_parallel`): the child's matplotlib
-    import then costs no wall time. The figures are the same bytes whichever process
+    ``ddff reproduce`` starts two before its simulations (:func:`start_figure_workers`) and
+    hands them the figures when they are due (:func:`render_parallel`): their matplotlib
+    import then overlaps this process's work. The figures are the same bytes whichever process
     draws them. Where a second process may not draw (see :func:`render_parallel`),
     :meth:`start` returns None.
     """
@@ -566,6 +566,21 @@ class FigureWorker:
             self._proc.join()
 
 
+def start_figure_workers(n: int = 2) -> tuple[FigureWorker, ...]:
+    """Up to ``n`` started :class:`FigureWorker` (none where a second process may not draw).
+
+    Two, for ``ddff reproduce``: they import matplotlib while this process imports
+    ``scipy.signal`` and computes, then draw the figures between them.
+    """
+    out: list[FigureWorker] = []
+    for _ in range(n):
+        w = FigureWorker.start()
+        if w is None:
+            break
+        out.append(w)
+    return tuple(out)
+
+
 def _worker_main(conn: Any) -> None:
     """The worker: import matplotlib, then draw what arrives (an empty message: exit)."""
     import pickle
@@ -616,16 +631,19 @@ def _fork(target: Any, args: tuple) -> Any:
     return proc
 
 
-def render_parallel(jobs: list[tuple[str, Any, tuple]], worker: FigureWorker | None = None) -> dict[str, Path]:
+def render_parallel(
+    jobs: list[tuple[str, Any, tuple]], worker: FigureWorker | tuple[FigureWorker, ...] | None = None
+) -> dict[str, Path]:
     """Run the figure functions ``(key, fn, args)``, about half of them in a second process.
 
     Drawing is ~95 % of ``ddff reproduce``'s figures and Agg holds the GIL, so the second
-    core needs a process. With a started :class:`FigureWorker` (matplotlib already
-    imported there) the jobs are pickled to it; without one, a ``fork`` of this process
-    takes them (the data and the imported matplotlib come along). The figures of
-    :func:`write_figures` are shared by their measured drawing times (this process
-    counted behind by a matplotlib import it still has to make), any others every other
-    one. Each figure is written atomically by its own function; the child reports which
+    core needs a process. With two started :class:`FigureWorker` (matplotlib already
+    imported there) the jobs are pickled to them, shared between the two, and this
+    process only waits; with one, this process draws a share too (counted behind by the
+    matplotlib import it still has to make); without any, a ``fork`` of this process
+    takes half (the data and the imported matplotlib come along). The figures of
+    :func:`write_figures` are shared by their measured drawing times, any others every
+    other one. Each figure is written atomically by its own function; the child reports which
     it wrote. Where ``fork`` does not exist (Windows, or a child that fails for any
     reason), on one CPU, while other Python threads run, or with the environment variable
     ``DDFF_FIGURES_SERIAL=1``, the figures are drawn here, in order.
@@ -634,8 +652,9 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]], worker: FigureWorker | N
     ----------
     jobs : list of (str, callable, tuple)
         Key, figure function and its arguments (the path written last).
-    worker : FigureWorker, optional
-        A worker started earlier; closed when the figures are done.
+    worker : FigureWorker or tuple of FigureWorker, optional
+        One or two workers started earlier (:func:`start_figure_workers`); closed when
+        the figures are done.
 
     Returns
     -------
@@ -645,6 +664,29 @@ def render_parallel(jobs: list[tuple[str, Any, tuple]], worker: FigureWorker | N
     import sys
 
     out: dict[str, Path] = {}
+    pair = tuple(w for w in worker if w is not None) if isinstance(worker, tuple) else None
+    if pair is not None and len(pair) == 1:
+        worker, pair = pair[0], None
+    elif pair is not None and not pair:
+        worker, pair = None, None
+    if pair is not None and len(jobs) > 1:  # two workers draw, this process waits
+        parts = _split(jobs)
+        sent = [w.send(part) for w, part in zip(pair, parts, strict=True)]
+        for ok, part in zip(sent, parts, strict=True):
+            if not ok:
+                out.update((key, fn(*args)) for key, fn, args in part)
+        for ok, w, part in zip(sent, pair, parts, strict=True):
+            if not ok:
+                w.close()
+            elif w.wait():
+                out.update((key, Path(args[-1])) for key, _fn, args in part)
+            else:  # draw them here: same files, same content
+                out.update((key, fn(*args)) for key, fn, args in part)
+        return {key: out[key] for key, _fn, _args in jobs}
+    if pair is not None:
+        for w in pair:
+            w.close()
+        worker = None
     if worker is not None and len(jobs) > 1:
         handicap = 0.0 if "matplotlib.backends.backend_agg" in sys.modules else _MATPLOTLIB_IMPORT_S
         mine, theirs = _split(jobs, handicap)

@@ -263,17 +263,17 @@ def reproduce(
     -------
     Reproduction
     """
-    from .plots import FigureWorker
+    from .plots import start_figure_workers
 
     out = Path(out_dir)
     settings = settings or ExperimentSettings()
     say = progress or (lambda msg: None)
-    worker = FigureWorker.start()  # imports matplotlib in a second process while this one computes
+    workers = start_figure_workers(2)  # import matplotlib in two processes while this one computes
     try:
-        return _reproduce_with(out, settings, identified, joint, say, worker)
+        return _reproduce_with(out, settings, identified, joint, say, workers)
     finally:
-        if worker is not None:
-            worker.close()
+        for w in workers:
+            w.close()
 
 
 def _reproduce_with(
