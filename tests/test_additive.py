@@ -147,8 +147,9 @@ def test_memory_is_what_the_algorithm_needs(basis):
     """M = 200,000: an (M+1)^2 matrix would need 320 GB, even Q (M x 8) 64 bytes/sample.
 
     The design keeps r, y_0 and y_S (24 bytes/sample) and builds the least-squares data
-    block by block: measured peak 33.9 (FIR) and 34.4 (difference) bytes/sample, of which
-    ~10 are the fixed few-MB work arrays of one block; the bound is 40.
+    block by block: measured peak 11.2 (FIR: the long-record path, y_S and views of the
+    inputs) and 26.4 (difference: the row-block path with its copies of r and y_0)
+    bytes/sample; held 8.2 and 24.0. The bound is 40.
     """
     import tracemalloc
 
@@ -330,3 +331,33 @@ def test_state_space_models_are_accepted(run0):
         design_additive_ff(r, y, model=control.ss(MODEL.full.to_control()),
                            model_delay_free=control.ss((0.9 * MODEL.delay_free).to_control()),
                            controller=C, window=WINDOW)
+
+
+def test_apply_prediction_filter_direct():
+    """apply_prediction_filter on its own: for the nominal (minimum-phase) prediction filter
+    it is the causal filter. Against scipy's own sections (zpk2sos of the filter's zeros
+    and poles, sosfilt, the delay as a shift): 1e-12 of the peak. Against lfilter on the
+    polynomial coefficients: 1e-6 (the high-order polynomial form itself loses digits:
+    measured 3e-7). Several runs at once equal one by one bit for bit; M_ed outside the
+    record, and a label (deprecated, ignored), are named."""
+    import scipy.signal as sg
+
+    from ddff.additive import apply_prediction_filter, prediction_filter
+
+    filt = prediction_filter(MODEL, C)
+    rng = np.random.default_rng(3)
+    y0 = np.cumsum(rng.standard_normal((2, 3000)), axis=1) * 1e-6
+    ys = apply_prediction_filter(filt, y0, 2499)
+    assert ys.shape == (2, 2500)
+    d = filt.delay_samples
+    sos = sg.zpk2sos(filt.zeros(), filt.poles(), filt.num[d] / filt.den[0])
+    ref = np.concatenate([np.zeros((2, d)), sg.sosfilt(sos, y0[:, : 2500 - d], axis=-1)], axis=1)
+    assert np.max(np.abs(ys - ref)) <= 1e-12 * np.max(np.abs(ref))
+    poly = sg.lfilter(filt.num, filt.den, y0[:, :2500], axis=-1)
+    assert np.max(np.abs(ys - poly)) <= 1e-6 * np.max(np.abs(poly))
+    for j in range(2):
+        assert np.array_equal(ys[j], apply_prediction_filter(filt, y0[j], 2499))
+    with pytest.raises(DDFFInputError, match="m_ed=3000 is outside y0"):
+        apply_prediction_filter(filt, y0, 3000)
+    with pytest.warns(DeprecationWarning, match="label"):
+        apply_prediction_filter(filt, y0[0], 10, label="run 0: ")

@@ -47,6 +47,8 @@ def test_exact_eq1_data_is_recovered_exactly():
     errs = relative_errors(res.plant, true)
     assert max(abs(v) for v in errs.values()) < 1e-8, errs  # the model class is exact
     assert res.dead_time_source == "phase slope, refined by the fit"
+    # the phase slope alone is biased by the modal damping (measured -2.0 %); the refined L is
+    # exact (checked above through relative_errors)
     assert res.dead_time_phase_slope_s == pytest.approx(true.dead_time_s, rel=0.05)
 
 
@@ -99,7 +101,7 @@ def test_default_noise_meets_item_4(tmp_path):
     # the mirror FRF identifies too: same poles, the mirror's coefficients
     mir = fit_modal(m.mirror, band_hz=TWIN_FIT_BAND_HZ, known_lag_hz=params.amp_bandwidth_hz)
     ks = [md.coefficient for md in mir.plant.modes]
-    np.testing.assert_allclose(ks, params.mirror_coefficients, rtol=0.02)
+    np.testing.assert_allclose(ks, params.mirror_coefficients, rtol=2e-3)  # measured 2.6e-4 (seed 11)
 
 
 @pytest.fixture(scope="module")
@@ -204,7 +206,7 @@ def test_cli_measure_then_identify(tmp_path, capsys):
     twin = TwinParams()
     assert [m.freq_hz for m in cfg.plant.modes] == pytest.approx([m.freq_hz for m in twin.modes], rel=1e-3)
     assert cfg.plant.inertia_kgm2 == before.plant.inertia_kgm2  # only K_sa / J is identifiable
-    assert cfg.plant.gain == pytest.approx(twin.gain, rel=0.01)
+    assert cfg.plant.gain == pytest.approx(twin.gain, rel=0.01)  # measured -1.1e-3 (full twin, 2 periods)
     assert cfg.feedback == before.feedback and cfg.conditions == before.conditions  # the rest is kept
     assert out.read_text().startswith("# identified by ddff identify from")
     assert (tmp_path / "identified_fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

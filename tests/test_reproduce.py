@@ -274,3 +274,21 @@ def test_figure_worker_draws_its_share_with_the_same_bytes(tmp_path):
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["True", "2", "True", "True", "True", "True", "2", "2", "False"]
+
+
+def test_reproduce_refuses_bad_arguments_before_any_work(tmp_path):
+    """ddff.reproduce with a non-path, a directory that does not exist, settings of the wrong
+    type or an unknown identification mode: one DDFFInputError naming the argument (it was
+    a TypeError, or a failure after the simulations inside a figure worker)."""
+    import ddff
+    from ddff.errors import DDFFInputError
+
+    with pytest.raises(DDFFInputError, match="out_dir must be a file path"):
+        ddff.reproduce(3)
+    with pytest.raises(DDFFInputError, match="not an existing directory"):
+        ddff.reproduce(tmp_path / "missing")
+    with pytest.raises(DDFFInputError, match="settings must be an ExperimentSettings"):
+        ddff.reproduce(tmp_path, settings=5)
+    with pytest.raises(DDFFInputError, match="identified must be None, 'latency' or 'estimate'"):
+        ddff.reproduce(tmp_path, identified="x")
+    assert not any(tmp_path.iterdir())

@@ -38,7 +38,7 @@ A real machine: config, data, coefficients
     load_config, AxisConfig, load_run, save_run, MeasuredRun, save_fa, load_fa, FAFile
 Errors (all subclass ValueError) and warnings
     DDFFInputError, SampleTimeError, UnstableLoopError, RankDeficientError, ConfigError,
-    DataFileError, FAFileError, FRFFileError, CLIError; DDFFWarning,
+    DataFileError, FAFileError, FRFFileError, CLIError, OutputPathError; DDFFWarning,
     PredictionAccuracyWarning, IdentificationWarning
 
 Deprecated names (kept for one release, each warns): dead_time_filter, twin_deviations.
@@ -73,6 +73,7 @@ from .errors import (
     FAFileError,
     FRFFileError,
     IdentificationWarning,
+    OutputPathError,
     PredictionAccuracyWarning,
     RankDeficientError,
     SampleTimeError,
@@ -179,6 +180,7 @@ __all__ = [
     "DataFileError",
     "FAFileError",
     "FRFFileError",
+    "OutputPathError",
     "DDFFWarning",
     "PredictionAccuracyWarning",
     "DataWarning",

@@ -26,7 +26,7 @@ def as_signal(name: str, x: object, *, min_length: int = 1, finite: bool = True)
         raise DDFFInputError(f"{name} must be 1-D (one value per sample), got shape {arr.shape}")
     if arr.size < min_length:
         raise DDFFInputError(f"{name} must have at least {min_length} samples, got {arr.size}")
-    if not finite or _all_finite(arr):
+    if not finite or all_finite(arr):
         return arr
     bad = ~np.isfinite(arr)
     if bad.any():
@@ -37,7 +37,7 @@ def as_signal(name: str, x: object, *, min_length: int = 1, finite: bool = True)
     return arr
 
 
-def _all_finite(arr: np.ndarray) -> bool:
+def all_finite(arr: np.ndarray) -> bool:
     """True if every value is finite: one sum, no temporary (a NaN or an infinity makes it
     NaN or infinite); only a sum that overflows needs the elementwise check."""
     with np.errstate(over="ignore", invalid="ignore"):
@@ -57,7 +57,7 @@ def as_signals(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
         raise DDFFInputError(
             f"{name} must have at least {min_length} samples along its last axis, got shape {arr.shape}"
         )
-    if not _all_finite(arr):
+    if not all_finite(arr):
         rows = arr.reshape(-1, arr.shape[-1])
         i = int(np.flatnonzero(~np.isfinite(rows).all(axis=1))[0])
         as_signal(f"{name}[{i}]", rows[i])  # raises, naming the row and the sample

@@ -30,7 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-from .errors import DDFFInputError
+from .errors import OutputPathError
 
 __all__ = ["OutputPathError", "file_kind", "writable_target", "write_atomic", "write_atomic_with"]
 
@@ -59,15 +59,6 @@ def file_kind(mode: int) -> str:
         if test(mode):
             return name
     return "a special file"
-
-
-class OutputPathError(DDFFInputError):
-    """A path ddff refuses to write (``reason`` completes "PATH ...": "is a directory...")."""
-
-    def __init__(self, path: Path, reason: str) -> None:
-        super().__init__(f"cannot write {path}: {reason}")
-        self.path = path
-        self.reason = reason
 
 
 def writable_target(path: str | os.PathLike[str]) -> tuple[Path, os.stat_result | None]:

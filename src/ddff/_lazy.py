@@ -1,6 +1,7 @@
 """Modules imported on first use (private): ``import ddff`` stays light.
 
-``scipy.signal`` costs ~1 s to import (it pulls scipy.stats, interpolate and optimize);
+``scipy.signal`` is slow to import (it pulls scipy.stats, interpolate and optimize;
+``benchmarks/startup.py``);
 ``ddff --help``, ``ddff init`` and ``ddff export`` never filter a signal. A module that
 needs it writes ``from ._lazy import signal`` and uses ``signal.sosfilt(...)`` as usual:
 the first attribute looked up imports the real module (``tests/test_imports.py`` checks

@@ -17,10 +17,11 @@ through one thin QR (``ddff._lstsq``), which squares nothing.
 ``y_S`` is computed by filtering ``y_0`` once through a single rational filter whose
 coefficients come from the models (O(M) time and memory); no (M+1)x(M+1) lifted
 matrix is ever formed, nor the whole M x (N+1) matrix ``Q``: the least-squares data are
-built and factored block by block, so a design holds ``r``, ``y_0`` and ``y_S`` (24 bytes
-per sample) and little else. Building the filter (exact polynomial expansion, roots
-polished to ~57 digits: ``ddff._exact``; ~2 ms) depends only on the models, the
-controller and ``rho_0``, so it is cached.
+built and factored block by block, so a design holds ``y_S`` and ``r``, ``y_0`` (copies,
+or for a long record guarded views of the caller's arrays) and little else. Building the
+filter (exact polynomial expansion, roots polished to ~57 digits: ``ddff._exact``)
+depends only on the models, the controller and ``rho_0``, so it is cached (its cost is
+in ``benchmarks/README.md``).
 
 One code path designs one run or many: :func:`design_additive_ff` is
 :func:`design_additive_ff_batch` on a batch of one. For many runs (axes, conditions,
@@ -41,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import _all_finite, as_signal, as_signals, check_window, integer, positive_float
+from ._checks import all_finite, as_signal, as_signals, check_window, integer, positive_float
 from ._compat import warn_renamed
 from ._exact import exact_poly, poly_exact_div, poly_gcd
 from ._lazy import signal
@@ -668,7 +669,7 @@ def prediction_filter(model: DelayedSystem, controller: DiscreteTF, fa0: Discret
     ``A_f``. ``A_n`` (with the rigid-body double pole at z = 1) cancels symbolically, so
     the filter is as stable as the loop itself. The products are expanded exactly and
     the poles polished on the exact polynomial (:func:`ddff.systems.exact_rational`). That
-    costs ~2 ms and depends only on the coefficients, so results are cached (keyed on
+    depends only on the coefficients, so results are cached (keyed on
     the coefficient bytes; the returned filter is immutable and may be shared).
 
     Parameters
@@ -814,12 +815,21 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     m_ed : int
         Last sample wanted, ``M_ed < M``.
     label : str
-        Prefix of the warning message (which runs it concerns).
+        Deprecated and ignored: this function warns about nothing (the end effect is
+        judged on a design's prediction by :func:`warn_end_effect`, which takes the
+        label). Passing one gives a ``DeprecationWarning``.
 
     Returns
     -------
     ndarray, shape (..., M_ed+1)
     """
+    if label:
+        warnings.warn(
+            "apply_prediction_filter(label=...) is ignored and deprecated: the end-effect warning is "
+            "warn_end_effect's, which takes the label",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     y0 = as_signals("y0", y0)
     m_ed = integer("m_ed", m_ed, minimum=0)
     if m_ed >= y0.shape[-1]:
@@ -832,7 +842,7 @@ def _prediction_pass(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:
     poles = filt.poles()
     outside = poles[np.abs(poles) > 1.0]
     if outside.size == 0:
-        return filt._filter_unchecked(y0[..., : m_ed + 1])  # causal: later samples do not matter
+        return filt.filter(y0[..., : m_ed + 1], check=False)  # causal: later samples do not matter
     return _two_sided(filt, y0, outside, poles[np.abs(poles) < 1.0])[..., : m_ed + 1]
 
 
@@ -1542,7 +1552,7 @@ def _finite_by_prints(guard: _InputGuard, y: np.ndarray, m_ed: int) -> bool:
     """``y`` finite, judged by its blocks' fingerprints (from ``M_st`` to ``M_ed``), the
     samples before ``M_st`` and those after ``M_ed``; a fingerprint that overflowed on
     finite data gets the elementwise check."""
-    if not (np.all(np.isfinite(guard.head[:, 1])) and _all_finite(y[:, m_ed + 1 :])):
+    if not (np.all(np.isfinite(guard.head[:, 1])) and all_finite(y[:, m_ed + 1 :])):
         return False
     return bool(np.all(np.isfinite(guard.prints[:, :, 1]))) or bool(np.isfinite(y[:, : m_ed + 1]).all())
 
@@ -1638,7 +1648,7 @@ def _as_runs(name: str, x: object) -> np.ndarray:
         raise DDFFInputError(f"{name} must be a 2-D array of numbers (runs x samples), got {type(x).__name__}") from exc
     if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise DDFFInputError(f"{name} must be 2-D (one row per run, one column per sample), got shape {arr.shape}")
-    if not _all_finite(arr):  # one sum, no temporary
+    if not all_finite(arr):  # one sum, no temporary
         i = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         as_signal(f"{name}[{i}]", arr[i])  # raises, naming the run and the sample
     return arr

@@ -117,7 +117,7 @@ class Basis:
                     out[..., i:, i] = x[..., : m - i]
                 return out
             # column i is x delayed by i samples: a reversed sliding window over the
-            # zero-padded signal, copied once (the column-by-column fill is ~3x slower)
+            # zero-padded signal, copied once (faster than filling column by column)
             padded = np.concatenate([np.zeros(lead + (n - 1,)), x], axis=-1)
             return np.ascontiguousarray(sliding_window_view(padded, n, axis=-1)[..., ::-1])
         if self.kind == "difference":

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
-import hashlib
 import math
 import shlex
 import warnings
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -30,6 +29,8 @@ from .errors import DDFFInputError, DDFFWarning, UnstableLoopError
 from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
+
+T = TypeVar("T")
 
 
 def twin_from_config(cfg: AxisConfig) -> tuple[Any, int]:
@@ -132,6 +133,7 @@ def _design(args: argparse.Namespace) -> int:
     from .additive import design_additive_ff
     from .data import load_run
     from .fafile import load_fa, save_fa
+    from .runs import check_run_structure, group_moves, mean_run
 
     input_file(args.config, flag="--config")
     datas = list(args.data)
@@ -165,15 +167,15 @@ def _design(args: argparse.Namespace) -> int:
             )
         rho0 = fa0.rho
     loaded = [from_flag("--data", load_run, p, dt=cfg.dt) for p in datas]
-    moves = _group_moves(loaded, datas)
+    moves = [([datas[k] for k in g], [loaded[k] for k in g]) for g in group_moves(loaded)]
     model = cfg.model()
     paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
     if len(moves) > 1 or args.schedule is not None:
         return _design_joint(args, cfg, moves, out, order, basis, fa0)
     window, cond = _parse_window(args.window, cfg, args.condition)
-    run = _mean_run(loaded, datas)
+    run = _library(mean_run, loaded, labels=[f"--data {p}" for p in datas])
     args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
-    r_prime = _check_run_structure(cfg, model, run, args.data)
+    r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {args.data}")
     safe, notes = _safe_options(cfg, run, r_prime, window, fa0)
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
@@ -193,13 +195,7 @@ def _design(args: argparse.Namespace) -> int:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
-    provenance = {
-        "data": str(args.data),
-        "data_sha256": " ".join(hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in datas),
-        "config": str(args.config),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
-    }
+    provenance = _provenance(args, str(args.data), datas)
     units = {"unit": cfg.unit, "command_unit": cfg.command_unit}
     written(
         lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance, **units),
@@ -242,68 +238,22 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_run_structure(cfg: AxisConfig, model: Any, run: Any, label: str) -> Any:
-    """Check what the data say of how they were made against the config's structure; F_a's input or None."""
-    paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
-    if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):
-        from .structure import FeedforwardStructure, check_structure
-
-        try:
-            paper = FeedforwardStructure.paper(model)
-            check_structure(paper, run["r"], u_ff=run.get("u_mff"), fa_input=run.get("r_prime"))
-        except DDFFInputError as exc:
-            text = str(exc).replace("u_ff ", "u_mff ", 1).replace("fa_input ", "r_prime ", 1)
-            raise CLIError(
-                f"--data {label}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
-                "with the config's P~ (docs/checks.md)"
-            ) from exc
-    if not paper_structure and (run.get("u_ff") is not None or run.get("fa_input") is not None):
-        from .structure import check_structure
-
-        try:
-            check_structure(cfg.structure(), run["r"], u_ff=run.get("u_ff"), fa_input=run.get("fa_input"))
-        except DDFFInputError as exc:
-            raise CLIError(
-                f"--data {label}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
-                "the config's [feedforward] filters (docs/checks.md)"
-            ) from exc
-    r_prime = run.get("r_prime") if paper_structure else run.get("fa_input")  # F_a's input: peak |u_aff|
-    if paper_structure and r_prime is None and run.get("u_mff") is not None:
-        r_prime = model.delay_free.filter(run["u_mff"])
-    return r_prime
+def _library(call: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+    """``call(*args, **kwargs)``; a library input error (its message names the flag) becomes a CLIError."""
+    try:
+        return call(*args, **kwargs)
+    except CLIError:
+        raise
+    except DDFFInputError as exc:
+        raise CLIError(str(exc)) from exc
 
 
-def _same_move(a: Any, b: Any) -> bool:
-    scale = float(np.max(np.abs(a["r"]))) or 1.0
-    return a.n_samples == b.n_samples and float(np.max(np.abs(a["r"] - b["r"]))) <= 1e-9 * scale
+def _provenance(args: argparse.Namespace, data: str, paths: list[str]) -> dict[str, str]:
+    """FA.json's provenance of a ``ddff design``: :func:`ddff.runs.design_provenance` of this command line."""
+    from .runs import design_provenance
 
-
-def _group_moves(runs: list[Any], paths: list[str]) -> list[tuple[list[str], list[Any]]]:
-    """The runs grouped by move (the same ``r``), in the order of their first ``--data``."""
-    groups: list[tuple[list[str], list[Any]]] = []
-    for path, run in zip(paths, runs, strict=True):
-        for g_paths, g_runs in groups:
-            if _same_move(g_runs[0], run):
-                g_paths.append(path)
-                g_runs.append(run)
-                break
-        else:
-            groups.append(([path], [run]))
-    return groups
-
-
-def _condition_of(cfg: AxisConfig, model: Any, run: Any, label: str) -> Any:
-    """The config's condition whose deadbeat reference is this run's ``r`` (a move is known by its r)."""
-    scale = float(np.max(np.abs(run["r"]))) or 1.0
-    for cond in cfg.conditions.values():
-        r = cond.design_ff(model, horizon=run.n_samples).r
-        if r.size == run.n_samples and float(np.max(np.abs(r - run["r"]))) <= 1e-6 * scale:
-            return cond
-    raise CLIError(
-        f"--data {label}: its r is the move of none of the config's conditions ({', '.join(cfg.conditions)}); "
-        "with several moves each run's window is its condition's (simulate them with ddff simulate --condition, "
-        "or add the condition to [conditions])"
-    )
+    command = "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"]))
+    return from_flag("--data", design_provenance, data, paths, config=args.config, command=command)
 
 
 def _design_joint(
@@ -318,6 +268,7 @@ def _design_joint(
     """``ddff design`` with runs of several moves: one joint F_a, fixed or scheduled on the stroke."""
     from .additive import LearningRun, design_joint
     from .fafile import load_fa, save_fa
+    from .runs import check_run_structure, condition_of, mean_run
 
     if cfg.feedforward.get("structure", "paper") != "paper":
         raise CLIError("--data: a joint design of several moves needs the paper's structure ([feedforward] structure)")
@@ -341,9 +292,9 @@ def _design_joint(
     notes: list[str] = []
     for paths, group in moves:
         label = paths[0] if len(paths) == 1 else " + ".join(paths)
-        run = _mean_run(group, paths)
-        r_prime = _check_run_structure(cfg, model, run, label)
-        cond = _condition_of(cfg, model, run, label)
+        run = _library(mean_run, group, labels=[f"--data {p}" for p in paths])
+        r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {label}")
+        cond = _library(condition_of, run, cfg, model=model, label=f"--data {label}")
         opts, notes = _safe_options(cfg, run, r_prime, cond.window, None)
         rho0 = None if fa0 is None else fa0.rho_at(cond.stroke_rad)
         runs.append(
@@ -381,14 +332,7 @@ def _design_joint(
                 raise CLIError(f"--data: {exc}") from exc
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    datas = [p for paths, _ in moves for p in paths]
-    provenance = {
-        "data": " ; ".join(labels),
-        "data_sha256": " ".join(hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in datas),
-        "config": str(args.config),
-        "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "command": "ddff " + " ".join(shlex.quote(a) for a in getattr(args, "argv", ["design"])),
-    }
+    provenance = _provenance(args, " ; ".join(labels), [p for paths, _ in moves for p in paths])
     units = {"unit": cfg.unit, "command_unit": cfg.command_unit}
     ref = 0  # FA.json's own move (window, prediction, stroke): the first --data's
     written(
@@ -423,35 +367,6 @@ def _design_joint(
     print(f"  FA.json      rho, window and prediction of {conds[ref].name} (the first --data)")
     print(f"wrote {out}")
     return 0
-
-
-def _mean_run(runs: list[Any], paths: list[str]) -> Any:
-    """One run, or the mean of several runs of the same move (made with the same F_a)."""
-    from .data import MeasuredRun
-
-    if len(runs) == 1:
-        return runs[0]
-    first = runs[0]
-    scale = float(np.max(np.abs(first["r"]))) or 1.0
-    for path, other in zip(paths[1:], runs[1:], strict=True):
-        if other.n_samples != first.n_samples or float(np.max(np.abs(other["r"] - first["r"]))) > 1e-9 * scale:
-            raise CLIError(
-                f"--data {path}: not the move of --data {paths[0]} (another r or length); several --data are "
-                "averaged and must be runs of the same move made with the same F_a"
-            )
-    from .constrained import estimate_noise_rms
-
-    noise = max(estimate_noise_rms(r["y_mot"], 0) for r in runs)
-    for path, other in zip(paths[1:], runs[1:], strict=True):
-        diff = float(np.sqrt(np.mean((other["y_mot"] - first["y_mot"]) ** 2)))
-        if diff > 5.0 * math.sqrt(2.0) * noise + 1e-9 * scale:
-            raise CLIError(
-                f"--data {path}: its y_mot differs from --data {paths[0]}'s by {diff:.3g} RMS, far more than their "
-                f"noise ({noise:.3g} RMS): runs averaged must be made with the same F_a (and the same machine state)"
-            )
-    names = [k for k in first.signals if all(k in r.signals for r in runs)]
-    mean = {k: np.mean([r[k] for r in runs], axis=0) for k in names}
-    return MeasuredRun(mean, first.dt, source=f"mean of {len(runs)} runs", meta=dict(first.meta))
 
 
 def _safe_options(cfg: AxisConfig, run: Any, fa_input: Any, window: tuple[int, int], fa0: Any) -> tuple[dict, list]:

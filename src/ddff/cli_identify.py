@@ -15,8 +15,11 @@ Both only parse, call the library (:mod:`ddff.frf`, :mod:`ddff.identify`,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
+import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +37,7 @@ from ._cliutil import (
     written,
 )
 from ._io import write_atomic
-from .errors import UnstableLoopError
+from .errors import DDFFInputError, UnstableLoopError
 
 try:
     import tomllib
@@ -56,6 +59,22 @@ def _plot_file(path: Path) -> Path:
 
 
 # ----------------------------------------------------------------------------- identify
+@contextlib.contextmanager
+def _frf_flags(paths: list[str]) -> Iterator[None]:
+    """A library error naming ``frf[i]`` (fit_modal's i-th response) names ``--frf PATH`` as typed."""
+    try:
+        yield
+    except DDFFInputError as exc:
+        text = re.sub(
+            r"\bfrf\[(\d+)\]",
+            lambda m: f"--frf {paths[int(m[1])]}" if int(m[1]) < len(paths) else m[0],
+            str(exc),
+        )
+        if text == str(exc):
+            raise
+        raise CLIError(text) from exc
+
+
 def _dead_time(text: str, dt: float) -> float | None:
     from .identify import latency_dead_time
 
@@ -108,13 +127,7 @@ def _identify(args: argparse.Namespace) -> int:
         "min_contribution": "--min-contribution",
         "max_damping": "--max-damping",
     }
-    with flag_names(flags):
-        for i, frf in enumerate(frfs[1:], start=1):
-            if frf.freq_hz.shape != frfs[0].freq_hz.shape or not np.array_equal(frf.freq_hz, frfs[0].freq_hz):
-                raise CLIError(
-                    f"--frf {args.frf[i]}: its {frf.freq_hz.size} frequency lines differ from {args.frf[0]}'s "
-                    f"({frfs[0].freq_hz.size}); shared poles need the responses of one measurement"
-                )
+    with _frf_flags(args.frf), flag_names(flags):
         res = fit_modal(
             frfs if len(frfs) > 1 else frfs[0],
             n_modes=n_modes,
@@ -205,7 +218,7 @@ def _measure(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- parsers
 def add_parser(sub: Any) -> None:
-    """Register ``identify`` and ``measure-frf``; add ``--identified`` to ``reproduce``."""
+    """Register ``identify`` and ``measure-frf`` (``reproduce --identified`` is :mod:`ddff.cli`'s)."""
     p = sub.add_parser("identify", help="fit the modal model eq. (1) to a measured FRF; write an axis config")
     p.add_argument("--config", required=True, help="axis config (TOML) whose [plant] is replaced")
     p.add_argument(

@@ -6,7 +6,8 @@ One builder for the loop ``u = C(z) (r - y_mot) + u_ff`` closed around a plant:
   own sampled physics satisfies (the digital twin :class:`ddff.twin.GalvoTwin` does):
   an exact linear part, measurement noise and a per-sample integrator. Discrete LTI
   plants (:class:`DiscreteTF`, :class:`DelayedSystem`, python-control discrete systems)
-  need none of it.
+  need none of it. :class:`BatchSampledPlant` adds steppers that run many such plants
+  at once (:func:`ddff.loop.simulate_loops`).
 * :func:`closed_loop_ss` -- the closed loop as one discrete state-space system.
 * :func:`loop_denominator` / :func:`closed_loop_poles` -- the characteristic polynomial
   ``A_c prod A_i + B_c prod B_i`` of ``1 + C P`` as a sum of products of the blocks' own
@@ -17,7 +18,7 @@ One builder for the loop ``u = C(z) (r - y_mot) + u_ff`` closed around a plant:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -29,6 +30,7 @@ from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, i
 __all__ = [
     "PlantStepper",
     "SampledPlant",
+    "BatchSampledPlant",
     "is_sampled_plant",
     "closed_loop_ss",
     "loop_denominator",
@@ -160,6 +162,44 @@ class SampledPlant(Protocol):
         Returns
         -------
         PlantStepper
+        """
+        ...
+
+
+@runtime_checkable
+class BatchSampledPlant(SampledPlant, Protocol):
+    """A :class:`SampledPlant` whose steppers can run many plants at once (the twin is one).
+
+    :func:`ddff.loop.simulate_loops` groups the runs of plants with equal
+    :attr:`batch_key` (and one type) and simulates each group with one
+    :meth:`batch_stepper`, each run exactly as its own :meth:`SampledPlant.stepper` would.
+    """
+
+    @property
+    def batch_key(self) -> Hashable | None:
+        """Plants of one type with equal keys can share a :meth:`batch_stepper`.
+
+        Returns
+        -------
+        hashable or None
+            ``None``: this plant is not batched (it runs alone).
+        """
+        ...
+
+    def batch_stepper(self, plants: Sequence[Any], /) -> Any:
+        """One integrator of several plants at rest (a static method may serve).
+
+        Parameters
+        ----------
+        plants : sequence of BatchSampledPlant
+            Of this type, all with this :attr:`batch_key`.
+
+        Returns
+        -------
+        stepper
+            :class:`PlantStepper`'s members on arrays, one element per plant:
+            ``y_mot``, ``y_mir`` and ``events`` of shape (L,), ``advance`` and
+            ``measure`` taking and returning arrays of shape (L,).
         """
         ...
 

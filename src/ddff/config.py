@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import paper
 from ._checks import as_path
+from ._textparse import parse_document
 from .data import read_input_file
 from .errors import ConfigError, DDFFInputError
 
@@ -1070,17 +1071,11 @@ def load_config(path: str | Path) -> AxisConfig:
         Missing file, a directory, not UTF-8 text, TOML syntax error, unknown key,
         wrong type, missing or invalid value (see :func:`parse_config`).
     """
+
     p = as_path("path", path)
     label = f"config file {path}"
     text = read_input_file(p, label, ConfigError)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{label}: not valid TOML ({' '.join(str(exc).split())})") from exc
-    except RecursionError as exc:
-        raise ConfigError(f"{label}: not a config file (TOML nested too deeply)") from exc
-    except ValueError as exc:  # an integer of more digits than Python converts
-        raise ConfigError(f"{label}: not valid TOML ({exc})") from exc
+    data = parse_document(tomllib.loads, text, label, ConfigError, tomllib.TOMLDecodeError, "TOML", "a config file")
     return parse_config(data, str(p))
 
 

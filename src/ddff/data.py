@@ -79,8 +79,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import as_path, positive_float, text_number
+from ._checks import as_path, positive_float
 from ._io import write_atomic
+from ._textparse import RUN_CELL, number_cell
 from .errors import DataFileError, DDFFInputError
 
 __all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS"]
@@ -391,15 +392,7 @@ def _read_csv(text: str, label: str) -> tuple[dict[str, np.ndarray], dict[str, s
             if "," in s or ("." in s and "." not in marks):
                 _decimal_mark(s, sep, no, h, marks, label)
                 s = s.replace(",", ".")
-            v, why = text_number(s)
-            if why == "not a number":
-                raise DataFileError(f"{label}: line {no}, column {h!r}: not a number ({s!r})")
-            if v is None:
-                raise DataFileError(
-                    f"{label}: line {no}, column {h!r}: value not finite ({cells[j].strip()!r}"
-                    f"{' is beyond the double range' if why == 'beyond the double range' else ''}); "
-                    "every value must be a finite number"
-                )
+            v = number_cell(s, DataFileError, RUN_CELL, label, no, h, cells[j])
             values[i] = v
             if h == "t":
                 t_digits = max(t_digits, _significant_digits(s))

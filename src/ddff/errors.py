@@ -36,6 +36,7 @@ __all__ = [
     "FAFileError",
     "FRFFileError",
     "CLIError",
+    "OutputPathError",
     "DDFFWarning",
     "PredictionAccuracyWarning",
     "DataWarning",
@@ -77,6 +78,23 @@ class FRFFileError(DDFFInputError):
 
 class CLIError(DDFFInputError):
     """A command-line error, reported as one line naming the flag (exit code 2)."""
+
+
+class OutputPathError(DDFFInputError):
+    """A path ddff refuses to write.
+
+    Parameters
+    ----------
+    path : path-like
+        The path given.
+    reason : str
+        Completes "cannot write PATH: ...", e.g. "is a directory, expected a file name".
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        super().__init__(f"cannot write {path}: {reason}")
+        self.path = path
+        self.reason = reason
 
 
 class DDFFWarning(UserWarning):

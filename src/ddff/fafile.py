@@ -70,6 +70,7 @@ import numpy as np
 
 from ._checks import as_path, positive_float
 from ._io import write_atomic
+from ._textparse import json_position, parse_document
 from ._version import __version__
 from .basis import Basis, difference_basis, fir_basis
 from .data import read_input_file
@@ -702,14 +703,9 @@ def load_fa(path: str | Path) -> FAFile:
     p = as_path("path", path)
     label = f"FA file {path}"
     text = read_input_file(p, label, FAFileError)
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise FAFileError(f"{label}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from exc
-    except RecursionError as exc:
-        raise FAFileError(f"{label}: not an FA.json file (JSON nested too deeply)") from exc
-    except ValueError as exc:  # an integer of more digits than Python converts
-        raise FAFileError(f"{label}: not valid JSON ({exc})") from exc
+    doc = parse_document(
+        json.loads, text, label, FAFileError, json.JSONDecodeError, "JSON", "an FA.json file", json_position
+    )
     if not isinstance(doc, dict):
         raise FAFileError(f"{label}: expected a JSON object (the FA.json document), got {_show(doc)}")
     if doc.get("format") != FORMAT:

@@ -38,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_array, as_path, as_signal, integer, positive_float, text_number
+from ._checks import as_array, as_path, as_signal, integer, positive_float
+from ._textparse import FRF_CELL, number_cell
 from .data import read_input_file
 from .errors import DDFFInputError, FRFFileError
 from .paper import SAMPLE_TIME_S
@@ -520,7 +521,7 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
             continue
         if len(cells) != len(header):
             raise FRFFileError(f"{source}, line {no}: expected {len(header)} values, got {len(cells)}")
-        rows.append([_frf_number(c, name, source, no) for name, c in zip(header, cells, strict=True)])
+        rows.append([number_cell(c, FRFFileError, FRF_CELL, source, no, h) for h, c in zip(header, cells, strict=True)])
         nos.append(no)
     if header is None or not rows:
         raise FRFFileError(f"{source}: no data (expected a header line such as 'freq_hz,re,im,coherence')")
@@ -566,19 +567,6 @@ def parse_frf(text: str, *, source: str = "<string>") -> FRFData:
         )
     except ValueError as exc:  # DDFFInputError is one
         raise FRFFileError(f"{source}: {exc}") from exc
-
-
-def _frf_number(cell: str, name: str, source: str, no: int) -> float:
-    """One value of an FRF row, or an FRFFileError naming the line and column."""
-    v, why = text_number(cell)
-    if why == "not a number":
-        raise FRFFileError(f"{source}, line {no}: expected numbers, got {cell!r} in column {name!r}")
-    if v is None:
-        raise FRFFileError(
-            f"{source}, line {no}: column {name!r}: expected a finite number, got {cell!r}"
-            + (" (beyond the double range)" if why == "beyond the double range" else "")
-        )
-    return v
 
 
 def _frf_meta(meta: dict[str, tuple[str, int]], key: str, source: str) -> float | int | None:

@@ -44,7 +44,7 @@ import numpy as np
 from ._checks import as_signal, finite_float, positive_float
 from ._compat import warn_renamed
 from ._lsim import iterate_states, lsim_rows
-from .closedloop import PlantStepper, SampledPlant, closed_loop_ss, is_sampled_plant
+from .closedloop import BatchSampledPlant, PlantStepper, SampledPlant, closed_loop_ss, is_sampled_plant
 from .errors import DDFFInputError, UnstableLoopError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
 
@@ -221,7 +221,7 @@ def _checked_loop(plant_ss: tuple[np.ndarray, ...], ctrl: DiscreteTF) -> tuple[n
     """:func:`closed_loop_ss`, checked stable; cached on the coefficients (read-only arrays).
 
     A sweep runs each plant five times with one controller: the loop and its eigenvalues
-    (~0.3 ms) are computed once.
+    are computed once.
     """
     key = tuple((m.shape, m.tobytes()) for m in map(np.asarray, plant_ss)) + (
         ctrl.num.tobytes(),
@@ -250,19 +250,34 @@ def _check_stable(a_cl: np.ndarray) -> None:
         )
 
 
-def _run_sample(plant: SampledPlant, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.ndarray, nmot: np.ndarray):
-    """The per-sample engine: DF2T controller in floats + the plant's stepper."""
-    n_s = r.size
+def _run_sample(stepper: Any, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.ndarray, nmot: np.ndarray):
+    """The per-sample engine from rest: a DF2T controller and the plant's stepper.
+
+    ``r``, ``u_ff`` and ``nmot`` of shape (n,): one run of a :class:`PlantStepper`, in
+    Python floats. Shape (L, n): L runs of a batch stepper
+    (:meth:`BatchSampledPlant.batch_stepper`), each value an array of the L runs: the
+    same operations in the same order, elementwise, so every run's numbers are those it
+    has alone. Returns ``(u, y_meas, y_true, y_mir, events)``, the signals of the
+    inputs' shape.
+    """
+    n_s = r.shape[-1]
+    if r.ndim == 1:  # Python floats: far cheaper per operation than numpy scalars
+        zero: Any = 0.0
+        rows = (r.tolist(), u_ff.tolist(), nmot.tolist())
+        outs: list[Any] = [[0.0] * n_s for _ in range(4)]
+    else:
+        zero = np.zeros(r.shape[0])  # shared: the states are replaced, never written in place
+        rows = tuple(np.ascontiguousarray(x.T) for x in (r, u_ff, nmot))  # one row per sample
+        outs = [np.empty((n_s, r.shape[0])) for _ in range(4)]
     nc = ctrl.order
     b = np.concatenate([ctrl.num, np.zeros(nc + 1 - ctrl.num.size)]).tolist()
     a = np.concatenate([ctrl.den, np.zeros(nc + 1 - ctrl.den.size)]).tolist()
     b0, b1, a1 = b[0], b[1:], a[1:]
-    st_c = [0.0] * (nc + 1)  # DF2T delay states (last one stays 0)
+    st_c = [zero] * (nc + 1)  # DF2T delay states (last one stays 0)
     rng_c = range(nc)
-    stepper: PlantStepper = plant.stepper()
     advance, measure = stepper.advance, stepper.measure
-    rl, ul, nl = r.tolist(), u_ff.tolist(), nmot.tolist()
-    y_meas, y_true, y_mir, u_out = [0.0] * n_s, [0.0] * n_s, [0.0] * n_s, [0.0] * n_s
+    rl, ul, nl = rows
+    u_out, y_meas, y_true, y_mir = outs
     for k in range(n_s):
         yt = stepper.y_mot
         y_true[k] = yt
@@ -274,32 +289,8 @@ def _run_sample(plant: SampledPlant, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.n
         for i in rng_c:
             st_c[i] = b1[i] * e - a1[i] * uc + st_c[i + 1]
         u_out[k] = advance(uc + ul[k])
-    return (np.array(u_out), np.array(y_meas), np.array(y_true), np.array(y_mir), stepper.events)
-
-
-def _run_sample_batch(stepper: Any, ctrl: DiscreteTF, r: np.ndarray, u_ff: np.ndarray, nmot: np.ndarray):
-    """:func:`_run_sample` for L runs at once (arrays (L, n)): the same operations, on arrays of runs."""
-    n_runs, n_s = r.shape
-    nc = ctrl.order
-    b = np.concatenate([ctrl.num, np.zeros(nc + 1 - ctrl.num.size)]).tolist()
-    a = np.concatenate([ctrl.den, np.zeros(nc + 1 - ctrl.den.size)]).tolist()
-    b0, b1, a1 = b[0], b[1:], a[1:]
-    st_c = [np.zeros(n_runs) for _ in range(nc + 1)]  # DF2T delay states (last one stays 0)
-    rng_c = range(nc)
-    advance, measure = stepper.advance, stepper.measure
-    rt, ut, nt = (np.ascontiguousarray(x.T) for x in (r, u_ff, nmot))  # one row per sample
-    y_meas, y_true, y_mir, u_out = (np.empty((n_s, n_runs)) for _ in range(4))
-    for k in range(n_s):
-        yt = stepper.y_mot
-        y_true[k] = yt
-        y_mir[k] = stepper.y_mir
-        y = measure(yt + nt[k])
-        y_meas[k] = y
-        e = rt[k] - y
-        uc = b0 * e + st_c[0]
-        for i in rng_c:
-            st_c[i] = b1[i] * e - a1[i] * uc + st_c[i + 1]
-        u_out[k] = advance(uc + ut[k])
+    if r.ndim == 1:
+        return (np.array(u_out), np.array(y_meas), np.array(y_true), np.array(y_mir), stepper.events)
     return u_out.T, y_meas.T, y_true.T, y_mir.T, stepper.events
 
 
@@ -448,9 +439,10 @@ def simulate_loops(
     ``simulate_loop(plants[i], controller, u_mff=u_mff[i], r=r[i], r_prime=r_prime[i],
     fa=fa[i], rng=rng[i])``, bit for bit.
 
-    Nonlinear SampledPlants that offer a batch stepper (``batch_key`` and
-    ``batch_stepper``, as :class:`ddff.twin.GalvoTwin` does) and runs of one length are
-    simulated together, one sample of all of them per step of the per-sample engine:
+    Nonlinear SampledPlants that offer a batch stepper (each a
+    :class:`~ddff.closedloop.BatchSampledPlant`, as :class:`ddff.twin.GalvoTwin` is)
+    and runs of one length are simulated together, one sample of all of them per step
+    of the per-sample engine:
     ~0.3 us per run and sample instead of ~6 us (``benchmarks/sweep_speed.py``). Any
     other run is simulated alone with the ``"auto"`` engine.
 
@@ -517,8 +509,9 @@ def simulate_loops(
     out: list[LoopRun | None] = [None] * n_runs
     groups: dict[tuple, list[int]] = {}
     for i, prep in enumerate(preps):
-        key = getattr(prep.plant, "batch_key", None) if prep.engine == "sample" else None
-        if key is None or not hasattr(prep.plant, "batch_stepper"):
+        batched = prep.engine == "sample" and isinstance(prep.plant, BatchSampledPlant)
+        key = prep.plant.batch_key if batched else None
+        if key is None:
             out[i] = _run_prepared(prep)
         else:
             groups.setdefault((type(prep.plant), key, prep.u_mff.size), []).append(i)
@@ -529,7 +522,7 @@ def simulate_loops(
             continue
         stepper = preps[idx[0]].plant.batch_stepper([preps[i].plant for i in idx])
         stack = [np.stack([getattr(preps[i], name) for i in idx]) for name in ("r", "u_ff", "nmot")]
-        u, y_meas, y_true, y_mir, events = _run_sample_batch(stepper, preps[idx[0]].ctrl, *stack)
+        u, y_meas, y_true, y_mir, events = _run_sample(stepper, preps[idx[0]].ctrl, *stack)
         for j, i in enumerate(idx):
             out[i] = _finish(preps[i], u[j], y_meas[j], y_true[j], y_mir[j], int(events[j]))
     return out  # type: ignore[return-value]
@@ -569,10 +562,10 @@ def _run_prepared(prep: _Prepared) -> LoopRun:
         out = lsim_rows(*prep.loop_ss, [prep.r, prep.u_ff, prep.nmot], prep.r.size)
         u, y_true = out[0], out[1]
         mir = prep.mirror
-        y_mir_true = out[2] if len(out) > 2 else (None if mir is None else mir._filter_unchecked(u))
+        y_mir_true = out[2] if len(out) > 2 else (None if mir is None else mir.filter(u, check=False))
         y_meas = y_true + prep.nmot if np.any(prep.nmot) else y_true  # one frozen array serves both
         return _finish(prep, u, y_meas, y_true, y_mir_true, 0)
-    return _finish(prep, *_run_sample(prep.plant, prep.ctrl, prep.r, prep.u_ff, prep.nmot))
+    return _finish(prep, *_run_sample(prep.plant.stepper(), prep.ctrl, prep.r, prep.u_ff, prep.nmot))
 
 
 @dataclass(frozen=True, eq=False)

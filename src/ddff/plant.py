@@ -13,7 +13,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from scipy import linalg
@@ -252,12 +252,8 @@ class ModalPlant:
         >>> zoh.delay_free.delay_samples, zoh.delay_free.order
         (1, 6)
         """
-        key = (self, positive_float("dt", dt), prewarp, dead_time, thiran_order, pade_order, method)
-        try:
-            hash(key)
-        except TypeError:  # an argument of a wrong type: the uncached path names it
-            return _discretize(*key)
-        return _discretize_cached(*key)
+        dt = positive_float("dt", dt)
+        return _cached(_discretize_cached, self, dt, prewarp, dead_time, thiran_order, pade_order, method)
 
 
 def _discretize(
@@ -297,6 +293,19 @@ def _discretize(
 
 
 _discretize_cached = functools.lru_cache(maxsize=64)(_discretize)
+
+
+def _cached(cached: Any, *args: Any) -> DelayedSystem:
+    """``cached(*args)`` of an :func:`functools.lru_cache` function; uncached for unhashable arguments.
+
+    An argument of a wrong type (a list, say) cannot be a cache key: the uncached
+    function (``cached.__wrapped__``) runs, and its checks name the argument.
+    """
+    try:
+        hash(args)
+    except TypeError:
+        return cached.__wrapped__(*args)
+    return cached(*args)
 
 
 def _zoh_mode(m: Mode, dt: float) -> DiscreteTF:
@@ -529,12 +538,8 @@ class TFPlant:
         >>> g.num.round(6).tolist(), g.den.round(6).tolist()
         ([0.0, 0.095163], [1.0, -0.904837])
         """
-        key = (self, positive_float("dt", dt), method, prewarp, dead_time, thiran_order, pade_order)
-        try:
-            hash(key)
-        except TypeError:  # an argument of a wrong type: the uncached path names it
-            return _tf_discretize(*key)
-        return _tf_discretize_cached(*key)
+        dt = positive_float("dt", dt)
+        return _cached(_tf_discretize_cached, self, dt, method, prewarp, dead_time, thiran_order, pade_order)
 
 
 def _tf_discretize(

@@ -27,7 +27,7 @@ class _Figures:
 
     No backend is chosen and no figure is registered with pyplot, so writing the PNGs
     neither changes the user's backend nor keeps figures alive, and ``matplotlib.pyplot``
-    (~0.2 s to import) is not needed.
+    (slow to import) is not needed.
     """
 
     @staticmethod
@@ -596,9 +596,9 @@ def _worker_main(conn: Any) -> None:
         return
     try:
         _render_all(pickle.loads(payload))
-    except BaseException:
+    except BaseException:  # noqa: BLE001 - the caller draws them again and reports the error itself, once
         conn.send(False)
-        raise
+        return
     conn.send(True)
 
 

@@ -263,9 +263,17 @@ def reproduce(
     -------
     Reproduction
     """
+    from ._checks import as_path
+    from .errors import DDFFInputError
     from .plots import start_figure_workers
 
-    out = Path(out_dir)
+    out = as_path("out_dir", out_dir)
+    if not out.is_dir():
+        raise DDFFInputError(f"out_dir {out}: not an existing directory (create it first)")
+    if settings is not None and not isinstance(settings, ExperimentSettings):
+        raise DDFFInputError(f"settings must be an ExperimentSettings, got {type(settings).__name__}")
+    if identified not in (None, "latency", "estimate"):
+        raise DDFFInputError(f"identified must be None, 'latency' or 'estimate', got {identified!r}")
     settings = settings or ExperimentSettings()
     say = progress or (lambda msg: None)
     workers = start_figure_workers(2)  # import matplotlib in two processes while this one computes

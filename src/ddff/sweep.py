@@ -15,9 +15,8 @@ computed twice), the study's figures to ``DIR/summary.json`` and ``DIR/report.ht
 Draws run in blocks (:func:`run_block`, up to :data:`BLOCK_DRAWS`): the runs of a block
 are simulated together (:func:`ddff.loop.simulate_loops`, each run exactly as alone) and
 designed one by one; blocks run in local processes (``workers``) or on a Dask cluster
-(``scheduler``): :func:`ddff._executors.map_unordered`. On this 2-core machine the
-template's 1,000-draw study takes ~26 s with two workers, 0.2x the time of a draw-by-draw
-engine (``benchmarks/sweep_speed.py``).
+(``scheduler``): :func:`ddff._executors.map_unordered`. Its speed against a draw-by-draw
+engine is measured by ``benchmarks/sweep_speed.py`` (``benchmarks/README.md``).
 """
 
 from __future__ import annotations
@@ -74,7 +73,7 @@ class SweepResult:
 
 # --------------------------------------------------------------------------- one draw
 @functools.lru_cache(maxsize=4)
-def _setup(doc_json: str, source: str) -> dict[str, Any]:
+def study_setup(doc_json: str, source: str) -> dict[str, Any]:
     """Everything a worker needs, built once per process from the config document."""
     from .config import parse_config
     from .twin import GalvoTwin
@@ -153,7 +152,7 @@ def _miss(design: Any, run: Any, window: tuple[int, int]) -> float:
     return float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
 
 
-def _design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: Any, miss: float | None) -> Any:
+def draw_design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: Any, miss: float | None) -> Any:
     from .additive import design_additive_ff
 
     kw: dict[str, Any] = {}
@@ -177,7 +176,7 @@ def validation_twin(cfg: Any, params: Any, design: str, twin: Any = None) -> tup
     """``(u_limit, twin)`` of a design's validation runs: the safe design's saturate at the amplifier's limit.
 
     ``twin``, the draw's twin already built from ``params``, is returned as it is when the
-    design's runs do not saturate (building a twin costs ~2 ms).
+    design's runs do not saturate (building a twin is not free).
     """
     from .twin import GalvoTwin
 
@@ -227,7 +226,7 @@ def run_block(job: tuple[str, str, int, Sequence[int], float | None]) -> list[di
     from .twin import GalvoTwin
 
     doc_json, source, seed, draws, noise = job
-    s = _setup(doc_json, source)
+    s = study_setup(doc_json, source)
     cfg = s["cfg"]
     base: dict[int, dict[str, Any]] = {}
     twins, validation = {}, {}
@@ -277,7 +276,7 @@ def _run_condition(
     # stage 1: the first designs (rho0 = 0) and their runs
     first = {}
     for (i, d), out in chains.items():
-        first[(i, d)] = _guarded(out, caught[i], _design, d, s, ff, cond, runs0[i], None, None)
+        first[(i, d)] = _guarded(out, caught[i], draw_design, d, s, ff, cond, runs0[i], None, None)
     lanes = [(i, d) for (i, d), d1 in first.items() if d1 is not None]
     jobs = [((i, d), validation[i][d][1], first[(i, d)].tf()) for i, d in lanes]
     runs1 = _simulate(s, ff, seed, c_idx, 1, jobs, caught)
@@ -290,7 +289,7 @@ def _run_condition(
         out["order_1"] = d1.basis.order
         miss1 = _miss(d1, run1, cond.window)
         out["prediction_miss_rad"] = miss1
-        second[(i, d)] = _guarded(out, caught[i], _design, d, s, ff, cond, run1, d1.rho, miss1)
+        second[(i, d)] = _guarded(out, caught[i], draw_design, d, s, ff, cond, run1, d1.rho, miss1)
     # stage 2: the second designs (rho0 = the first) and their runs
     lanes = [key for key, d2 in second.items() if d2 is not None]
     jobs = [(key, validation[key[0]][key[1]][1], second[key].tf()) for key in lanes]
@@ -365,7 +364,7 @@ def _count(caught: Sequence[warnings.WarningMessage]) -> dict[str, int]:
 
 
 # --------------------------------------------------------------------------- summary
-def _stage(rec: dict[str, Any], design: str, stage: str) -> dict[str, Any] | None:
+def record_stage(rec: dict[str, Any], design: str, stage: str) -> dict[str, Any] | None:
     if not rec.get("stable"):
         return None
     if stage == "ff_only":
@@ -377,7 +376,7 @@ def _fraction(recs: list[dict[str, Any]], design: str, stage: str) -> float | No
     stable = [r for r in recs if r.get("stable")]
     if not stable:
         return None
-    ok = sum(1 for r in stable if (_stage(r, design, stage) or {}).get("meets"))
+    ok = sum(1 for r in stable if (record_stage(r, design, stage) or {}).get("meets"))
     return ok / len(stable)
 
 
@@ -425,10 +424,10 @@ def summarize(records: list[dict[str, Any]], *, draws: int, seed: int, noise_rad
         return {c: {st: _fraction([r for r in recs if r["condition"] == c], design, st) for st in RUNS} for c in conds}
 
     def dist(key: str, design: str) -> dict[str, Any]:
-        return {st: _quantiles([(_stage(r, design, st) or {}).get(key) for r in recs]) for st in RUNS}
+        return {st: _quantiles([(record_stage(r, design, st) or {}).get(key) for r in recs]) for st in RUNS}
 
     clipped = {
-        d: {st: sum(1 for r in recs if ((_stage(r, d, st) or {}).get("n_clipped") or 0) > 0) for st in RUNS[1:]}
+        d: {st: sum(1 for r in recs if ((record_stage(r, d, st) or {}).get("n_clipped") or 0) > 0) for st in RUNS[1:]}
         for d in DESIGNS
     }
     return {
@@ -535,7 +534,7 @@ def sweep(
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise DDFFInputError(f"workers must be an integer >= 1, got {workers!r}")
     doc_json = json.dumps(config_to_dict(cfg), sort_keys=True)
-    _setup(doc_json, cfg.source)  # refuse a config the sweep cannot run, here and not in a worker
+    study_setup(doc_json, cfg.source)  # refuse a config the sweep cannot run, here and not in a worker
     settings = {
         "config_sha256": hashlib.sha256(doc_json.encode()).hexdigest(),
         "seed": int(seed),

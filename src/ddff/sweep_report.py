@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .sweep import RUNS, _stage
+from .sweep import RUNS, record_stage
 
 __all__ = ["report_html"]
 
@@ -38,7 +38,7 @@ _STYLE = {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3}
 def _figure(ncols: int, figsize: tuple[float, float], **adjust: float) -> tuple[Any, Any]:
     """A figure without pyplot (no backend, no global state) and its row of axes.
 
-    Its margins are fixed (``adjust``): ``tight_layout`` cost ~0.5 s of a 1,000-draw sweep.
+    Its margins are fixed (``adjust``): ``tight_layout`` was a visible part of a sweep's time.
     """
     from matplotlib.figure import Figure
 
@@ -65,7 +65,7 @@ def _table(summary: dict[str, Any]) -> str:
 
 
 def _values(records: list[dict[str, Any]], design: str, stage: str, key: str) -> np.ndarray:
-    v = [(_stage(r, design, stage) or {}).get(key) for r in records]
+    v = [(record_stage(r, design, stage) or {}).get(key) for r in records]
     return np.array([x for x in v if x is not None], dtype=float)
 
 
@@ -92,7 +92,7 @@ def _fill_histograms(ax: Any, records: list[dict[str, Any]], target: dict[str, f
             )
         late = []
         for r in records:
-            m = _stage(r, design, stage)
+            m = record_stage(r, design, stage)
             if m is None:
                 continue
             st = m.get("settling_motor_s")
@@ -109,12 +109,12 @@ def _fill_histograms(ax: Any, records: list[dict[str, Any]], target: dict[str, f
 
 def _worst(records: list[dict[str, Any]], k: int = 6) -> list[dict[str, Any]]:
     def badness(r: dict[str, Any]) -> float:
-        m = _stage(r, "safe", "one_run")
+        m = record_stage(r, "safe", "one_run")
         if m is None:
             return -math.inf
         return max(m["peak_after_motor_rad"], m["peak_after_mirror_rad"])
 
-    stable = [r for r in records if r.get("stable") and _stage(r, "safe", "one_run") is not None]
+    stable = [r for r in records if r.get("stable") and record_stage(r, "safe", "one_run") is not None]
     return sorted(stable, key=badness, reverse=True)[:k]
 
 
@@ -123,10 +123,10 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
     if not worst:
         return ""
     from .config import config_to_dict
-    from .sweep import _setup
+    from .sweep import study_setup
 
     doc_json = json.dumps(config_to_dict(cfg), sort_keys=True)
-    s = _setup(doc_json, cfg.source)
+    s = study_setup(doc_json, cfg.source)
     import matplotlib
 
     n = min(len(worst), 3)
@@ -139,7 +139,7 @@ def _worst_plots(worst: list[dict[str, Any]], cfg: Any, seed: int, noise: float 
 def _fill_worst(
     ax: Any, worst: list[dict[str, Any]], s: dict[str, Any], cfg: Any, seed: int, noise: float | None
 ) -> None:
-    from .sweep import _design, drawn_params, simulator, validation_twin
+    from .sweep import draw_design, drawn_params, simulator, validation_twin
     from .twin import GalvoTwin
 
     names = list(s["conds"])
@@ -151,7 +151,7 @@ def _fill_worst(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             run0 = sim(twin, 0)
-            d1 = _design("safe", s, ff, cond, run0, None, None)
+            d1 = draw_design("safe", s, ff, cond, run0, None, None)
             run1 = sim(validation_twin(cfg, params, "safe")[1], 1, d1.tf())
         t = np.arange(run0.y_mot.size) * cfg.dt * 1e3
         a = ax[j]
@@ -171,10 +171,10 @@ def _fill_worst(
 
 def _attribution(records: list[dict[str, Any]]) -> str:
     """Failure rate of the safe design's one-run result per tercile of every drawn parameter."""
-    stable = [r for r in records if r.get("stable") and _stage(r, "safe", "one_run") is not None]
+    stable = [r for r in records if r.get("stable") and record_stage(r, "safe", "one_run") is not None]
     if not stable:
         return "<p>no stable draws</p>"
-    fails = np.array([not _stage(r, "safe", "one_run")["meets"] for r in stable])
+    fails = np.array([not record_stage(r, "safe", "one_run")["meets"] for r in stable])
     keys = [k for k, v in stable[0]["params"].items() if isinstance(v, (int, float))]
     rows = ["<table><tr><th>parameter</th><th>low third</th><th>middle third</th><th>high third</th></tr>"]
     for key in keys:
@@ -213,7 +213,7 @@ def report_html(records: list[dict[str, Any]], summary: dict[str, Any], cfg: Any
         "<th>peak |u| [V]</th><th>parameters</th></tr>"
     ]
     for r in worst:
-        m = _stage(r, "safe", "one_run")
+        m = record_stage(r, "safe", "one_run")
         params = ", ".join(f"{k} {v:.4g}" for k, v in r["params"].items() if isinstance(v, (int, float)))
         w_rows.append(
             f"<tr><td>{r['draw']}</td><td>{r['condition']}</td><td>{m['peak_after_motor_rad'] * 1e6:.2f} / "

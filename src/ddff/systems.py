@@ -228,7 +228,7 @@ class DiscreteTF:
         w = np.exp(-2j * np.pi * f * self.dt)  # z^-1 on the unit circle
         return np.polyval(self.num[::-1], w) / np.polyval(self.den[::-1], w)
 
-    def filter(self, x: object, *, name: str = "x") -> np.ndarray:
+    def filter(self, x: object, *, name: str = "x", check: bool = True) -> np.ndarray:
         """Filter the signal ``x`` (zero initial state) through the system.
 
         ``x`` is one signal (1-D) or a stack of signals, filtered along the last axis.
@@ -243,12 +243,15 @@ class DiscreteTF:
             Signal(s), one value per sample; finite.
         name : str
             Argument name used in error messages.
+        check : bool, default True
+            Check ``x`` (float, finite); ``False`` for a caller that already has (a
+            float ndarray it checked): no second pass over the data.
 
         Returns
         -------
         ndarray, shape (..., n)
         """
-        u = as_signals(name, x)
+        u = as_signals(name, x) if check else x
         return self._filter_unchecked(u)
 
     def _filter_unchecked(self, u: np.ndarray) -> np.ndarray:
@@ -428,9 +431,9 @@ def zpk_sos(zeros: np.ndarray, poles: np.ndarray, gain: float) -> np.ndarray:
     to the unit circle, with its conjugate or the next such real pole, takes the zero
     nearest to it (with its conjugate, or the next nearest real zero); the sections are
     ordered so that those poles come last, and the gain goes into the first. Written
-    here because scipy's takes ~2 ms for the order-20 filters of a design with a new
-    ``rho0`` (this one ~0.1 ms); ``tests/test_systems.py`` holds its filtering equal to
-    scipy's.
+    here because scipy's was a large part of a design with a new ``rho0`` (this one is
+    ~15 times faster, ``benchmarks/README.md``); ``tests/test_systems.py`` holds its
+    filtering equal to scipy's.
 
     Parameters
     ----------
