@@ -674,7 +674,7 @@ def test_exports_revalidate_an_edited_doc(fa_doc):
     for export in (fa_to_c_header, fa_to_csv, fa_to_json):
         with pytest.raises(FAFileError, match="field 'dt_s'"):
             export(fa)
-    with pytest.raises(DDFFInputError, match="fa must be an FAFile"):
+    with pytest.raises(DDFFInputError, match="fa_file must be an FAFile"):
         fa_to_csv({"rho": [1.0]})
 
 

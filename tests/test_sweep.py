@@ -178,3 +178,42 @@ def test_the_report_renders_in_headless_chromium(reference, tmp_path):
     _, out = reference
     ok, total = images_loaded((out / "report.html").read_text(), tmp_path)
     assert total >= 2 and ok == total
+
+
+def test_sweep_never_replaces_its_config_nor_hangs_on_a_fifo(tmp_path, capsys):
+    """Audit findings of issue 12: an output of the sweep that is the config (a draws.jsonl
+    linked to it, or the config given as DIR/summary.json) was overwritten with exit 0; a
+    FIFO draws.jsonl hung; a garbled sweep.json was an internal error. Each is now one
+    line, exit 2, before any draw, the config unchanged."""
+    import os
+
+    from ddff.cli import main
+
+    cfg = tmp_path / "axis.toml"
+    assert main(["init", str(cfg)]) == 0
+    before = cfg.read_bytes()
+    a = tmp_path / "a"
+    a.mkdir()
+    (a / "draws.jsonl").symlink_to(cfg)
+    b = tmp_path / "b"
+    b.mkdir()
+    (b / "summary.json").write_bytes(before)
+    c = tmp_path / "c"
+    c.mkdir()
+    os.mkfifo(c / "draws.jsonl")
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "sweep.json").write_text("{garbled")
+    cases = [
+        (["--config", str(cfg), "--out", str(a)], "is the same file as the config"),
+        (["--config", str(b / "summary.json"), "--out", str(b)], "is the same file as the config"),
+        (["--config", str(cfg), "--out", str(c)], "FIFO"),
+        (["--config", str(cfg), "--out", str(d)], "not a sweep.json that ddff wrote"),
+    ]
+    for argv, expect in cases:
+        capsys.readouterr()
+        assert main(["sweep", "--draws", "1", *argv]) == 2
+        err = capsys.readouterr().err
+        assert expect in err and err.count("\n") == 1, err
+    assert cfg.read_bytes() == before and (b / "summary.json").read_bytes() == before
+    assert (a / "draws.jsonl").is_symlink()

@@ -18,6 +18,8 @@ def as_signal(name: str, x: object, *, min_length: int = 1, finite: bool = True)
     (:func:`ddff.sanity.check_learning_runs` takes ``r``'s max and min, which a NaN or an
     infinity makes non-finite).
     """
+    if np.iscomplexobj(x):
+        raise DDFFInputError(f"{name} must be real numbers, got complex values")
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -47,6 +49,8 @@ def all_finite(arr: np.ndarray) -> bool:
 
 def as_signals(name: str, x: object, *, min_length: int = 1) -> np.ndarray:
     """Return ``x`` as a finite float array of one or more signals (last axis: samples)."""
+    if np.iscomplexobj(x):
+        raise DDFFInputError(f"{name} must be real numbers, got complex values")
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -38,3 +38,19 @@ def renamed_function(old: str, new_func: F, new: str) -> F:
     wrapper.__name__ = old.rsplit(".", 1)[-1]
     wrapper.__doc__ = f"Deprecated alias of :func:`{new}` (removed in ddff {REMOVED_IN})."
     return wrapper  # type: ignore[return-value]
+
+
+def renamed_keyword(old: str, new: str) -> Callable[[F], F]:
+    """Decorator: a call passing the keyword ``old`` warns and passes it as ``new``."""
+
+    def deco(func: F) -> F:
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if old in kwargs:
+                warn_renamed(f"{func.__name__}({old}=...)", f"{func.__name__}({new}=...)")
+                kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+
+        return wrapper  # type: ignore[return-value]
+
+    return deco

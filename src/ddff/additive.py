@@ -1141,7 +1141,14 @@ def design_additive_ff(
     return _design(r_arr[None, :], y_arr[None, :], groups, predictor.dt, psi, win, p0, y_finite=False).design(0)
 
 
-def _filter_for(predictor: Any, ctrl: DiscreteTF, fa0: DiscreteTF | None, label: str = "") -> DiscreteTF:
+def _filter_for(
+    predictor: Any,
+    ctrl: DiscreteTF,
+    fa0: DiscreteTF | None,
+    label: str = "",
+    *,
+    rho0: np.ndarray | None = None,
+) -> DiscreteTF:
     """The prediction filter of one (model or structure, controller, rho0)."""
     try:
         if isinstance(predictor, DelayedSystem):
@@ -1149,6 +1156,8 @@ def _filter_for(predictor: Any, ctrl: DiscreteTF, fa0: DiscreteTF | None, label:
         return structure_prediction_filter(predictor, ctrl, fa0)
     except UnstableLoopError as exc:
         raise UnstableLoopError(f"{label}{exc}") from exc
+    except ArithmeticError as exc:  # root finding on a degenerate polynomial (rho0 ~ 1e-300)
+        raise DDFFInputError(_degenerate_rho0(label, np.zeros(1) if rho0 is None else rho0, exc)) from exc
 
 
 _OUTPUT_ALIASES = {"motor": "y_mot", "mirror": "y_mir"}
@@ -1178,6 +1187,8 @@ def _design_safe(
     m = r_arr.size
     m_st, m_ed = win
     check_learning_runs(r_arr[None, :], y_arr[None, :], win)
+    for name, v in (("r", r_arr), ("y_mot", y_arr)):
+        check_signal(name, v, m)  # magnitudes the QP and the effort curve can square
     sig: dict[str, np.ndarray] = {"y_mot": y_arr}
     if outputs is not None:
         if not isinstance(outputs, dict):
@@ -1215,7 +1226,7 @@ def _design_safe(
     if limits is not None and not isinstance(limits, DesignLimits):
         raise DDFFInputError(f"limits must be a ddff.DesignLimits, got {type(limits).__name__}")
     fa0 = psi.tf(p0, predictor.dt) if np.any(p0) else None
-    filt = _filter_for(predictor, ctrl, fa0)
+    filt = _filter_for(predictor, ctrl, fa0, rho0=p0)
     names = list(sig)
     stack = np.vstack([sig[k] for k in names])
     stack_s = apply_prediction_filter(filt, stack, m - 1)
@@ -1434,13 +1445,7 @@ def _design(
         for p_row, sub in _split_by_rows(p0, idx):
             fa0 = psi.tf(p_row, dt) if np.any(p_row) else None
             label = _runs_label("run", sub, n_runs)
-            try:
-                if isinstance(predictor, DelayedSystem):
-                    filt = prediction_filter(predictor, ctrl, fa0)
-                else:
-                    filt = structure_prediction_filter(predictor, ctrl, fa0)
-            except UnstableLoopError as exc:
-                raise UnstableLoopError(f"{label}{exc}") from exc
+            filt = _filter_for(predictor, ctrl, fa0, label, rho0=p_row)
             whole = sub.size == n_runs  # no fancy-index copy for a batch of one group
             ys = _prediction_pass(filt, y if whole else y[sub], m_ed)
             if whole:
@@ -1548,6 +1553,17 @@ def _r_factors(
     return out, cost0, None
 
 
+def _degenerate_rho0(label: str, rho0: np.ndarray, exc: Exception) -> str:
+    """The message for a rho0 whose prediction filter cannot be factored."""
+    nz = np.abs(rho0[rho0 != 0])
+    span = f"|taps| from {nz.min():.3g} to {nz.max():.3g}" if nz.size else "all taps 0"
+    return (
+        f"{label}rho0: the prediction filter of these taps cannot be factored ({span}; the root finder "
+        f"failed with {type(exc).__name__}): taps this small or this spread are numerically zero; give "
+        "rho0 = 0 (no F_a in the run) or the taps of the design that was active"
+    )
+
+
 def _finite_by_prints(guard: _InputGuard, y: np.ndarray, m_ed: int) -> bool:
     """``y`` finite, judged by its blocks' fingerprints (from ``M_st`` to ``M_ed``), the
     samples before ``M_st`` and those after ``M_ed``; a fingerprint that overflowed on
@@ -1642,6 +1658,8 @@ def _r_factor_fir_long(
 # --------------------------------------------------------------------------- inputs
 def _as_runs(name: str, x: object) -> np.ndarray:
     """``x`` as a finite (runs, M) float array, or raise naming ``name[i]``."""
+    if np.iscomplexobj(x):
+        raise DDFFInputError(f"{name} must be real numbers, got complex values")
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -30,6 +30,9 @@ from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
 
+#: Most samples ``ddff simulate --tail`` adds (a record of ~1e8 samples is 4 GB of signals).
+_MAX_TAIL = 50_000_000
+
 T = TypeVar("T")
 
 
@@ -62,8 +65,10 @@ def _simulate(args: argparse.Namespace) -> int:
         input_file(args.fa, flag="--fa")
     out = output_file(args.out)
     distinct_files([("--out", out)], [("--config", args.config), ("--fa", args.fa)])
-    if args.tail < 0:
-        raise CLIError(f"--tail must be an integer >= 0 (samples simulated after M_ed), got {args.tail}")
+    if not 0 <= args.tail <= _MAX_TAIL:
+        raise CLIError(
+            f"--tail must be an integer in 0..{_MAX_TAIL} (samples simulated after M_ed), got {args.tail}"
+        )
     cfg = from_flag("--config", load_config, args.config)
     cond = cfg.condition(args.condition)
     n_samples = cond.window[1] + 1 + args.tail

@@ -691,9 +691,20 @@ def estimate_noise_rms(y: np.ndarray, start: int) -> float:
     return float(np.sqrt(np.mean(a**2) / 6.0))
 
 
+#: Largest |value| of a signal the safe design takes: its squares and sums must stay far
+#: inside double precision (the effort curve's SVD did not converge on 1e300).
+MAX_SIGNAL_ABS = 1e100
+
+
 def check_signal(name: str, value: object, m: int) -> np.ndarray:
-    """``value`` as a finite signal of ``m`` samples, naming ``name``."""
+    """``value`` as a finite signal of ``m`` samples, at most :data:`MAX_SIGNAL_ABS`, naming ``name``."""
     arr = as_signal(name, value)
     if arr.size != m:
         raise DDFFInputError(f"{name} must have the {m} samples of r, got {arr.size}")
+    peak = float(np.max(np.abs(arr))) if arr.size else 0.0
+    if peak > MAX_SIGNAL_ABS:
+        raise DDFFInputError(
+            f"{name} has values up to {peak:.3g}: beyond what the design can square in double precision "
+            f"(|{name}| <= {MAX_SIGNAL_ABS:g}); a unit or scaling error?"
+        )
     return arr

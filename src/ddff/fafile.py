@@ -69,6 +69,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._checks import as_path, positive_float
+from ._compat import renamed_keyword
 from ._io import write_atomic
 from ._textparse import json_position, parse_document
 from ._version import __version__
@@ -713,12 +714,13 @@ def load_fa(path: str | Path) -> FAFile:
     return FAFile(doc, str(p))
 
 
-def fa_to_json(fa: FAFile) -> str:
+@renamed_keyword("fa", "fa_file")
+def fa_to_json(fa_file: FAFile) -> str:
     """The coefficients and their provenance as JSON.
 
     Parameters
     ----------
-    fa : FAFile
+    fa_file : FAFile
         The additive FF to export.
 
     Returns
@@ -726,23 +728,24 @@ def fa_to_json(fa: FAFile) -> str:
     str
         The whole FA.json document, indented by 2, ending with a newline.
     """
-    fa = _valid(fa)
+    fa = _valid(fa_file)
     return json.dumps(fa.doc, indent=2, allow_nan=False) + "\n"
 
 
 def _valid(fa: Any) -> FAFile:
     """``fa`` re-validated (its ``doc`` is a mutable dict): what the exports print is checked."""
     if not isinstance(fa, FAFile):
-        raise DDFFInputError(f"fa must be an FAFile (see load_fa), got {type(fa).__name__}")
+        raise DDFFInputError(f"fa_file must be an FAFile (see load_fa), got {type(fa).__name__}")
     return FAFile(fa.doc, fa.source)
 
 
-def fa_to_csv(fa: FAFile) -> str:
+@renamed_keyword("fa", "fa_file")
+def fa_to_csv(fa_file: FAFile) -> str:
     """One row per tap: index k, FIR tap (V/rad), parameter in the design basis.
 
     Parameters
     ----------
-    fa : FAFile
+    fa_file : FAFile
         The additive FF to export.
 
     Returns
@@ -767,7 +770,7 @@ def fa_to_csv(fa: FAFile) -> str:
     FAFileError
         A field of ``fa`` invalid, or a schedule whose FIR taps leave the double range.
     """
-    fa = _valid(fa)
+    fa = _valid(fa_file)
     comment = f"# ddff additive FF, dt_s = {fa.dt!r}, basis = {fa.doc['basis']}, N = {fa.doc['order']}"
     head = ["k", "fir_tap_v_per_rad", "rho"]
     columns = [fa.doc["fir_taps"], fa.doc["rho"]]
@@ -822,12 +825,13 @@ def _fmt(v: Any, spec: str) -> str:
     return format(v, spec) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else "?"
 
 
-def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
+@renamed_keyword("fa", "fa_file")
+def fa_to_c_header(fa_file: FAFile, *, prefix: str = "DDFF_FA") -> str:
     """A C header with the taps as double and float arrays, N, Ts and provenance.
 
     Parameters
     ----------
-    fa : FAFile
+    fa_file : FAFile
         The additive FF to export.
     prefix : str, default "DDFF_FA"
         Prefix of the macros (``<prefix>_N``, ``<prefix>_NTAPS``, ``<prefix>_TS_S``,
@@ -873,7 +877,7 @@ def fa_to_c_header(fa: FAFile, *, prefix: str = "DDFF_FA") -> str:
         raise DDFFInputError(
             f"prefix must be a C identifier (ASCII letters, digits and _, not starting with a digit), got {prefix!r}"
         )
-    fa = _valid(fa)
+    fa = _valid(fa_file)
     d = fa.doc
     taps = fa.fir_taps
     big = np.abs(taps) > _FLOAT32_MAX

@@ -58,6 +58,9 @@ __all__ = [
     "DEFAULT_EXCITATION",
 ]
 
+#: Most samples a measurement simulates (~1.6 GB of signals): beyond it the request is refused.
+MAX_SAMPLES = 100_000_000
+
 FORMAT_VERSION = "1"
 
 
@@ -235,7 +238,13 @@ def multisine(
     (5000, 1196, 2.0)
     """
     dt = positive_float("dt", dt)
-    n = int(round(1.0 / (positive_float("resolution_hz", resolution_hz) * dt)))
+    res = positive_float("resolution_hz", resolution_hz)
+    if 1.0 / (res * dt) > MAX_SAMPLES:
+        raise DDFFInputError(
+            f"resolution_hz {res:g} needs periods of {1.0 / (res * dt):.3g} samples at dt = {dt:g} s "
+            f"(at most {MAX_SAMPLES:.0e}); choose a coarser line spacing"
+        )
+    n = int(round(1.0 / (res * dt)))
     lo, hi = positive_float("f_min_hz", f_min_hz), positive_float("f_max_hz", f_max_hz)
     fny = 0.5 / dt
     if not lo < hi < fny:
@@ -421,6 +430,12 @@ def measure_frf(
         raise DDFFInputError(f"excitation must be a Multisine, got {type(excitation).__name__}")
     n_p = integer("n_periods", n_periods, minimum=2)
     n_t = integer("n_transient_periods", n_transient_periods, minimum=0)
+    if (n_p + n_t) * excitation.n_period > MAX_SAMPLES:
+        raise DDFFInputError(
+            f"n_periods {n_p} (+ {n_t} transient) of {excitation.n_period} samples make "
+            f"{(n_p + n_t) * excitation.n_period:.3g} samples to simulate (at most {MAX_SAMPLES:.0e}); "
+            "use fewer periods"
+        )
     d = excitation.signal(n_p + n_t)
     run = simulate_loop(plant, controller, u_mff=d, r=np.zeros(d.size), rng=rng)
     motor = estimate_frf(excitation, run.u, run.y_mot, n_transient_periods=n_t, output_name="y_mot")

@@ -72,6 +72,20 @@ class SweepResult:
 
 
 # --------------------------------------------------------------------------- one draw
+def _check_outputs(paths: list[Path], config_source: str) -> None:
+    """Refuse, before any draw, an output that is not a regular file (a FIFO would hang the
+    appends) or that is the config itself (through a link): a sweep never replaces its input."""
+    import os
+
+    from ._io import writable_target
+
+    config = Path(config_source) if config_source else None
+    for path in paths:
+        writable_target(path)
+        if config is not None and config.exists() and path.exists() and os.path.samefile(path, config):
+            raise DDFFInputError(f"{path}: is the same file as the config {config}; refusing to overwrite an input")
+
+
 @functools.lru_cache(maxsize=4)
 def study_setup(doc_json: str, source: str) -> dict[str, Any]:
     """Everything a worker needs, built once per process from the config document."""
@@ -556,12 +570,20 @@ def sweep(
             out_dir / "report.html",
         )
         meta = out_dir / "sweep.json"
+        _check_outputs([meta, files["draws"], files["summary"], files["report"]], cfg.source)
         if not meta.exists():
             created.insert(0, meta)
         if not files["draws"].exists():
             created.insert(0, files["draws"])
         if meta.exists():
-            old = json.loads(meta.read_text(encoding="utf-8"))
+            try:
+                old = json.loads(meta.read_text(encoding="utf-8"))
+            except (ValueError, UnicodeDecodeError) as exc:
+                raise DDFFInputError(
+                    f"{meta}: not a sweep.json that ddff wrote ({exc}); choose another directory"
+                ) from exc
+            if not isinstance(old, dict):
+                raise DDFFInputError(f"{meta}: not a sweep.json that ddff wrote; choose another directory")
             if {k: old.get(k) for k in settings} != settings:
                 raise DDFFInputError(
                     f"{out_dir}: holds a sweep of another config, seed or noise ({meta}); choose another directory"

@@ -1,0 +1,86 @@
+"""Numbers no measurement has, found by the issue-12 audit: each one clear error naming the
+argument or flag (they were a ZeroDivisionError, an SVD that did not converge, numpy
+overflow warnings, a MemoryError, a ComplexWarning)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import ddff
+from ddff.errors import DDFFInputError
+
+MODEL = ddff.ModalPlant().discretize(20e-6)
+R = ddff.CONDITIONS["C1"].design_ff(MODEL).r
+
+
+def _design(**kw):
+    return ddff.design_additive_ff(R, 0.98 * R, model=MODEL, controller=ddff.default_feedback(), window=(24, 124), **kw)
+
+
+@pytest.mark.parametrize("rho0", [np.full(8, 1e-300), np.geomspace(1e-150, 1e-300, 8)])
+@pytest.mark.parametrize("safe", [False, True])
+def test_numerically_zero_rho0_is_named(rho0, safe):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DDFFInputError, match="rho0: the prediction filter of these taps cannot be factored"):
+            _design(rho0=rho0, **({"effort": 0.0} if safe else {}))
+
+
+def test_signals_beyond_double_precision_squares_are_named():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DDFFInputError, match=r"outputs\['y_mir'\] has values up to .* a unit or scaling error"):
+            _design(outputs={"y_mir": 1e300 * R})
+        with pytest.raises(DDFFInputError, match=r"^u has values up to 1e\+300"):
+            _design(outputs={"y_mir": 0.98 * R}, u=np.full(R.size, 1e300))
+
+
+def test_complex_signals_are_refused_not_cast():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DDFFInputError, match="y_mot must be real numbers, got complex values"):
+            ddff.design_additive_ff(
+                R, (0.98 * R).astype(complex), model=MODEL, controller=ddff.default_feedback(), window=(24, 124)
+            )
+        with pytest.raises(DDFFInputError, match="y_mot must be real numbers"):
+            ddff.design_additive_ff_batch(
+                R[None],
+                (0.98 * R)[None].astype(complex),
+                model=MODEL,
+                controller=ddff.default_feedback(),
+                window=(24, 124),
+            )
+
+
+def test_measurement_and_simulation_sizes_are_bounded(tmp_path, capsys):
+    """A line spacing, a period count or a tail that would need terabytes: refused naming
+    the flag before anything is allocated or written."""
+    from ddff.cli import main
+
+    cfg = tmp_path / "axis.toml"
+    assert main(["init", str(cfg)]) == 0
+    cases = [
+        (["measure-frf", "--out", str(tmp_path / "m"), "--resolution-hz", "1e-9"], "--resolution-hz"),
+        (["measure-frf", "--out", str(tmp_path / "m"), "--periods", "100000000"], "--periods"),
+        (
+            [
+                "simulate",
+                "--config",
+                str(cfg),
+                "--condition",
+                "C1",
+                "--out",
+                str(tmp_path / "x.csv"),
+                "--tail",
+                "1000000000",
+            ],
+            "--tail must be an integer in 0..",
+        ),
+    ]
+    for argv, flag in cases:
+        capsys.readouterr()
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert flag in err and err.count("\n") == 1, err
+    assert not (tmp_path / "m").exists() and not (tmp_path / "x.csv").exists()
