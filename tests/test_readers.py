@@ -863,3 +863,25 @@ def test_frf_damaged_bytes_raise_only_frf_file_errors(tmp_path):
             assert "\n" not in str(exc)
         except Exception as exc:  # noqa: BLE001 - what this test exists to catch
             pytest.fail(f"{type(exc).__name__} escaped for {bad!r}: {exc}")
+
+
+def test_csv_t_of_float32_values_printed_in_full(tmp_path):
+    """A t column of float32 values printed with %.9g (how C printf round-trips a float) is
+    judged at float32 resolution, as the same column stored as float32 in an NPZ is (it was
+    refused as not uniformly sampled); a float64 column with one wrong step still is."""
+    from ddff.data import load_run
+    from ddff.errors import DataFileError
+
+    n = 400
+    r = np.concatenate([np.zeros(20), np.linspace(0, 1e-3, 50), np.full(n - 70, 1e-3)])
+    t32 = (np.arange(n) * np.float32(20e-6)).astype(np.float32)
+    lines = ["t,r,y_mot"] + [f"{float(t32[i]):.9g},{float(r[i])!r},{float(0.99 * r[i])!r}" for i in range(n)]
+    (tmp_path / "f32.csv").write_text("\n".join(lines) + "\n")
+    run = load_run(tmp_path / "f32.csv")
+    assert run.dt == pytest.approx(20e-6, rel=1e-6)
+    t = np.arange(n) * 20e-6
+    t[200] += 1e-7
+    lines = ["t,r,y_mot"] + [f"{float(t[i])!r},{float(r[i])!r},{float(0.99 * r[i])!r}" for i in range(n)]
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataFileError, match="not uniformly sampled"):
+        load_run(tmp_path / "bad.csv")

@@ -51,7 +51,8 @@ The ``t`` column
     ``e = eps max|t| / 2`` for a float array of machine epsilon ``eps`` (so a float32
     ``t`` is fine), and for CSV text to half a unit in the last significant digit of
     the largest value as written (``t`` written with 6 digits is judged at that
-    resolution). Steps within ``1e-6`` of the median step always pass; larger
+    resolution), or at float32 resolution when every value is exactly a float32 (a
+    float32 column printed in full, ``%.9g``). Steps within ``1e-6`` of the median step always pass; larger
     deviations up to ``4 e`` (what the precision explains) pass unless ``4 e`` exceeds
     a quarter step -- a column too coarse to resolve a step is refused -- and beyond
     ``4 e`` the column is refused as not uniformly sampled. The sample time is the
@@ -403,6 +404,11 @@ def _read_csv(text: str, label: str) -> tuple[dict[str, np.ndarray], dict[str, s
         if big > 0:
             digits = min(max(t_digits, 1), 17)
             t_err = max(0.5 * 10.0 ** (math.floor(math.log10(big)) - digits + 1), 0.5 * _EPS64 * big)
+            tt = cols["t"]
+            # every value, as written, the decimal of a float32 (a float32 column printed in
+            # full, %.9g): judge it at float32 resolution (a float64 column is not, by chance)
+            if np.all(np.abs(tt.astype(np.float32).astype(float) - tt) <= t_err):
+                t_err = max(t_err, 0.5 * float(np.finfo(np.float32).eps) * big)
     return cols, meta, t_err, header
 
 

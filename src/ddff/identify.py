@@ -581,11 +581,14 @@ def _keep_modes(
     out = list(verdicts)
     idx = [i for i, v in enumerate(out) if v.is_mode]
     if n_modes is not None and len(idx) > n_modes:
-        scored = []
-        for sub in itertools.combinations(idx, n_modes):
-            coefs, resid = _project(s, h, w, _pole_modes(out, sub), s_part)
-            scored.append((coefs[0, 0] <= 0, float(np.sum(resid**2)), sub))
-        best = min(scored)[2]
+        if math.comb(len(idx), n_modes) > _MAX_SUBSETS:  # too many subsets: the strongest modes
+            best = tuple(sorted(sorted(idx, key=lambda i: -out[i].contribution)[:n_modes]))
+        else:
+            scored = []
+            for sub in itertools.combinations(idx, n_modes):
+                coefs, resid = _project(s, h, w, _pole_modes(out, sub), s_part)
+                scored.append((coefs[0, 0] <= 0, float(np.sum(resid**2)), sub))
+            best = min(scored)[2]
         for i in set(idx) - set(best):
             v = out[i]
             out[i] = PoleVerdict(
@@ -639,6 +642,10 @@ MIN_RIGID_SHARE = 0.3
 #: time is the DSP's latency, costs the twin 20-60 times the vector fit's misfit.)
 MAX_MISFIT_RATIO = 100.0
 MAX_MISFIT_RELATIVE = 0.01
+#: Most modes :func:`fit_modal` keeps (its subset search and the vector fit grow fast with it).
+MAX_MODES = 50
+#: Most subsets of candidate modes :func:`fit_modal` scores; beyond, the strongest are kept.
+_MAX_SUBSETS = 5000
 #: Weights of :func:`fit_modal`: ``"relative"`` (:func:`frf_weights`) or ``"unit"``.
 WEIGHTS = ("relative", "unit")
 
@@ -758,6 +765,12 @@ def fit_modal(
     frfs = _as_frfs(frf)
     if n_modes is not None:
         n_modes = integer("n_modes", n_modes, minimum=1)
+        if n_modes > MAX_MODES:
+            raise DDFFInputError(
+                f"n_modes must be at most {MAX_MODES} (modes of an axis in a measured band), got {n_modes}"
+            )
+    if n_pairs is not None and integer("n_pairs", n_pairs, minimum=1) > 2 * MAX_MODES:
+        raise DDFFInputError(f"n_pairs must be at most {2 * MAX_MODES}, got {n_pairs}")
     if residues not in RESIDUE_FORMS:
         raise DDFFInputError(f"residues must be one of {', '.join(RESIDUE_FORMS)}, got {residues!r}")
     if weights not in WEIGHTS:
