@@ -84,3 +84,25 @@ def test_measurement_and_simulation_sizes_are_bounded(tmp_path, capsys):
         err = capsys.readouterr().err
         assert flag in err and err.count("\n") == 1, err
     assert not (tmp_path / "m").exists() and not (tmp_path / "x.csv").exists()
+
+
+def test_absurd_taps_and_excitation_are_refused(tmp_path):
+    """An FA.json tap of 1e200 (finite, but the run overflowed with a numpy warning and
+    exit 0) and a multisine of 1e300 V RMS (four lines ending in a coherence error): each
+    one clear error naming the field or the argument."""
+    import json
+
+    from ddff.errors import FAFileError
+    from ddff.fafile import MAX_COEFFICIENT, load_fa, save_fa
+    from ddff.frf import MAX_RMS_V, multisine
+
+    d = ddff.design_additive_ff(R, 0.98 * R, model=MODEL, controller=ddff.default_feedback(), window=(24, 124))
+    path = save_fa(d, tmp_path / "fa.json")
+    doc = json.loads(path.read_text())
+    doc["fir_taps"][0] = 1e200
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(FAFileError, match=r"field 'fir_taps\[0\]' = 1e\+200: beyond any designed F_a"):
+        load_fa(tmp_path / "bad.json")
+    assert MAX_COEFFICIENT >= 1e12 > np.max(np.abs(d.fir_coefficients))  # real taps are far below the bound
+    with pytest.raises(DDFFInputError, match="rms_v must be at most"):
+        multisine(20e-6, rms_v=10 * MAX_RMS_V)

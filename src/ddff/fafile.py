@@ -85,6 +85,9 @@ if TYPE_CHECKING:
 
 __all__ = ["FAFile", "fa_document", "save_fa", "load_fa", "fa_to_json", "fa_to_csv", "fa_to_c_header", "FORMAT"]
 
+#: Largest |coefficient| an FA.json may hold (designed taps are ~1e8 at most; 1e200 overflowed a run).
+MAX_COEFFICIENT = 1e100
+
 FORMAT = "ddff-fa/1"
 
 
@@ -647,6 +650,13 @@ def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) 
         d[key] = _numbers(d[key], key, n, label, error)
     if "rho0" in d:
         d["rho0"] = _numbers(d["rho0"], "rho0", n, label, error)
+    for key in ("rho", "fir_taps", "rho0"):
+        big = [k for k, v in enumerate(d.get(key, ())) if abs(v) > MAX_COEFFICIENT]
+        if big:  # finite, but a simulation with it overflows: no design has such taps
+            raise error(
+                f"{label}: field '{key}[{big[0]}]' = {d[key][big[0]]!r}: beyond any designed F_a "
+                f"(|{key}| <= {MAX_COEFFICIENT:g}); a corrupted or hand-edited file?"
+            )
     _check_taps(d, label, error)
     for key, (nullable, minimum) in _NUMBER_FIELDS.items():
         if key in d:

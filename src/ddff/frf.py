@@ -60,6 +60,8 @@ __all__ = [
 
 #: Most samples a measurement simulates (~1.6 GB of signals): beyond it the request is refused.
 MAX_SAMPLES = 100_000_000
+#: Largest multisine RMS (a measurement far beyond any amplifier overflows the loop).
+MAX_RMS_V = 1e6
 
 FORMAT_VERSION = "1"
 
@@ -258,7 +260,10 @@ def multisine(
     spec = np.zeros(n // 2 + 1, complex)
     spec[bins] = np.exp(1j * phases)
     x = np.fft.irfft(spec, n)
-    x *= positive_float("rms_v", rms_v) / np.sqrt(np.mean(x**2))
+    rms = positive_float("rms_v", rms_v)
+    if rms > MAX_RMS_V:
+        raise DDFFInputError(f"rms_v must be at most {MAX_RMS_V:g} (command unit RMS), got {rms:g}")
+    x *= rms / np.sqrt(np.mean(x**2))
     x.flags.writeable = False
     b = bins.copy()
     b.flags.writeable = False

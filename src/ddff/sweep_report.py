@@ -102,7 +102,8 @@ def _fill_histograms(ax: Any, records: list[dict[str, Any]], target: dict[str, f
             ax[1].hist(late_a, bins=40, alpha=0.55, color=color)
     ax[0].set_xlabel("window RMS, motor [µrad]")
     ax[0].set_ylabel("draw-conditions")
-    ax[0].legend(fontsize=7)
+    if ax[0].get_legend_handles_labels()[0]:  # nothing to label when every draw was unstable
+        ax[0].legend(fontsize=7)
     ax[1].axvline(0.0, color="red", ls=":")
     ax[1].set_xlabel("settling − target, motor [ms] (clipped to −0.5..1; 1: not settled)")
 
@@ -166,7 +167,8 @@ def _fill_worst(
         a.set_xlabel("time [ms]")
         if j == 0:
             a.set_ylabel("Y_r − y [µrad]")
-            a.legend(fontsize=6)
+            if a.get_legend_handles_labels()[0]:
+                a.legend(fontsize=6)
 
 
 def _attribution(records: list[dict[str, Any]]) -> str:
