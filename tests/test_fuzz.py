@@ -14,8 +14,8 @@ their bytes damaged; random flags with random values, including paths of the inp
 themselves as outputs.
 
 The number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 400, a tenth of it for
-identify: 2,440 cases in all, ~13 s); ``DDFF_FUZZ_EXAMPLES=5000 pytest
-tests/test_fuzz.py`` is the long profile (``DDFF_FUZZ_RANDOM=1`` draws new cases
+identify and for the hostile-number runs of simulate and design: 2,480 cases in all);
+``DDFF_FUZZ_EXAMPLES=5000 pytest tests/test_fuzz.py`` is the long profile (``DDFF_FUZZ_RANDOM=1`` draws new cases
 instead of the derandomized, reproducible ones).
 """
 
@@ -274,6 +274,42 @@ def test_export_fa_json_with_hostile_fields(valid, tmp_path, data):
     fmt = data.draw(st.sampled_from(["json", "csv", "c"]))
     out = tmp_path / f"out.{fmt}"
     _run(["export", str(fa), "--format", fmt, "--out", str(out)], [fa], [out])
+
+
+HOSTILE_NUMBERS = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.sampled_from([1e-300, -1e-300, 1e-150, 1e200, -1e200, 1e100, 0.0, 5e-324]),
+)
+
+
+@FUZZ_SLOW
+@given(data=st.data())
+def test_fa_json_with_hostile_numbers_through_simulate_and_rho0(valid, tmp_path, data):
+    """The audit's crashes sat here (not reached through export): taps or rho of any finite
+    size, tiny or huge, in the FA.json that ``simulate --fa`` runs and ``design --rho0``
+    starts from."""
+    doc = json.loads(valid["json"])
+    n = len(doc["rho"])
+    doc["rho"] = data.draw(st.lists(HOSTILE_NUMBERS, min_size=n, max_size=n))
+    if doc["basis"] == "fir" and data.draw(st.integers(0, 9)):  # mostly consistent: reach the deep paths
+        doc["fir_taps"] = list(doc["rho"])
+    else:
+        doc["fir_taps"] = data.draw(st.lists(HOSTILE_NUMBERS, min_size=n, max_size=n))
+    doc.pop("predicted_error_rad", None)  # the prediction of other taps: not checked against them
+    fa = tmp_path / "fa.json"
+    fa.write_text(json.dumps(doc))
+    cfg = tmp_path / "axis.toml"
+    cfg.write_bytes(valid["toml"])
+    run = tmp_path / "run.csv"
+    run.write_bytes(valid["csv"])
+    if data.draw(st.booleans()):
+        out = tmp_path / "sim.csv"
+        argv = ["simulate", "--config", str(cfg), "--condition", "C1", "--tail", "40", "--fa", str(fa)]
+        _run([*argv, "--out", str(out)], [fa, cfg], [out])
+    else:
+        out = tmp_path / "fa2.json"
+        argv = ["design", "--config", str(cfg), "--data", str(run), "--condition", "C1", "--rho0", str(fa)]
+        _run([*argv, "--out", str(out)], [fa, cfg, run], [out])
 
 
 @FUZZ_SLOW
