@@ -763,6 +763,53 @@ def fit_modal(
     ([2925.0, 6053.0], 29.49)
     """
     frfs = _as_frfs(frf)
+    try:
+        return _fit_modal(
+            frfs,
+            n_modes,
+            band_hz,
+            dead_time_s,
+            known_lag_hz,
+            zoh,
+            inertia_kgm2,
+            n_pairs,
+            n_iter,
+            weights,
+            weight_floor,
+            max_damping,
+            min_contribution,
+            refine,
+            max_dead_time_s,
+            residues,
+            force,
+        )
+    except np.linalg.LinAlgError as exc:  # numerically hopeless data (a damaged file): one clear error
+        raise DDFFInputError(
+            f"the fit did not converge on these data ({exc}): values that extreme or that degenerate are not a "
+            "measured FRF; check the file"
+        ) from exc
+
+
+def _fit_modal(
+    frfs,
+    n_modes,
+    band_hz,
+    dead_time_s,
+    known_lag_hz,
+    zoh,
+    inertia_kgm2,
+    n_pairs,
+    n_iter,  # noqa: ANN001, ANN202, PLR0913
+    weights,
+    weight_floor,
+    max_damping,
+    min_contribution,
+    refine,
+    max_dead_time_s,
+    residues,
+    force,
+):
+    """:func:`fit_modal` once its FRFs are a list."""
     if n_modes is not None:
         n_modes = integer("n_modes", n_modes, minimum=1)
         if n_modes > MAX_MODES:
@@ -834,7 +881,7 @@ def fit_modal(
             f"fit_modal: n_modes={n_modes} asked for but only {modes.shape[0]} mode(s) pass the tests; "
             "see result.dropped",
             IdentificationWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
     if refine:
         modes, lag = _polish(
@@ -856,7 +903,7 @@ def fit_modal(
     for text in findings:
         if not force:
             raise DDFFInputError(f"{text} (force=True accepts the fit anyway; ddff identify: --force)")
-        warnings.warn(text, IdentificationWarning, stacklevel=2)
+        warnings.warn(text, IdentificationWarning, stacklevel=3)
         notes.append(text)
     with np.errstate(divide="ignore", invalid="ignore"):
         s_parts = coefs_m[:, 1 + n :] * modes[:, 0] / coefs_m[:, 1 : 1 + n] if s_part else np.zeros((h.shape[0], n))

@@ -40,6 +40,8 @@ __all__ = [
 ]
 
 _REAL_POLE_RTOL = 1e-8  # |Im a| <= this * |a|: a real pole
+#: Largest |response| :func:`vector_fit` takes (its squares must stay inside double precision).
+MAX_RESPONSE_ABS = 1e100
 #: :func:`vector_fit` warns when its last misfit is this fraction below the best of the
 #: three iterations before (the fit was still improving when ``n_iter`` ran out).
 _STILL_FALLING = 0.01
@@ -429,6 +431,12 @@ def _checked_data(
         )
     if not np.all(f >= 0):
         raise DDFFInputError(f"freq_hz must be >= 0, got {float(f.min())!r}")
+    peak = float(np.max(np.abs(h2))) if np.all(np.isfinite(h2)) else 0.0
+    if peak > MAX_RESPONSE_ABS:  # its squares in the least squares overflow (an SVD that does not converge)
+        raise DDFFInputError(
+            f"response has values up to {peak:.3g}, beyond what the fit can square in double precision "
+            f"(|response| <= {MAX_RESPONSE_ABS:g}); a unit error or a damaged file?"
+        )
     if not np.all(np.isfinite(h2)):
         bad = np.argwhere(~np.isfinite(h2))[0]
         where = f"response[{bad[0]}, {bad[1]}]" if not one else f"response[{bad[1]}]"
