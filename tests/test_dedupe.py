@@ -22,25 +22,21 @@ from ddff.frf import parse_frf
 from ddff.loop import _MIN_BATCH, simulate_loop, simulate_loops
 from ddff.systems import DiscreteTF
 from ddff.twin import GalvoTwin
+from test_closedloop import FirstOrderPlant
 
 DT = 20e-6
 
 
 # ----------------------------------------------------------------------------- BatchSampledPlant
-class _Quantized:
-    """A nonlinear SampledPlant that is not the twin: x+ = a x + b u, encoder of step q."""
+class _Quantized(FirstOrderPlant):
+    """A nonlinear SampledPlant that is not the twin: x+ = a x + b u, encoder of step q
+    (the linear part, ``linear_ss`` and ``freqresp``, is test_closedloop's plant's)."""
 
     def __init__(self, a: float, b: float, q: float) -> None:
-        self.a, self.b, self.q, self.dt = a, b, q, DT
+        super().__init__(a, b, DT)
+        self.q = q
 
     is_linear = False
-
-    def linear_ss(self):
-        return np.array([[self.a]]), np.array([[self.b]]), np.array([[1.0], [1.0]]), np.zeros((2, 1))
-
-    def freqresp(self, freq_hz):
-        z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * self.dt)
-        return self.b / (z - self.a)
 
     def measurement_noise(self, n, rng):
         return rng.normal(0.0, 1e-4, n), np.zeros(n)

@@ -31,6 +31,7 @@ and ``K_sa = gain * J``.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import warnings
@@ -663,6 +664,23 @@ def _relative_rms(model: np.ndarray, data: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.abs((model - data) / data) ** 2)))
 
 
+def _linalg_errors_are_input_errors(func: Any) -> Any:
+    """Numerically hopeless data (a damaged file) make LAPACK fail: one clear error instead."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except np.linalg.LinAlgError as exc:
+            raise DDFFInputError(
+                f"the fit did not converge on these data ({exc}): values that extreme or that degenerate are not "
+                "a measured FRF; check the file"
+            ) from exc
+
+    return wrapper
+
+
+@_linalg_errors_are_input_errors
 def fit_modal(
     frf: FRFData | list[FRFData] | tuple[FRFData, ...],
     *,
@@ -763,53 +781,6 @@ def fit_modal(
     ([2925.0, 6053.0], 29.49)
     """
     frfs = _as_frfs(frf)
-    try:
-        return _fit_modal(
-            frfs,
-            n_modes,
-            band_hz,
-            dead_time_s,
-            known_lag_hz,
-            zoh,
-            inertia_kgm2,
-            n_pairs,
-            n_iter,
-            weights,
-            weight_floor,
-            max_damping,
-            min_contribution,
-            refine,
-            max_dead_time_s,
-            residues,
-            force,
-        )
-    except np.linalg.LinAlgError as exc:  # numerically hopeless data (a damaged file): one clear error
-        raise DDFFInputError(
-            f"the fit did not converge on these data ({exc}): values that extreme or that degenerate are not a "
-            "measured FRF; check the file"
-        ) from exc
-
-
-def _fit_modal(
-    frfs,
-    n_modes,
-    band_hz,
-    dead_time_s,
-    known_lag_hz,
-    zoh,
-    inertia_kgm2,
-    n_pairs,
-    n_iter,  # noqa: ANN001, ANN202, PLR0913
-    weights,
-    weight_floor,
-    max_damping,
-    min_contribution,
-    refine,
-    max_dead_time_s,
-    residues,
-    force,
-):
-    """:func:`fit_modal` once its FRFs are a list."""
     if n_modes is not None:
         n_modes = integer("n_modes", n_modes, minimum=1)
         if n_modes > MAX_MODES:
