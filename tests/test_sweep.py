@@ -217,3 +217,24 @@ def test_sweep_never_replaces_its_config_nor_hangs_on_a_fifo(tmp_path, capsys):
         assert expect in err and err.count("\n") == 1, err
     assert cfg.read_bytes() == before and (b / "summary.json").read_bytes() == before
     assert (a / "draws.jsonl").is_symlink()
+
+
+def test_damaged_draws_file_lines_are_dropped_not_fatal(tmp_path):
+    """A draws.jsonl with bad UTF-8, a record whose draw is a list or a bool, or a JSON
+    value that is not an object: those lines are dropped as an interrupted line is (they
+    were internal errors), the valid ones kept."""
+    from ddff.sweep import _read_done
+
+    good = json.dumps({"draw": 0, "condition": "C1"})
+    lines = [
+        good.encode(),
+        b"\xff\xfe{not utf-8",
+        json.dumps({"draw": [1], "condition": "C1"}).encode(),
+        json.dumps({"draw": True, "condition": "C1"}).encode(),
+        b"[1, 2]",
+        b"{garbled",
+    ]
+    path = tmp_path / "draws.jsonl"
+    path.write_bytes(b"\n".join(lines) + b"\n")
+    keep, dropped = _read_done(path, 1)
+    assert keep == [json.loads(good)] and dropped == 5

@@ -468,13 +468,18 @@ def _read_done(path: Path, n_conditions: int) -> tuple[list[dict[str, Any]], int
         return [], 0
     recs: list[dict[str, Any]] = []
     dropped = 0
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for raw in path.read_bytes().splitlines():  # line by line: a damaged line is dropped, not fatal
         try:
-            rec = json.loads(line)
-            if isinstance(rec, dict) and "draw" in rec and "condition" in rec:
+            rec = json.loads(raw.decode("utf-8"))
+            if (
+                isinstance(rec, dict)
+                and isinstance(rec.get("draw"), int)
+                and not isinstance(rec.get("draw"), bool)
+                and isinstance(rec.get("condition"), str)
+            ):
                 recs.append(rec)
                 continue
-        except json.JSONDecodeError:
+        except (UnicodeDecodeError, ValueError):
             pass
         dropped += 1
     count: dict[int, set[str]] = {}
