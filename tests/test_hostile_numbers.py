@@ -106,3 +106,24 @@ def test_absurd_taps_and_excitation_are_refused(tmp_path):
     assert MAX_COEFFICIENT >= 1e12 > np.max(np.abs(d.fir_coefficients))  # real taps are far below the bound
     with pytest.raises(DDFFInputError, match="rms_v must be at most"):
         multisine(20e-6, rms_v=10 * MAX_RMS_V)
+
+
+def test_cli_design_names_the_data_file_of_an_unfit_run(tmp_path, capsys):
+    """A run whose y_mot has the wrong sign: the data check's RunDataError, reported by the
+    CLI naming --data and the file (it named neither for a single run)."""
+    from ddff.cli import main
+    from ddff.data import load_run, save_run
+    from ddff.errors import RunDataError
+
+    cfg = tmp_path / "axis.toml"
+    assert main(["init", str(cfg)]) == 0
+    assert main(["simulate", "--config", str(cfg), "--condition", "C1", "--out", str(tmp_path / "run.csv")]) == 0
+    run = load_run(tmp_path / "run.csv")
+    sig = {k: (-v if k == "y_mot" else v) for k, v in run.signals.items() if k != "t"}
+    save_run(tmp_path / "neg.csv", sig, dt=run.dt)
+    capsys.readouterr()
+    argv = ["design", "--config", str(cfg), "--data", str(tmp_path / "neg.csv"), "--condition", "C1"]
+    assert main([*argv, "--out", str(tmp_path / "fa.json")]) == 2
+    err = capsys.readouterr().err
+    assert f"--data {tmp_path / 'neg.csv'}: y_mot does not follow r" in err and err.count("\n") == 1
+    assert issubclass(RunDataError, DDFFInputError) and not (tmp_path / "fa.json").exists()

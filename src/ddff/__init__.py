@@ -76,6 +76,7 @@ from .errors import (
     OutputPathError,
     PredictionAccuracyWarning,
     RankDeficientError,
+    RunDataError,
     SampleTimeError,
     UnstableLoopError,
 )
@@ -181,6 +182,7 @@ __all__ = [
     "FAFileError",
     "FRFFileError",
     "OutputPathError",
+    "RunDataError",
     "DDFFWarning",
     "PredictionAccuracyWarning",
     "DataWarning",

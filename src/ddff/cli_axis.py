@@ -25,7 +25,7 @@ from ._cliutil import (
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
-from .errors import DDFFInputError, DDFFWarning, UnstableLoopError
+from .errors import DDFFInputError, DDFFWarning, RunDataError, UnstableLoopError
 from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
@@ -186,17 +186,20 @@ def _design(args: argparse.Namespace) -> int:
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DDFFWarning)
-            d = design_additive_ff(
-                run["r"],
-                run["y_mot"],
-                controller=cfg.controller(),
-                window=window,
-                order=order,
-                basis=basis,
-                rho0=rho0,
-                **models,
-                **safe,
-            )
+            try:
+                d = design_additive_ff(
+                    run["r"],
+                    run["y_mot"],
+                    controller=cfg.controller(),
+                    window=window,
+                    order=order,
+                    basis=basis,
+                    rho0=rho0,
+                    **models,
+                    **safe,
+                )
+            except RunDataError as exc:  # the run's data: name the file(s) it came from
+                raise CLIError(f"--data {', '.join(datas)}: {exc}") from exc
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])

@@ -37,6 +37,7 @@ __all__ = [
     "FRFFileError",
     "CLIError",
     "OutputPathError",
+    "RunDataError",
     "DDFFWarning",
     "PredictionAccuracyWarning",
     "DataWarning",
@@ -95,6 +96,11 @@ class OutputPathError(DDFFInputError):
         super().__init__(f"cannot write {path}: {reason}")
         self.path = path
         self.reason = reason
+
+
+class RunDataError(DDFFInputError):
+    """A learning run the design cannot use: not at rest at t = 0, ``r`` that does not move,
+    ``y_mot`` that does not follow ``r`` (:func:`ddff.sanity.check_learning_runs`)."""
 
 
 class DDFFWarning(UserWarning):

@@ -36,7 +36,7 @@ import warnings
 import numpy as np
 
 from ._checks import as_signal
-from .errors import DataWarning, DDFFInputError
+from .errors import DataWarning, RunDataError
 
 __all__ = [
     "check_learning_runs",
@@ -95,7 +95,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
 
     Raises
     ------
-    DDFFInputError
+    RunDataError
         ``r`` does not move, the record does not start at rest, or ``y_mot`` does not
         follow ``r``; the message names the runs (for more than one) and the numbers.
 
@@ -117,7 +117,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     still = np.flatnonzero(~(span > 0.0))
     if still.size:
         i = int(still[0])
-        raise DDFFInputError(
+        raise RunDataError(
             f"{_runs_word(still, n_runs)}r does not move (every sample is {float(r[i, 0])!r}): there is nothing "
             "to design; is the column r the position reference of the move?"
         )
@@ -125,7 +125,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     moving = np.flatnonzero(start > REST_TOL * peak)
     if moving.size:
         i = int(moving[0])
-        raise DDFFInputError(
+        raise RunDataError(
             f"{_runs_word(moving, n_runs)}the record does not start at rest at 0: r(0) = {r[i, 0]:.4g} rad, "
             f"y_mot(0) = {y_mot[i, 0]:.4g} rad against a stroke of {peak[i]:.4g} rad; the prediction assumes "
             "the loop at rest at 0 before t = 0: start the record before the move and subtract the starting "
@@ -156,7 +156,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
             if abs(ratio[i]) > 10 or abs(ratio[i]) < 0.1
             else "the wrong column, or a loop that does not track"
         )
-        raise DDFFInputError(
+        raise RunDataError(
             f"{_runs_word(bad, n_runs)}y_mot does not follow r: its settled level is {ratio[i]:.4g} times the final "
             f"r (expected {lo:g}..{hi:g}); {hint}?"
         )
