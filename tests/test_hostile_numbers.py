@@ -127,3 +127,26 @@ def test_cli_design_names_the_data_file_of_an_unfit_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"--data {tmp_path / 'neg.csv'}: y_mot does not follow r" in err and err.count("\n") == 1
     assert issubclass(RunDataError, DDFFInputError) and not (tmp_path / "fa.json").exists()
+
+
+def test_cli_design_refuses_a_run_in_another_unit(tmp_path, capsys):
+    """Every position column in µrad (so y_mot still follows r, and without u_mff no
+    structure check applies): r settles at 1e6 times the condition's stroke, refused naming
+    --data, the factor and the unit (it was designed, with a misleading warning)."""
+    from ddff.cli import main
+    from ddff.data import load_run, save_run
+    from ddff.runs import check_stroke
+
+    cfg = tmp_path / "axis.toml"
+    assert main(["init", str(cfg)]) == 0
+    assert main(["simulate", "--config", str(cfg), "--condition", "C1", "--out", str(tmp_path / "run.csv")]) == 0
+    run = load_run(tmp_path / "run.csv")
+    sig = {k: v * 1e6 for k, v in run.signals.items() if k in ("r", "y_mot", "y_mir")}
+    sig["u"] = run.signals["u"]
+    save_run(tmp_path / "urad.csv", sig, dt=run.dt)
+    capsys.readouterr()
+    argv = ["design", "--config", str(cfg), "--data", str(tmp_path / "urad.csv"), "--condition", "C1"]
+    assert main([*argv, "--out", str(tmp_path / "fa.json")]) == 2
+    err = capsys.readouterr().err
+    assert "r settles at" in err and "1e+06 times the condition's stroke" in err and err.count("\n") == 1
+    check_stroke(run, 500e-6, 124)  # the run as simulated: at its stroke

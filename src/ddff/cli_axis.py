@@ -138,7 +138,7 @@ def _design(args: argparse.Namespace) -> int:
     from .additive import design_additive_ff
     from .data import load_run
     from .fafile import load_fa, save_fa
-    from .runs import check_run_structure, group_moves, mean_run
+    from .runs import check_run_structure, check_stroke, group_moves, mean_run
 
     input_file(args.config, flag="--config")
     datas = list(args.data)
@@ -181,6 +181,8 @@ def _design(args: argparse.Namespace) -> int:
     run = _library(mean_run, loaded, labels=[f"--data {p}" for p in datas])
     args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
     r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {args.data}")
+    if cond is not None:  # the file's unit: r must settle at the condition's stroke
+        _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {args.data}")
     safe, notes = _safe_options(cfg, run, r_prime, window, fa0)
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}

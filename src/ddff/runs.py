@@ -34,7 +34,7 @@ import numpy as np
 
 from ._checks import as_path, positive_float
 from .data import MeasuredRun, read_input_file
-from .errors import DataFileError, DDFFInputError
+from .errors import DataFileError, DDFFInputError, RunDataError
 
 if TYPE_CHECKING:
     from .config import AxisConfig
@@ -50,6 +50,7 @@ __all__ = [
     "mean_run",
     "condition_of",
     "check_run_structure",
+    "check_stroke",
     "design_provenance",
 ]
 
@@ -442,3 +443,42 @@ def design_provenance(
         "created_utc": when.strftime("%Y-%m-%dT%H:%M:%SZ"),
         "command": str(command),
     }
+
+
+def check_stroke(run: MeasuredRun, stroke: float, m_ed: int, *, unit: str = "rad", label: str | None = None) -> None:
+    """Refuse a run whose ``r`` does not settle at the condition's stroke (another unit, another move).
+
+    The data checks compare ``y_mot`` with ``r`` (:func:`ddff.sanity.check_learning_runs`);
+    a file whose every column is in another unit (µrad for rad) passes them. The condition
+    the design is for knows the stroke: ``r(M_ed)`` must be within a factor 2 of it.
+
+    Parameters
+    ----------
+    run : MeasuredRun
+        The learning run (``r`` column).
+    stroke : float
+        The condition's stroke, in ``unit`` (nonzero).
+    m_ed : int
+        Last sample of the window.
+    unit : str
+        The position unit, for the message.
+    label : str, optional
+        How to name the run (default ``run.source``).
+
+    Raises
+    ------
+    RunDataError
+        ``r(M_ed) / stroke`` outside 0.5..2.
+    """
+    if not isinstance(run, MeasuredRun):
+        raise DDFFInputError(f"run must be a MeasuredRun, got {type(run).__name__}")
+    name = label if label is not None else run.source
+    r = run["r"]
+    if not 0 <= m_ed < r.size or not (math.isfinite(stroke) and stroke != 0):
+        raise DDFFInputError(f"{name}: m_ed {m_ed} outside the run of {r.size} samples, or a zero stroke")
+    ratio = float(r[m_ed]) / float(stroke)
+    if not 0.5 <= ratio <= 2.0:
+        raise RunDataError(
+            f"{name}: r settles at {float(r[m_ed]):.4g} {unit}, {ratio:.3g} times the condition's stroke "
+            f"{stroke:g} {unit}: a different unit (the files are in {unit}), or another move?"
+        )
