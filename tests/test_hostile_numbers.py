@@ -150,3 +150,14 @@ def test_cli_design_refuses_a_run_in_another_unit(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "r settles at" in err and "1e+06 times the condition's stroke" in err and err.count("\n") == 1
     check_stroke(run, 500e-6, 124)  # the run as simulated: at its stroke
+
+
+@pytest.mark.parametrize(("factor", "hint"), [(-1.0, "the wrong sign"), (1e6, "a different unit")])
+def test_mirror_with_the_wrong_sign_or_unit_is_refused(factor, hint):
+    """y_mir in the cost is held to the same follows-r check as y_mot (it was not checked:
+    a sign-flipped or µrad mirror column went into the design)."""
+    from ddff.errors import RunDataError
+
+    with pytest.raises(RunDataError, match=rf"^y_mir does not follow r: .*{hint}"):
+        _design(outputs={"y_mir": factor * R})
+    _design(outputs={"y_mir": 0.99 * R})  # a mirror that follows: designed

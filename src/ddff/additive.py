@@ -60,7 +60,7 @@ from .basis import Basis, as_basis
 from .closedloop import loop_denominator
 from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
 from .paper import FIR_ORDER
-from .sanity import check_learning_runs
+from .sanity import check_follows, check_learning_runs
 from .structure import FeedforwardStructure
 from .systems import (
     DelayedSystem,
@@ -1199,6 +1199,8 @@ def _design_safe(
                     f"outputs: {name!r} is not a name for a further output (y_mot and u have their own)"
                 )
             sig[name] = check_signal(f"outputs[{name!r}]", v, m)
+            if name == "y_mir":  # the mirror follows the move like the motor: its sign and unit too
+                check_follows(r_arr[None, :], sig[name][None, :], win, name="y_mir")
     if u is not None:
         sig["u"] = check_signal("u", u, m)
     w: dict[str, float] = {k: 1.0 for k in sig if k != "u"}

@@ -40,6 +40,7 @@ from .errors import DataWarning, RunDataError
 
 __all__ = [
     "check_learning_runs",
+    "check_follows",
     "REST_TOL",
     "FOLLOW_RANGE",
     "ROUGHNESS_RATIO",
@@ -131,35 +132,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
             "the loop at rest at 0 before t = 0: start the record before the move and subtract the starting "
             "position from r and y_mot"
         )
-    # settled level of y_mot against the final r, at the end of the window
-    tail = slice(max(m_st, m_ed - max(2, (m_ed - m_st) // 10)), m_ed + 1)
-    r_end = r[:, m_ed]
-    level = np.mean(y_mot[:, tail], axis=1)
-    usable = np.abs(r_end) > 0.1 * peak  # a move that returns to 0 is judged by its gain instead
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = level / np.where(usable, r_end, 1.0)
-        back = np.flatnonzero(~usable)
-        if back.size:  # the least-squares gain, only where it is needed (two passes over the record)
-            if back.size == n_runs:  # views, not a fancy-indexed copy of the whole record
-                rb, yb = r[:, : m_ed + 1], y_mot[:, : m_ed + 1]
-            else:
-                rb, yb = r[back, : m_ed + 1], y_mot[back, : m_ed + 1]
-            ratio[back] = np.einsum("ij,ij->i", rb, yb) / np.einsum("ij,ij->i", rb, rb)
-    lo, hi = FOLLOW_RANGE
-    bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
-    if bad.size:
-        i = int(bad[0])
-        hint = (
-            "the wrong sign"
-            if ratio[i] < 0
-            else "a different unit (the design wants rad)"
-            if abs(ratio[i]) > 10 or abs(ratio[i]) < 0.1
-            else "the wrong column, or a loop that does not track"
-        )
-        raise RunDataError(
-            f"{_runs_word(bad, n_runs)}y_mot does not follow r: its settled level is {ratio[i]:.4g} times the final "
-            f"r (expected {lo:g}..{hi:g}); {hint}?"
-        )
+    check_follows(r, y_mot, window, name="y_mot", peak=peak)
     if m >= 4:
         # median |second difference|: zero for a reference that is exactly settled most of
         # the time, the noise level for a measurement
@@ -189,4 +162,61 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
             f"its last {k} samples): was the move recorded to its end?",
             DataWarning,
             stacklevel=4,
+        )
+
+
+def check_follows(
+    r: np.ndarray, y: np.ndarray, window: tuple[int, int], *, name: str = "y_mot", peak: np.ndarray | None = None
+) -> None:
+    """Refuse an output ``y`` that does not follow ``r``: its settled level over the window's
+    end outside :data:`FOLLOW_RANGE` times the final ``r`` (for a move back to 0, the
+    least-squares gain of ``y`` on ``r`` instead).
+
+    Parameters
+    ----------
+    r, y : ndarray, shape (runs, M)
+        References and one measured output (the motor, the mirror), one run per row.
+    window : (int, int)
+        ``(M_st, M_ed)``.
+    name : str
+        The output's name in the message (``"y_mot"``, ``"y_mir"``).
+    peak : ndarray, shape (runs,), optional
+        ``max |r|`` per run, if known.
+
+    Raises
+    ------
+    RunDataError
+        The wrong sign, another unit, the wrong column, or a loop that does not track.
+    """
+    n_runs = y.shape[0]
+    m_st, m_ed = window
+    if peak is None:
+        peak = np.maximum(np.max(r, axis=1), -np.min(r, axis=1))
+    tail = slice(max(m_st, m_ed - max(2, (m_ed - m_st) // 10)), m_ed + 1)
+    r_end = r[:, m_ed]
+    level = np.mean(y[:, tail], axis=1)
+    usable = np.abs(r_end) > 0.1 * peak  # a move that returns to 0 is judged by its gain instead
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = level / np.where(usable, r_end, 1.0)
+        back = np.flatnonzero(~usable)
+        if back.size:  # the least-squares gain, only where it is needed (two passes over the record)
+            if back.size == n_runs:  # views, not a fancy-indexed copy of the whole record
+                rb, yb = r[:, : m_ed + 1], y[:, : m_ed + 1]
+            else:
+                rb, yb = r[back, : m_ed + 1], y[back, : m_ed + 1]
+            ratio[back] = np.einsum("ij,ij->i", rb, yb) / np.einsum("ij,ij->i", rb, rb)
+    lo, hi = FOLLOW_RANGE
+    bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
+    if bad.size:
+        i = int(bad[0])
+        hint = (
+            "the wrong sign"
+            if ratio[i] < 0
+            else "a different unit (the design wants rad)"
+            if abs(ratio[i]) > 10 or abs(ratio[i]) < 0.1
+            else "the wrong column, or a loop that does not track"
+        )
+        raise RunDataError(
+            f"{_runs_word(bad, n_runs)}{name} does not follow r: its settled level is {ratio[i]:.4g} times the final "
+            f"r (expected {lo:g}..{hi:g}); {hint}?"
         )
