@@ -1182,13 +1182,20 @@ def _design_safe(
     max_order: int | None = None,
 ) -> ConstrainedDesign:
     """The safe design of one run: every signal through the one prediction filter, then the QP."""
-    from .constrained import DesignLimits, check_signal, design_constrained, estimate_noise_rms, warn_infeasible
+    from .constrained import (
+        DesignLimits,
+        check_magnitude,
+        check_signal,
+        design_constrained,
+        estimate_noise_rms,
+        warn_infeasible,
+    )
 
     m = r_arr.size
     m_st, m_ed = win
     check_learning_runs(r_arr[None, :], y_arr[None, :], win)
     for name, v in (("r", r_arr), ("y_mot", y_arr)):
-        check_signal(name, v, m)  # magnitudes the QP and the effort curve can square
+        check_magnitude(name, v)  # magnitudes the QP and the effort curve can square
     sig: dict[str, np.ndarray] = {"y_mot": y_arr}
     if outputs is not None:
         if not isinstance(outputs, dict):

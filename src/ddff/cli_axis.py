@@ -460,7 +460,7 @@ def _validate(args: argparse.Namespace) -> int:
     if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
         raise CLIError(f"--fa {args.fa}: designed for sample time {fa_file.dt} s; the config's axis.dt_s is {cfg.dt} s")
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
-    if not all(k in fa_file.doc for k in ("predicted_error_rad", "window", "stroke_rad")):
+    if not fa_file.has_prediction:
         raise CLIError(f"--fa {args.fa}: holds no prediction (predicted_error_rad, window, stroke_rad) to validate")
     try:
         v = validate_run(fa_file, run["y_mot"], band_rad=cfg.band)

@@ -701,6 +701,11 @@ def check_signal(name: str, value: object, m: int) -> np.ndarray:
     arr = as_signal(name, value)
     if arr.size != m:
         raise DDFFInputError(f"{name} must have the {m} samples of r, got {arr.size}")
+    return check_magnitude(name, arr)
+
+
+def check_magnitude(name: str, arr: np.ndarray) -> np.ndarray:
+    """``arr`` (finite, checked) if its values are at most :data:`MAX_SIGNAL_ABS`, naming ``name``."""
     peak = float(np.max(np.abs(arr))) if arr.size else 0.0
     if peak > MAX_SIGNAL_ABS:
         raise DDFFInputError(

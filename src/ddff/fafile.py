@@ -145,6 +145,17 @@ class FAFile:
         return make(int(self.doc["order"]))
 
     @property
+    def has_prediction(self) -> bool:
+        """Whether the file holds the design's prediction (``predicted_error_rad``, ``window``,
+        ``stroke_rad``): what :func:`ddff.validation.validate_run` compares a run with."""
+        d = self.doc
+        return (
+            isinstance(d.get("predicted_error_rad"), list)
+            and isinstance(d.get("window"), list)
+            and isinstance(d.get("stroke_rad"), (int, float))
+        )
+
+    @property
     def schedule(self) -> StrokeSchedule | None:
         """F_a's schedule on the stroke (the ``"schedule"`` field), or None for a fixed F_a."""
         entry = self.doc.get("schedule")

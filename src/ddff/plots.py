@@ -664,45 +664,33 @@ def render_parallel(
     import sys
 
     out: dict[str, Path] = {}
-    pair = tuple(w for w in worker if w is not None) if isinstance(worker, tuple) else None
-    if pair is not None and len(pair) == 1:
-        worker, pair = pair[0], None
-    elif pair is not None and not pair:
-        worker, pair = None, None
-    if pair is not None and len(jobs) > 1:  # two workers draw, this process waits
-        parts = _split(jobs)
-        sent = [w.send(part) for w, part in zip(pair, parts, strict=True)]
-        for ok, part in zip(sent, parts, strict=True):
-            if not ok:
-                out.update((key, fn(*args)) for key, fn, args in part)
-        for ok, w, part in zip(sent, pair, parts, strict=True):
-            if not ok:
-                w.close()
-            elif w.wait():
-                out.update((key, Path(args[-1])) for key, _fn, args in part)
-            else:  # draw them here: same files, same content
-                out.update((key, fn(*args)) for key, fn, args in part)
-        return {key: out[key] for key, _fn, _args in jobs}
-    if pair is not None:
-        for w in pair:
+    workers = [w for w in (worker if isinstance(worker, tuple) else (worker,)) if w is not None]
+    if workers and len(jobs) > 1:
+        # two workers share the figures and this process waits; with one, this process
+        # draws a share too, counted behind by the matplotlib import it still has to make
+        if len(workers) >= 2:
+            drawers: list[FigureWorker | None] = workers[:2]
+            handicap = 0.0
+        else:
+            drawers = [None, workers[0]]
+            handicap = 0.0 if "matplotlib.backends.backend_agg" in sys.modules else _MATPLOTLIB_IMPORT_S
+        for w in workers[len(drawers) :]:
             w.close()
-        worker = None
-    if worker is not None and len(jobs) > 1:
-        handicap = 0.0 if "matplotlib.backends.backend_agg" in sys.modules else _MATPLOTLIB_IMPORT_S
-        mine, theirs = _split(jobs, handicap)
-        if not worker.send(theirs):
-            worker.close()
-            mine, theirs = jobs, []
-        for key, fn, args in mine:
-            out[key] = fn(*args)
-        if theirs:
-            if worker.wait():
-                out.update((key, Path(args[-1])) for key, _fn, args in theirs)
-            else:
-                out.update((key, fn(*args)) for key, fn, args in theirs)
+        parts = _split(jobs, handicap)
+        sent = [d is not None and d.send(part) for d, part in zip(drawers, parts, strict=True)]
+        for d, ok, part in zip(drawers, sent, parts, strict=True):
+            if not ok:  # this process's share, or one a worker could not take
+                if d is not None:
+                    d.close()
+                out.update((key, fn(*args)) for key, fn, args in part)
+        for d, ok, part in zip(drawers, sent, parts, strict=True):
+            if ok and d is not None and d.wait():
+                out.update((key, Path(args[-1])) for key, _fn, args in part)
+            elif ok:  # the worker failed: draw them here, same files, same content
+                out.update((key, fn(*args)) for key, fn, args in part)
         return {key: out[key] for key, _fn, _args in jobs}
-    if worker is not None:
-        worker.close()
+    for w in workers:
+        w.close()
     import matplotlib.backends.backend_agg  # noqa: F401 - imported once, before the fork, for both processes
     import matplotlib.figure  # noqa: F401
 

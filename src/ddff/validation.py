@@ -131,11 +131,9 @@ def validate_run(fa: FAFile, y_mot: object, *, band_rad: float = SETTLING_BAND_R
     if not isinstance(fa, FAFile):
         raise DDFFInputError(f"fa must be an FAFile (ddff.load_fa), got {type(fa).__name__}")
     band = positive_float("band_rad", band_rad)
-    pe = fa.doc.get("predicted_error_rad")
-    window = fa.doc.get("window")
-    stroke = fa.doc.get("stroke_rad")
-    if not isinstance(pe, list) or not isinstance(window, list) or not isinstance(stroke, (int, float)):
+    if not fa.has_prediction:
         raise DDFFInputError(f"{fa.source}: holds no prediction (predicted_error_rad, window, stroke_rad)")
+    pe, window, stroke = fa.doc["predicted_error_rad"], fa.doc["window"], fa.doc["stroke_rad"]
     m_st, m_ed = int(window[0]), int(window[1])
     pred = np.asarray(pe, dtype=float)
     if pred.size != m_ed + 1:
