@@ -456,6 +456,21 @@ def _edit(doc, key, value):
 _DELETE = object()
 
 
+def test_iteration_order_from_a_rho0_file(fa_doc):
+    """FAFile.iteration_order: the design iterating from a file keeps its basis, N and dt; a
+    richer N the safe design chose is taken up to max_order; anything else is refused."""
+    fa = FAFile(fa_doc, source="fa0.json")  # fir, N = 7, dt = 20 us
+    assert fa.iteration_order(basis="fir", order=7, dt_s=DT) == 7
+    assert fa.iteration_order(basis="fir", order=5, dt_s=DT, max_order=9) == 7  # the file's richer N
+    assert fa.iteration_order(basis="fir", order=7, dt_s=DT * (1 + 1e-12)) == 7  # same sample time
+    with pytest.raises(DDFFInputError, match=r"fa0.json: designed with basis 'fir', N = 7; .* basis 'fir', N = 5"):
+        fa.iteration_order(basis="fir", order=5, dt_s=DT, max_order=6)
+    with pytest.raises(DDFFInputError, match="basis 'difference'"):
+        fa.iteration_order(basis="difference", order=7, dt_s=DT)
+    with pytest.raises(DDFFInputError, match=r"designed for sample time 2e-05 s, not 1e-05 s"):
+        fa.iteration_order(basis="fir", order=7, dt_s=1e-5)
+
+
 @pytest.mark.parametrize("value", [-2e-5, 0, 0.0, "2e-5", True, None, [2e-5], 1e999])
 def test_fa_dt_s(tmp_path, fa_doc, value):
     with pytest.raises(FAFileError) as info:

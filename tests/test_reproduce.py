@@ -21,6 +21,7 @@ FIGS = [
     "11_prediction",
     "_safe",
     "_effort",
+    "_joint",  # the session's run is made with --joint (tests/conftest.py)
 ]
 METRIC_KEYS = {"rms_motor_rad", "rms_mirror_rad", "settling_motor_s", "settling_mirror_s"}
 
@@ -143,12 +144,11 @@ JOINT_KEYS = {
 }
 
 
-def test_reproduce_joint_one_scheduled_fa_serves_every_move(tmp_path):
+def test_reproduce_joint_one_scheduled_fa_serves_every_move(out):
     """Issue 16 acceptance on the twin (seed 0): the F_a scheduled on the stroke, learned from
     C1-C3, settles every move -- learned and not (0.75, 1.5, 3 mrad) -- by its target,
     motor and mirror, with the window RMS at most half of the model FF alone's."""
-    assert main(["reproduce", "--joint", "--out", str(tmp_path)]) == 0
-    doc = json.loads((tmp_path / "results.json").read_text())["joint"]
+    doc = json.loads((out / "results.json").read_text())["joint"]
     assert {"fixed", "scheduled"} <= set(doc)
     assert len(doc["fixed"]["rho"]) == 8 and len(doc["scheduled"]["rho"]) == 2  # ("1", "log") x 8 taps
     for design in ("fixed", "scheduled", "per_move"):
@@ -162,10 +162,10 @@ def test_reproduce_joint_one_scheduled_fa_serves_every_move(tmp_path):
             assert v[f"meets_spec_{o}"], (v["stroke_rad"], o)
             assert v[f"settling_{o}_s"] is not None and v[f"settling_{o}_s"] <= v["target_settling_s"] + 1e-12
             assert v[f"rms_{o}_rad"] <= 0.5 * v[f"rms_{o}_without_rad"], (v["stroke_rad"], o)
-    assert (tmp_path / "fig_joint.png").stat().st_size > 10_000
-    table = (tmp_path / "joint.md").read_text()
+    assert (out / "fig_joint.png").stat().st_size > 10_000
+    table = (out / "joint.md").read_text()
     assert "| S3 | 3 mrad |" in table and "scheduled F_a" in table
-    assert "One feedforward for every move" in (tmp_path / "report.html").read_text()
+    assert "One feedforward for every move" in (out / "report.html").read_text()
 
 
 def test_figures_are_the_same_drawn_in_one_process_or_two(tmp_path, monkeypatch):

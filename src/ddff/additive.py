@@ -59,6 +59,7 @@ from ._lstsq import (
 from .basis import Basis, as_basis
 from .closedloop import loop_denominator
 from .errors import DDFFInputError, PredictionAccuracyWarning, RankDeficientError, UnstableLoopError
+from .metrics import window_rms
 from .paper import FIR_ORDER
 from .sanity import check_follows, check_learning_runs
 from .structure import FeedforwardStructure
@@ -452,9 +453,7 @@ class ConstrainedDesign(AdditiveFFDesign):
         """Predicted window RMS of ``Y_r - y_mir`` at ``rho*`` (None without ``y_mir``)."""
         if "y_mir" not in self.signals:
             return None
-        m_st, m_ed = self.window
-        e = self.r - self.predict_signal("y_mir")[: self.r.size]
-        return float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
+        return window_rms(self.r - self.predict_signal("y_mir")[: self.r.size], self.window)
 
     def u_aff_signal(self, rho: object = None) -> np.ndarray:
         """``u_aff = F_a(rho) s`` over the record (exact: a known filter on a known signal).
@@ -2018,9 +2017,8 @@ class JointDesign:
         return self._window_rms(run, self.runs[run].signals[name][0])
 
     def _window_rms(self, run: int, v: np.ndarray) -> float:
-        m_st, m_ed = self.runs[run].window
-        e = self.runs[run].r[m_st : m_ed + 1] - v[m_st : m_ed + 1]
-        return float(np.sqrt(np.mean(e**2)))
+        r = self.runs[run].r
+        return window_rms(r - v[: r.size], self.runs[run].window)
 
 
 def design_joint(

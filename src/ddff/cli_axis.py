@@ -159,17 +159,7 @@ def _design(args: argparse.Namespace) -> int:
     if args.rho0:
         fa0 = from_flag("--rho0", load_fa, args.rho0)
         top = cfg.safe_design.get("max_order") or order
-        if fa0.doc["basis"] == basis and order < fa0.doc["order"] <= top:
-            order = fa0.doc["order"]  # a richer F_a the safe design chose: iterate from it
-        if fa0.doc["basis"] != basis or fa0.doc["order"] != order:
-            raise CLIError(
-                f"--rho0 {args.rho0}: designed with basis {fa0.doc['basis']!r}, N = {fa0.doc['order']}; "
-                f"this design uses basis {basis!r}, N = {order}"
-            )
-        if not math.isclose(fa0.dt, cfg.dt, rel_tol=1e-9):
-            raise CLIError(
-                f"--rho0 {args.rho0}: designed for sample time {fa0.dt} s; the config's axis.dt_s is {cfg.dt} s"
-            )
+        order = from_flag("--rho0", fa0.iteration_order, basis=basis, order=order, dt_s=cfg.dt, max_order=top)
         rho0 = fa0.rho
     loaded = [from_flag("--data", load_run, p, dt=cfg.dt) for p in datas]
     moves = [([datas[k] for k in g], [loaded[k] for k in g]) for g in group_moves(loaded)]
@@ -179,11 +169,12 @@ def _design(args: argparse.Namespace) -> int:
         return _design_joint(args, cfg, moves, out, order, basis, fa0)
     window, cond = _parse_window(args.window, cfg, args.condition)
     run = _library(mean_run, loaded, labels=[f"--data {p}" for p in datas])
-    args.data = datas[0] if len(datas) == 1 else " + ".join(datas)
-    r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {args.data}")
+    data = datas[0] if len(datas) == 1 else " + ".join(datas)
+    r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {data}")
     if cond is not None:  # the file's unit: r must settle at the condition's stroke
-        _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {args.data}")
-    safe, notes = _safe_options(cfg, run, r_prime, window, fa0)
+        _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {data}")
+    miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
+    safe, notes = _library(cfg.design_options, run.signals, fa_input=r_prime, rho0_miss_rms=miss)
     with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         with warnings.catch_warnings(record=True) as caught:
@@ -205,7 +196,7 @@ def _design(args: argparse.Namespace) -> int:
         for w in caught:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     stroke = cond.stroke_rad if cond is not None else float(run["r"][window[1]])
-    provenance = _provenance(args, str(args.data), datas)
+    provenance = _provenance(args, data, datas)
     units = {"unit": cfg.unit, "command_unit": cfg.command_unit}
     written(
         lambda: save_fa(d, out, stroke_rad=stroke, r_prime=r_prime, band_rad=cfg.band, provenance=provenance, **units),
@@ -216,7 +207,7 @@ def _design(args: argparse.Namespace) -> int:
     missing = "r_prime or u_mff" if paper_structure else "fa_input"
     peak = f"{doc['peak_u_aff_v']:.3f} {cfg.command_unit}" if r_prime is not None else f"n/a (no {missing} column)"
     print(
-        f"F_a designed from {args.data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
+        f"F_a designed from {data} ({run.n_samples} samples, window {window[0]}..{window[1]}, "
         f"N = {order}, {basis} basis)"
     )
     u = cfg.unit
@@ -232,7 +223,6 @@ def _design(args: argparse.Namespace) -> int:
     if run.ignored:
         print(f"  note: ignored columns {', '.join(run.ignored)}")
     if fa0 is not None and not safe:
-        miss = fa0.prediction_miss_rms(run["y_mot"], d.window)
         if miss is not None:
             gain = d.measured_rms - d.predicted_rms
             print(
@@ -305,7 +295,7 @@ def _design_joint(
         run = _library(mean_run, group, labels=[f"--data {p}" for p in paths])
         r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {label}")
         cond = _library(condition_of, run, cfg, model=model, label=f"--data {label}")
-        opts, notes = _safe_options(cfg, run, r_prime, cond.window, None)
+        opts, notes = _library(cfg.design_options, run.signals, fa_input=r_prime)
         rho0 = None if fa0 is None else fa0.rho_at(cond.stroke_rad)
         runs.append(
             LearningRun(
@@ -377,15 +367,6 @@ def _design_joint(
     print(f"  FA.json      rho, window and prediction of {conds[ref].name} (the first --data)")
     print(f"wrote {out}")
     return 0
-
-
-def _safe_options(cfg: AxisConfig, run: Any, fa_input: Any, window: tuple[int, int], fa0: Any) -> tuple[dict, list]:
-    """The safe design's keyword arguments (:meth:`AxisConfig.design_options`) and the CLI's notes."""
-    miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
-    try:
-        return cfg.design_options({k: run.get(k) for k in ("y_mir", "u")}, fa_input=fa_input, rho0_miss_rms=miss)
-    except DDFFInputError as exc:
-        raise CLIError(str(exc)) from exc
 
 
 def _print_safe(d: Any, cfg: AxisConfig, notes: list[str]) -> None:

@@ -155,6 +155,48 @@ class FAFile:
             and isinstance(d.get("stroke_rad"), (int, float))
         )
 
+    def iteration_order(self, *, basis: str, order: int, dt_s: float, max_order: int | None = None) -> int:
+        """The order N of a design that iterates from this F_a (``rho0``), checked against it.
+
+        A design iterating from this file must use its basis, order and sample time. One
+        exception: a safe design may have raised N (up to ``max_order``) to meet its
+        limits; the next design then uses that N.
+
+        Parameters
+        ----------
+        basis : str
+            The new design's basis name ("fir" or "difference").
+        order : int
+            The new design's order N.
+        dt_s : float
+            The new design's sample time, s.
+        max_order : int, optional
+            The largest N the new design may use (the safe design's ``max_order``);
+            default ``order``.
+
+        Returns
+        -------
+        int
+            The order to design with: ``order``, or this file's larger N within ``max_order``.
+
+        Raises
+        ------
+        DDFFInputError
+            Another basis, another N, or another sample time (relative 1e-9).
+        """
+        own_basis, own_order = self.doc["basis"], int(self.doc["order"])
+        top = order if max_order is None else max_order
+        if own_basis == basis and order < own_order <= top:
+            order = own_order
+        if own_basis != basis or own_order != order:
+            raise DDFFInputError(
+                f"{self.source}: designed with basis {own_basis!r}, N = {own_order}; "
+                f"this design uses basis {basis!r}, N = {order}"
+            )
+        if not math.isclose(self.dt, dt_s, rel_tol=1e-9):
+            raise DDFFInputError(f"{self.source}: designed for sample time {self.dt} s, not {dt_s} s")
+        return order
+
     @property
     def schedule(self) -> StrokeSchedule | None:
         """F_a's schedule on the stroke (the ``"schedule"`` field), or None for a fixed F_a."""

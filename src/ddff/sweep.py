@@ -38,6 +38,7 @@ import numpy as np
 
 from ._io import write_atomic
 from .errors import DataWarning, DDFFInputError, DDFFWarning, PredictionAccuracyWarning, UnstableLoopError
+from .metrics import window_rms
 
 __all__ = ["sweep", "SweepResult", "run_draw", "run_block", "summarize", "DESIGNS", "RUNS"]
 
@@ -161,9 +162,8 @@ def _finite(x: float) -> float | None:
 
 
 def _miss(design: Any, run: Any, window: tuple[int, int]) -> float:
-    m_st, m_ed = window
-    e = run.y_mot[: m_ed + 1] - design.predict()
-    return float(np.sqrt(np.mean(e[m_st : m_ed + 1] ** 2)))
+    """RMS over ``window`` of the run's motor position against the design's prediction."""
+    return window_rms(run.y_mot[: window[1] + 1] - design.predict(), window)
 
 
 def draw_design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: Any, miss: float | None) -> Any:
