@@ -327,6 +327,23 @@ def test_unreachable_scheduler_names_the_address(monkeypatch):
     assert time.monotonic() - t0 < 8
 
 
+@pytest.mark.parametrize("address", ["bogus", "tcp://host-without-port"])
+def test_a_malformed_address_is_one_line_and_nothing_after_it(tmp_path, address):
+    """Audit of issue 11: `ddff sweep --scheduler bogus` printed its error, then (20 s later,
+    when the half-made Client was collected) an "Exception ignored ... TimeoutError"
+    traceback. The address is now parsed before any Client exists."""
+    pytest.importorskip("distributed")
+    cfg = tmp_path / "axis.toml"
+    ddff_script = str(Path(sys.executable).with_name("ddff"))
+    subprocess.run([ddff_script, "init", str(cfg)], check=True, capture_output=True)
+    argv = [ddff_script, "sweep", "--config", str(cfg), "--draws", "2", "--out", str(tmp_path / "s"),
+            "--scheduler", address]
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "--scheduler" in done.stderr and "tcp://host:8786" in done.stderr
+    assert not (tmp_path / "s").exists()
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [

@@ -188,7 +188,17 @@ def _stop_pool(pool: ProcessPoolExecutor, pending: dict[Future, Any]) -> None:
 def _connect(scheduler: Any) -> Any:
     """A ``distributed.Client`` of ``scheduler``, or a DDFFInputError naming the address."""
     import distributed
+    from distributed.comm.addressing import parse_address, parse_host_port
 
+    if isinstance(scheduler, str):  # before the Client: a half-made one prints a traceback when collected
+        try:
+            protocol, location = parse_address(scheduler)
+            if protocol in ("tcp", "tls"):
+                parse_host_port(location)
+        except ValueError as exc:
+            raise DDFFInputError(
+                f"scheduler: {scheduler!r} is not a Dask scheduler address such as tcp://host:8786 ({exc})"
+            ) from None
     try:
         return distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:

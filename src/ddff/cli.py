@@ -18,6 +18,7 @@ from typing import NoReturn
 from ._cliutil import CLIError, output_dir, written
 from ._version import __version__
 from .errors import DDFFInputError
+from .paper import FIR_ORDER
 
 __all__ = ["main"]
 
@@ -32,7 +33,9 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .report import reproduce
 
     if args.order < 1:
-        raise CLIError(f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = 7), got {args.order}")
+        raise CLIError(
+            f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = {FIR_ORDER}), got {args.order}"
+        )
     out = output_dir(args.out)
     t0 = time.perf_counter()
 
@@ -65,7 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="run the paper's experiment on the digital twin")
     rep.add_argument("--out", default="out", help="output directory (default: out)")
     rep.add_argument("--seed", type=int, default=0, help="noise seed of the twin (default: 0)")
-    rep.add_argument("--order", type=int, default=7, help="FIR order N of F_a (default: 7)")
+    rep.add_argument(
+        "--order", type=int, default=FIR_ORDER, help=f"FIR order N of F_a (default: {FIR_ORDER}, the paper's)"
+    )
     rep.add_argument(
         "--basis", choices=("fir", "difference"), default="fir", help="basis of F_a (default: fir)"
     )

@@ -70,7 +70,7 @@ def _simulate(args: argparse.Namespace) -> int:
             f"--tail must be an integer in 0..{_MAX_TAIL} (samples simulated after M_ed), got {args.tail}"
         )
     cfg = from_flag("--config", load_config, args.config)
-    cond = cfg.condition(args.condition)
+    cond = from_flag("--condition", cfg.condition, args.condition)
     n_samples = cond.window[1] + 1 + args.tail
     fa = None
     label = "model-based FF only"
@@ -84,19 +84,9 @@ def _simulate(args: argparse.Namespace) -> int:
         else:  # scheduled on the stroke: the taps of this condition's move
             fa = fa_file.basis.tf(from_flag("--fa", fa_file.rho_at, cond.stroke_rad), fa_file.dt)
             label = f"with F_a from {args.fa} at stroke {cond.stroke_rad:g} {cfg.unit} (scheduled)"
-    if cfg.feedforward.get("structure", "paper") == "paper":
-        ff = cond.design_ff(cfg.model(), horizon=n_samples)
-        signals = {"r": ff.r, "r_prime": ff.r_prime, "u_mff": ff.u_mff}
-        commands = {"u_mff": ff.u_mff, "r": ff.r, "r_prime": ff.r_prime}
-        how = "deadbeat u_mff"
-    else:
-        from .structure import point_to_point
-
-        x = point_to_point(cond.stroke_rad, cond.settling_samples, n_samples)
-        sig = cfg.structure().signals(x)
-        signals = {"x": x, "r": sig["r"], "u_ff": sig["u_ff"], "fa_input": sig["fa_input"]}
-        commands = {"u_mff": sig["u_ff"], "r": sig["r"], "r_prime": sig["fa_input"]}
-        how = "minimum-jerk trajectory x through the config's filters"
+    signals, how = from_flag("--config", cfg.move_commands, cond, n_samples)
+    ff_name, fa_name = ("u_mff", "r_prime") if cfg.paper_structure else ("u_ff", "fa_input")
+    commands = {"u_mff": signals[ff_name], "r": signals["r"], "r_prime": signals[fa_name]}
     twin = cfg.twin()
     seed = args.seed if args.seed is not None else cfg.twin_seed
     try:
@@ -120,7 +110,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- design
 def _parse_window(text: str | None, cfg: AxisConfig, cond_name: str | None) -> tuple[tuple[int, int], Any]:
-    cond = cfg.condition(cond_name) if cond_name else None
+    cond = from_flag("--condition", cfg.condition, cond_name) if cond_name else None
     if text is None:
         if cond is None and len(cfg.conditions) == 1:
             cond = next(iter(cfg.conditions.values()))
@@ -164,7 +154,7 @@ def _design(args: argparse.Namespace) -> int:
     loaded = [from_flag("--data", load_run, p, dt=cfg.dt) for p in datas]
     moves = [([datas[k] for k in g], [loaded[k] for k in g]) for g in group_moves(loaded)]
     model = cfg.model()
-    paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
+    paper_structure = cfg.paper_structure
     if len(moves) > 1 or args.schedule is not None:
         return _design_joint(args, cfg, moves, out, order, basis, fa0)
     window, cond = _parse_window(args.window, cfg, args.condition)
@@ -175,7 +165,12 @@ def _design(args: argparse.Namespace) -> int:
         _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {data}")
     miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
     safe, notes = _library(cfg.design_options, run.signals, fa_input=r_prime, rho0_miss_rms=miss)
-    with flag_names({"window": "--window", "order": "--order", "rho0": "--rho0"}):
+    names = {  # the library's parameter names in the user's words: the flag, or the config key
+        "window": "--window" if args.window else f"conditions.{cond.name}.window_length" if cond else "window",
+        "order": "--order" if args.order is not None else "design.order",
+        "rho0": "--rho0",
+    }
+    with flag_names(names):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", DDFFWarning)
@@ -270,7 +265,7 @@ def _design_joint(
     from .fafile import load_fa, save_fa
     from .runs import check_run_structure, condition_of, mean_run
 
-    if cfg.feedforward.get("structure", "paper") != "paper":
+    if not cfg.paper_structure:
         raise CLIError("--data: a joint design of several moves needs the paper's structure ([feedforward] structure)")
     if args.window or args.condition:
         raise CLIError(

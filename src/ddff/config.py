@@ -29,6 +29,8 @@ from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from .structure import FeedforwardStructure
 
 __all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml", "config_to_dict"]
@@ -254,6 +256,46 @@ class AxisConfig:
             return self.feedback.discretize(self.dt)
         return _controller_from_raw(self.controller_raw, self.dt)  # type: ignore[arg-type]
 
+    @property
+    def paper_structure(self) -> bool:
+        """Whether ``[feedforward]`` is the paper's structure (deadbeat ``u_mff``, ``r``, ``r'``)."""
+        return self.feedforward.get("structure", "paper") == "paper"
+
+    def move_commands(self, condition: Condition, n_samples: int) -> tuple[dict[str, np.ndarray], str]:
+        """The commands of one move of ``condition`` under ``[feedforward]``, for ``n_samples``.
+
+        The paper's structure: the deadbeat FF designed on the model (:meth:`model`),
+        ``u_mff``, ``r`` and ``r_prime``. Any other structure: the minimum-jerk trajectory
+        ``x`` (:func:`ddff.structure.point_to_point`) through the structure's filters,
+        giving ``u_ff``, ``r`` and ``fa_input``.
+
+        Parameters
+        ----------
+        condition : Condition
+            The move (stroke and target settling samples).
+        n_samples : int
+            Length of the commands.
+
+        Returns
+        -------
+        (dict of str to ndarray, str)
+            The signals a run file holds (``r``, ``r_prime``, ``u_mff`` for the paper's
+            structure; ``x``, ``r``, ``u_ff``, ``fa_input`` otherwise) and a one-line
+            description of how they were made.
+        """
+        if self.paper_structure:
+            try:
+                ff = condition.design_ff(self.model(), horizon=n_samples)
+            except DDFFInputError as exc:  # e.g. a settling_samples the model cannot meet
+                raise ConfigError(f"{self.source}: conditions.{condition.name}: {exc}") from exc
+            return {"r": ff.r, "r_prime": ff.r_prime, "u_mff": ff.u_mff}, "deadbeat u_mff"
+        from .structure import point_to_point
+
+        x = point_to_point(condition.stroke_rad, condition.settling_samples, n_samples)
+        sig = self.structure().signals(x)
+        signals = {"x": x, "r": sig["r"], "u_ff": sig["u_ff"], "fa_input": sig["fa_input"]}
+        return signals, "minimum-jerk trajectory x through the config's filters"
+
     def structure(self) -> FeedforwardStructure:
         """The two-degree-of-freedom structure of ``[feedforward]`` (the paper's by default).
 
@@ -263,7 +305,7 @@ class AxisConfig:
         """
         from .structure import FeedforwardStructure
 
-        if self.feedforward.get("structure", "paper") == "paper":
+        if self.paper_structure:
             return FeedforwardStructure.paper(self.model())
         f = {k: DiscreteTF(v["num"], v["den"], self.dt) for k, v in self.feedforward.items() if k != "structure"}
         return FeedforwardStructure(f["reference"], f["feedforward"], f["fa_input"])
@@ -946,9 +988,9 @@ def parse_config(data: dict[str, Any], source: str = "<string>") -> AxisConfig:
         fb.done()
 
     de = top.table("design", {})
-    order = de.get("order", int, 7)
-    if order < 0:
-        raise de.error(f"design.order: must be >= 0, got {order}")
+    order = de.get("order", int, paper.FIR_ORDER)
+    if order < 1:
+        raise de.error(f"design.order: must be >= 1 (N + 1 taps; F_a(1) = 0 needs two), got {order}")
     basis = de.get("basis", str, "fir")
     if basis not in ("fir", "difference"):
         raise de.error(f"design.basis: expected 'fir' or 'difference', got {basis!r}")
@@ -1181,7 +1223,7 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     act = {k: float(v) for k, v in cfg.safe_design["actuator"].items() if v is not None}
     if act:
         doc["actuator"] = act
-    if cfg.feedforward.get("structure", "paper") != "paper":
+    if not cfg.paper_structure:
         doc["feedforward"] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in cfg.feedforward.items()}
     if cfg.twin_settings:
         doc["twin"] = dict(cfg.twin_settings)

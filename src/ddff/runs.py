@@ -364,7 +364,7 @@ def check_run_structure(
 
     run = _check_run(run)
     label = run.source if label is None else str(label)
-    paper_structure = cfg.feedforward.get("structure", "paper") == "paper"
+    paper_structure = cfg.paper_structure
     if paper_structure and model is None:
         model = cfg.model()
     if paper_structure and (run.get("u_mff") is not None or run.get("r_prime") is not None):

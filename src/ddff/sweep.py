@@ -100,7 +100,7 @@ def study_setup(doc_json: str, source: str) -> dict[str, Any]:
             f"{source}: ddff sweep draws plants around a modal twin (a GalvoTwin: [twin] model = 'galvo' or a "
             "modal [plant]); this config's twin is a transfer function"
         )
-    if cfg.feedforward.get("structure", "paper") != "paper":
+    if not cfg.paper_structure:
         raise DDFFInputError(f"{source}: ddff sweep runs the paper's structure (deadbeat u_mff) only")
     model, controller = cfg.model(), cfg.controller()
     conds = {}
