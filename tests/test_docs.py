@@ -56,7 +56,7 @@ NOT_CODE = {"", "text"}
 #: Every skipped block: (file relative to the repository root, the reason in its marker).
 EXPECTED_SKIPS = {
     ("README.md", "creates a venv and installs the package; .ci/run runs its test line"),
-    ("docs/paper-notes.md", "a 3000-design random search, 1-2 min; its output is pasted below"),
+    ("docs/paper-notes.md", "a 3000-design random search; its output is pasted below"),
 }
 
 #: Seconds one shell command may take.
@@ -448,3 +448,13 @@ def test_parser_sees_markers_and_languages(tmp_path: Path) -> None:
         ("", None),
     ]
     assert shell_commands(blocks[2]) == ["echo one   two"]  # as bash joins it
+
+
+def test_readme_layout_lists_every_module_once():
+    """README "Layout": every module of src/ddff in the table, none twice, none that is gone."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    table = text[text.index("## Layout") :].split("\n## ")[0]
+    first_cells = [ln.split("|")[1] for ln in table.splitlines() if ln.startswith("| `")]
+    listed = [m for cell in first_cells for m in re.findall(r"`([A-Za-z_0-9]+\.py)`", cell)]
+    modules = sorted(p.name for p in (ROOT / "src" / "ddff").glob("*.py"))
+    assert sorted(listed) == modules, set(listed) ^ set(modules)

@@ -10,9 +10,8 @@ integer over a power of two) and polishing the roots by Newton's method on the e
 polynomial in ~57-digit fixed point removes the problem: ``y_S`` is then accurate to
 ~2e-11 relative (tests/test_additive.py measures it against a 60-digit simulation).
 The cost is O(order^2) integer operations per root, once per design, independent of
-the data length (ddff 0.1 did the same in mpmath, some 30 times slower:
-``benchmarks/README.md``; :func:`roots_z_reference` keeps that method as the tests'
-reference).
+the data length (ddff 0.1 did the same in mpmath, slower: ``benchmarks/README.md`` has the ratio;
+:func:`roots_z_reference` keeps that method as the tests' reference).
 """
 
 from __future__ import annotations

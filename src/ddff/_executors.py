@@ -126,8 +126,8 @@ def _in_process(fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R
 
 #: Thread pools of the numerical libraries, one thread in each pool process: ``workers``
 #: processes already use the cores, and small matrices on oversubscribed BLAS threads are
-#: slower (measured: a 30-draw sweep on 2 workers, 20.1 s with the default, 7.2 s with 1).
-#: A value the user set is kept.
+#: slower (``benchmarks/README.md``, section *Sweep*, has the measurement). A value the
+#: user set is kept.
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 

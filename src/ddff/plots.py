@@ -711,7 +711,8 @@ def render_parallel(
     return {key: out[key] for key, _fn, _args in jobs}
 
 
-#: What importing matplotlib costs a process that has not yet (s, reference machine).
+#: What importing matplotlib costs a process that has not yet (s, reference machine; a
+#: parameter of the split, measured by ``benchmarks/reproduce_time.py``).
 _MATPLOTLIB_IMPORT_S = 0.3
 
 
