@@ -70,3 +70,13 @@ def test_the_template_safe_design_is_the_experiment_default():
     assert sd["max_order"] == _SETTINGS["max_order"]
     assert sd["actuator"]["u_limit_v"] == _SETTINGS["u_limit_v"]
     assert sd["actuator"]["u_aff_limit_v"] == _SETTINGS["u_aff_limit_v"]
+
+
+def test_the_template_sweep_spread_is_the_default_spread():
+    """ddff init's [sweep] table is SWEEP_DEFAULTS, what a config without [sweep] gets."""
+    from ddff.config import SWEEP_DEFAULTS
+
+    doc = tomllib.loads(TEMPLATE)
+    assert doc["sweep"] == SWEEP_DEFAULTS
+    del doc["sweep"]
+    assert parse_config(doc).sweep == SWEEP_DEFAULTS

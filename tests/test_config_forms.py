@@ -242,3 +242,23 @@ def test_safe_design_keys_round_trip():
     assert cfg.safe_design["max_order"] == 15 and cfg.safe_design["actuator"]["u_limit_v"] == 12.0
     again = parse_config(tomllib.loads(config_to_toml(cfg)), "again")
     assert again.safe_design == cfg.safe_design
+
+
+def test_paper_config_and_with_plant():
+    """paper_config() is the parsed template (what `ddff measure-frf` uses without --config);
+    with_plant() swaps [plant] only (what `ddff identify` writes), refusing a non-plant."""
+    import dataclasses
+
+    import ddff
+    from ddff.config import paper_config
+
+    cfg = paper_config()
+    assert cfg.dt == ddff.paper.SAMPLE_TIME_S and list(cfg.conditions) == ["C1", "C2", "C3"]
+    plant = ddff.ModalPlant(ksa_nm_per_v=1.5e-3)
+    new = cfg.with_plant(plant)
+    assert new.plant is plant and cfg.plant is not plant
+    assert {f.name: getattr(new, f.name) for f in dataclasses.fields(new) if f.name != "plant"} == {
+        f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.name != "plant"
+    }
+    with pytest.raises(ddff.DDFFInputError, match="plant must be a ModalPlant or a TFPlant, got str"):
+        cfg.with_plant("x")

@@ -39,11 +39,6 @@ from ._cliutil import (
 from ._io import write_atomic
 from .errors import DDFFInputError, UnstableLoopError
 
-try:
-    import tomllib
-except ImportError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
-
 __all__ = ["add_parser"]
 
 
@@ -153,7 +148,7 @@ def _identify(args: argparse.Namespace) -> int:
         + (f"mirror_coefficient: from {args.frf[1]} (poles shared with {args.frf[0]})\n" if len(frfs) > 1 else "")
         + f"everything but [plant] is copied from {args.config}"
     )
-    text = config_to_toml(dataclasses.replace(cfg, plant=res.plant), header=header)
+    text = config_to_toml(cfg.with_plant(res.plant), header=header)
     written(lambda: write_atomic(out, text), out)
     written(lambda: plot_identification(res, plot, full=frfs[0]), plot, flag="--plot")
     print(res.summary())
@@ -165,7 +160,7 @@ def _identify(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- measure
 def _measure(args: argparse.Namespace) -> int:
-    from .config import TEMPLATE, load_config, parse_config
+    from .config import load_config, paper_config
     from .frf import measure_frf, multisine, write_frf
 
     if args.config:
@@ -179,7 +174,7 @@ def _measure(args: argparse.Namespace) -> int:
     if args.config:
         cfg = from_flag("--config", load_config, args.config)
     else:
-        cfg = parse_config(tomllib.loads(TEMPLATE), "the paper's axis")
+        cfg = paper_config()
     dt, controller, twin = cfg.dt, cfg.controller(), cfg.twin()
     seed = args.seed if args.seed is not None else cfg.twin_seed
     flags = {

@@ -33,7 +33,15 @@ if TYPE_CHECKING:
 
     from .structure import FeedforwardStructure
 
-__all__ = ["AxisConfig", "load_config", "parse_config", "TEMPLATE", "config_to_toml", "config_to_dict"]
+__all__ = [
+    "AxisConfig",
+    "load_config",
+    "parse_config",
+    "paper_config",
+    "TEMPLATE",
+    "config_to_toml",
+    "config_to_dict",
+]
 
 
 def _readable(x: float) -> str:
@@ -389,10 +397,11 @@ class AxisConfig:
         PlantSpread
         """
         from .spread import PlantSpread
+        from .twin import GalvoTwin
 
         sw = self.sweep
         base = self.twin()
-        dead = float(getattr(getattr(base, "params", None), "dead_time_s", 0.0))
+        dead = float(base.params.dead_time_s) if isinstance(base, GalvoTwin) else 0.0
         delta = float(sw["dead_time_delta_s"])
         try:
             return PlantSpread(
@@ -411,6 +420,24 @@ class AxisConfig:
     def twin_model(self) -> str:
         """``[twin] model``: ``"axis"`` (the config's own plant, the default) or ``"galvo"``."""
         return str(self.twin_settings.get("model", "axis"))
+
+    def with_plant(self, plant: ModalPlant | TFPlant) -> AxisConfig:
+        """This config with another ``[plant]`` (e.g. the one :func:`ddff.fit_modal` identified).
+
+        Parameters
+        ----------
+        plant : ModalPlant or TFPlant
+            The new plant model.
+
+        Returns
+        -------
+        AxisConfig
+        """
+        import dataclasses
+
+        if not isinstance(plant, (ModalPlant, TFPlant)):
+            raise DDFFInputError(f"plant must be a ModalPlant or a TFPlant, got {type(plant).__name__}")
+        return dataclasses.replace(self, plant=plant)
 
     def twin(self) -> Any:
         """The digital twin of the ``[twin]`` table at the axis' sample time.
@@ -1091,6 +1118,16 @@ def _twin_overrides(t: _Table) -> dict[str, Any]:
         out[key] = t.get(key, (*_NUM, bool, str, list))
     t.done()
     return out
+
+
+def paper_config() -> AxisConfig:
+    """The paper's axis: the config ``ddff init`` writes (:data:`TEMPLATE`), parsed.
+
+    Returns
+    -------
+    AxisConfig
+    """
+    return parse_config(tomllib.loads(TEMPLATE), "the paper's axis")
 
 
 def load_config(path: str | Path) -> AxisConfig:
