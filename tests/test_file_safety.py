@@ -606,3 +606,76 @@ def test_unstable_feedback_is_one_line_naming_the_config(unstable, capsys, argv)
     line = _one_line_error(capsys)
     assert f"--config {unstable}" in line and "[feedback]" in line and "unstable" in line, line
     assert _snapshot(d) == before  # not even the measure-frf directory
+
+
+# ----------------------------------------------------------------------------- several files
+def test_all_or_none_renames_every_file_or_none(tmp_path, monkeypatch):
+    """A write failing midway through a group (the second file's disk full) leaves both
+    targets as they were and no temporary file; a complete group replaces both."""
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    a.write_text("old a")
+    b.write_text("old b")
+    real = os.fsync
+    calls = []
+
+    def fsync_fails_second(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd)
+
+    monkeypatch.setattr(dio.os, "fsync", fsync_fails_second)
+    with pytest.raises(OSError, match="No space"):
+        with dio.all_or_none():
+            write_atomic(a, "new a")
+            write_atomic(b, "new b")
+    assert (a.read_text(), b.read_text()) == ("old a", "old b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+    monkeypatch.setattr(dio.os, "fsync", real)
+    with dio.all_or_none():
+        write_atomic(a, "new a")
+        assert a.read_text() == "old a"  # staged: renamed at the end of the block
+        write_atomic(b, "new b")
+    assert (a.read_text(), b.read_text()) == ("new a", "new b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+
+
+def test_identify_and_measure_frf_write_all_their_files_or_none(w, tmp_path, monkeypatch, capsys):
+    """Audit of issue 12: with the second file's write failing, measure-frf had replaced
+    frf_mot.csv (a new motor FRF beside the old mirror one) and identify its --out config."""
+    frf = tmp_path / "frf"
+    argv = ["measure-frf", "--config", str(w / "axis.toml"), "--out", str(frf), "--periods", "2",
+            "--resolution-hz", "100"]
+    assert main(argv) == 0
+    ident = ["identify", "--config", str(w / "axis.toml"), "--frf", str(frf / "frf_mot.csv"),
+             "--out", str(tmp_path / "id.toml")]
+    assert main(ident) == 0
+    capsys.readouterr()
+    before = _snapshot(tmp_path)
+    real_fsync = os.fsync
+    n = []
+
+    def second_write_fails(fd):
+        n.append(fd)
+        if len(n) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(dio.os, "fsync", second_write_fails)
+    assert main([*argv[:-4], "--periods", "3", "--resolution-hz", "100"]) == 2  # other numbers: new content
+    n.clear()
+    assert main(ident) == 2
+    monkeypatch.setattr(dio.os, "fsync", real_fsync)
+    after = _snapshot(tmp_path)  # kind and content of every file: nothing replaced, nothing left over
+    assert {k: v[:2] for k, v in after.items()} == {k: v[:2] for k, v in before.items()}
+
+
+def test_a_file_without_write_bits_is_refused_even_for_root(tmp_path):
+    """docs/checks.md: a read-only output is refused, not replaced -- also for root, whom
+    os.access always allows: the permission bits decide."""
+    p = tmp_path / "ro.h"
+    p.write_text("keep")
+    p.chmod(0o444)
+    with pytest.raises(OutputPathError, match="read-only file"):
+        write_atomic(p, "new")
+    assert p.read_text() == "keep"

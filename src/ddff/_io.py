@@ -19,20 +19,30 @@ What is at the path decides what happens:
 
 Refusals are :class:`~ddff.errors.DDFFInputError` naming the path and the reason,
 raised before anything is written.
+
+A command that writes several files (an identified config and its plot, the two FRF
+files of a measurement) writes them inside :func:`all_or_none`: each file is staged as
+above, and the renames happen only once every file is complete, so a failure while
+writing any of them (a full disk, an error, Ctrl-C) leaves every target as it was.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import secrets
 import stat
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
 from .errors import OutputPathError
 
-__all__ = ["OutputPathError", "file_kind", "writable_target", "write_atomic", "write_atomic_with"]
+__all__ = ["OutputPathError", "all_or_none", "file_kind", "writable_target", "write_atomic", "write_atomic_with"]
+
+#: The staged writes of the innermost :func:`all_or_none` (None outside one): (temp, target).
+_STAGED: contextvars.ContextVar[list[tuple[str, Path]] | None] = contextvars.ContextVar("ddff_staged", default=None)
 
 _KINDS = (
     (stat.S_ISDIR, "a directory"),
@@ -107,7 +117,7 @@ def writable_target(path: str | os.PathLike[str]) -> tuple[Path, os.stat_result 
         raise OutputPathError(given, f"{is_} a directory, expected a file name")
     if not stat.S_ISREG(st.st_mode):
         raise OutputPathError(given, f"{is_} {file_kind(st.st_mode)}, not a regular file")
-    if not os.access(target, os.W_OK):
+    if not os.access(target, os.W_OK) or not st.st_mode & 0o222:  # (root may write any file: the bits say)
         raise OutputPathError(given, f"{is_} a read-only file (not replaced)")
     return target, st
 
@@ -186,6 +196,10 @@ def write_atomic_with(
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        staged = _STAGED.get()
+        if staged is not None:  # renamed when the group is complete
+            staged.append((tmp, target))
+            return path
         os.replace(tmp, target)
     except BaseException:
         if fd >= 0:
@@ -197,6 +211,52 @@ def write_atomic_with(
         raise
     _fsync_dir(target.parent)
     return path
+
+
+@contextlib.contextmanager
+def all_or_none() -> Iterator[None]:
+    """Every :func:`write_atomic` / :func:`write_atomic_with` inside: all renamed at the end, or none.
+
+    The files are written and flushed to their temporary names as the calls come; the
+    renames over the targets happen once the block has completed without an exception.
+    An exception in the block (a write that fails, any error) removes every staged
+    temporary file: no target is changed. Blocks nest (the innermost collects).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from ddff._io import all_or_none, write_atomic
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> try:
+    ...     with all_or_none():
+    ...         _ = write_atomic(d / "a.txt", "a")
+    ...         raise OSError("disk full")
+    ... except OSError:
+    ...     pass
+    >>> sorted(p.name for p in d.iterdir())
+    []
+    """
+    staged: list[tuple[str, Path]] = []
+    token = _STAGED.set(staged)
+    try:
+        yield
+    except BaseException:
+        _STAGED.reset(token)
+        for tmp, _ in staged:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        raise
+    _STAGED.reset(token)
+    for k, (tmp, target) in enumerate(staged):
+        try:
+            os.replace(tmp, target)
+        except BaseException:
+            for rest, _ in staged[k:]:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(rest)
+            raise
+    for directory in {target.parent for _, target in staged}:
+        _fsync_dir(directory)
 
 
 def _create_temp(target: Path, st: os.stat_result | None) -> tuple[int, str]:

@@ -36,7 +36,7 @@ from ._cliutil import (
     unstable_feedback,
     written,
 )
-from ._io import write_atomic
+from ._io import all_or_none, write_atomic
 from .errors import DDFFInputError, UnstableLoopError
 
 __all__ = ["add_parser"]
@@ -149,8 +149,9 @@ def _identify(args: argparse.Namespace) -> int:
         + f"everything but [plant] is copied from {args.config}"
     )
     text = config_to_toml(cfg.with_plant(res.plant), header=header)
-    written(lambda: write_atomic(out, text), out)
-    written(lambda: plot_identification(res, plot, full=frfs[0]), plot, flag="--plot")
+    with all_or_none():  # the config and its plot, or neither
+        written(lambda: write_atomic(out, text), out)
+        written(lambda: plot_identification(res, plot, full=frfs[0]), plot, flag="--plot")
     print(res.summary())
     if len(frfs) > 2:
         print(f"note: the config holds one mirror: the coefficients of {', '.join(args.frf[2:])} are only printed")
@@ -193,11 +194,10 @@ def _measure(args: argparse.Namespace) -> int:
         except UnstableLoopError as exc:
             raise unstable_feedback(exc, args.config) from exc
     output_dir(args.out)
-    files = []
-    for frf, path in ((m.motor, names["motor"]), (m.mirror, names["mirror"])):
-        if frf is None:
-            continue
-        files.append(written(lambda frf=frf, path=path: write_frf(path, frf), path))
+    pairs = [(frf, path) for frf, path in ((m.motor, names["motor"]), (m.mirror, names["mirror"])) if frf is not None]
+    with all_or_none():  # both FRF files, or neither
+        files = [written(lambda frf=frf, path=path: write_frf(path, frf), path) for frf, path in pairs]
+    for frf, _ in pairs:
         c = frf.coherence
         print(
             f"{frf.input_name} -> {frf.output_name}: {frf.freq_hz.size} lines {frf.band_hz[0]:g}-"

@@ -827,15 +827,14 @@ def _plant(pl: _Table, dt: float, nyquist: str, source: str) -> tuple[ModalPlant
             allowed = "'modes', 'none' or a number" if form == "modal" else "'none' or a number (a TF has no modes)"
             if isinstance(pw, str) and (pw != "modes" or form == "tf"):
                 raise dis.error(f"plant.discretization.prewarp: expected {allowed}, got {pw!r}")
-            if pw == "modes":
-                for t, m in zip(mode_tables, plant.modes, strict=True):  # type: ignore[union-attr]
-                    if not _below_nyquist(m.freq_hz, dt):
-                        raise t.error(
-                            f"{t.path}.freq_hz: {m.freq_hz!r} Hz is not below {nyquist}; with "
-                            'plant.discretization.prewarp = "modes" each mode is prewarped at its own frequency '
-                            '(set prewarp = "none" or a frequency, or drop the mode)'
-                        )
-            elif pw is not None:
+            for t, m in zip(mode_tables, getattr(plant, "modes", ()), strict=True):
+                if not _below_nyquist(m.freq_hz, dt):
+                    raise t.error(
+                        f"{t.path}.freq_hz: {m.freq_hz!r} Hz is not below {nyquist}; Tustin maps it below "
+                        "Nyquist at another frequency (prewarped at its own with prewarp = \"modes\"): drop the "
+                        'mode, or sample it as it aliases with plant.discretization.method = "zoh"'
+                    )
+            if pw not in (None, "modes"):
                 if not pw > 0:
                     raise dis.error(f"plant.discretization.prewarp: must be > 0 Hz, got {pw!r}")
                 if not _below_nyquist(float(pw), dt):
