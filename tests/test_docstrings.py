@@ -79,6 +79,8 @@ def _targets():
             yield f"{mod_name}.{name}", obj, "class" if inspect.isclass(obj) else "function"
             if inspect.isclass(obj):
                 for meth_name, meth in vars(obj).items():
+                    if isinstance(meth, (staticmethod, classmethod)):
+                        meth = meth.__func__  # the function behind it: its parameters count too
                     if meth_name.startswith("_") or not inspect.isfunction(meth):
                         continue
                     yield f"{mod_name}.{name}.{meth_name}", meth, "method"

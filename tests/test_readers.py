@@ -460,15 +460,15 @@ def test_iteration_order_from_a_rho0_file(fa_doc):
     """FAFile.iteration_order: the design iterating from a file keeps its basis, N and dt; a
     richer N the safe design chose is taken up to max_order; anything else is refused."""
     fa = FAFile(fa_doc, source="fa0.json")  # fir, N = 7, dt = 20 us
-    assert fa.iteration_order(basis="fir", order=7, dt_s=DT) == 7
-    assert fa.iteration_order(basis="fir", order=5, dt_s=DT, max_order=9) == 7  # the file's richer N
-    assert fa.iteration_order(basis="fir", order=7, dt_s=DT * (1 + 1e-12)) == 7  # same sample time
+    assert fa.iteration_order(basis="fir", order=7, dt=DT) == 7
+    assert fa.iteration_order(basis="fir", order=5, dt=DT, max_order=9) == 7  # the file's richer N
+    assert fa.iteration_order(basis="fir", order=7, dt=DT * (1 + 1e-12)) == 7  # same sample time
     with pytest.raises(DDFFInputError, match=r"fa0.json: designed with basis 'fir', N = 7; .* basis 'fir', N = 5"):
-        fa.iteration_order(basis="fir", order=5, dt_s=DT, max_order=6)
+        fa.iteration_order(basis="fir", order=5, dt=DT, max_order=6)
     with pytest.raises(DDFFInputError, match="basis 'difference'"):
-        fa.iteration_order(basis="difference", order=7, dt_s=DT)
+        fa.iteration_order(basis="difference", order=7, dt=DT)
     with pytest.raises(DDFFInputError, match=r"designed for sample time 2e-05 s, not 1e-05 s"):
-        fa.iteration_order(basis="fir", order=7, dt_s=1e-5)
+        fa.iteration_order(basis="fir", order=7, dt=1e-5)
 
 
 @pytest.mark.parametrize("value", [-2e-5, 0, 0.0, "2e-5", True, None, [2e-5], 1e999])
@@ -791,8 +791,13 @@ def test_config_frequencies_above_nyquist_are_refused_at_parse_time(tmp_path):
     slow = TEMPLATE.replace("dt_s = 20e-6", "dt_s = 100e-6")  # Nyquist 5 kHz: the 6.05 kHz mode is above
     with pytest.raises(ConfigError) as info:
         load_config(_cfg(tmp_path, slow))
-    _one_line(info, "plant.modes[1].freq_hz", "Nyquist frequency 5000 Hz", 'prewarp = "modes"')
-    ok = slow.replace('prewarp = "modes"', 'prewarp = "none"')  # plain Tustin folds it; allowed
+    _one_line(info, "plant.modes[1].freq_hz", "Nyquist frequency 5000 Hz", 'prewarp = "modes"', '"zoh"')
+    folded = slow.replace('prewarp = "modes"', 'prewarp = "none"')  # plain Tustin would move it: refused too
+    with pytest.raises(ConfigError) as info:
+        load_config(_cfg(tmp_path, folded))
+    _one_line(info, "plant.modes[1].freq_hz", "Nyquist frequency 5000 Hz")
+    ok = slow.replace('prewarp = "modes"', "").replace('# method = "tustin"', 'method = "zoh"')  # aliases: allowed
+    assert 'method = "zoh"' in ok
     with pytest.raises(ConfigError) as info:  # but the notches are prewarped at their centres
         load_config(_cfg(tmp_path, ok))
     _one_line(info, "feedback.notches[", ".freq_hz", "a notch is prewarped at its centre")

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 
-from ddff.errors import DDFFInputError
+from ddff.errors import DDFFInputError, IdentificationWarning
 from ddff.vectfit import classify_poles, initial_poles, refit_residues, relative_weights, vector_fit
 
 F = np.arange(100.0, 10e3, 10.0)
@@ -138,7 +138,7 @@ def test_bad_inputs_and_non_convergence_warning():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         vector_fit(F, noisy, n_pairs=6, n_iter=1)  # the misfit fell 44-fold in that one iteration
-    assert caught and caught[0].category is RuntimeWarning and caught[0].filename == __file__
+    assert caught and caught[0].category is IdentificationWarning and caught[0].filename == __file__
     assert "misfit still fell" in str(caught[0].message)
 
 

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 import os
+import sys
+import warnings
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -211,3 +217,136 @@ def text_number(text: str) -> tuple[float | None, str]:
         return v, ""
     literal = text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity")
     return None, "not finite" if literal else "beyond the double range"
+
+
+# -- Arguments that do not bind: DDFFInputError, not Python's TypeError -------------------
+#
+# A call with an unknown keyword, too many positional arguments or a missing required one
+# is bad input like any other. The wrappers below turn exactly that TypeError, the one
+# Python raises while binding the arguments (its traceback ends in the wrapper: the
+# wrapped function never ran), into a DDFFInputError naming the function or class and the
+# parameter. A TypeError raised *inside* the function is a bug and propagates unchanged.
+
+
+def check_arguments(cls: type, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+    """Raise a DDFFInputError naming ``cls`` and the parameter if ``cls(*args, **kwargs)``
+    does not bind to its ``__init__``: an unknown keyword, too many positional arguments,
+    an argument given twice, a required one missing. Returns if the arguments bind."""
+    params = list(inspect.signature(cls).parameters.values())
+    kinds = inspect.Parameter
+    names = [p.name for p in params if p.kind not in (kinds.VAR_POSITIONAL, kinds.VAR_KEYWORD)]
+    listing = f"the parameters are {', '.join(names)}" if names else f"{cls.__name__} takes no arguments"
+    positional = [p.name for p in params if p.kind in (kinds.POSITIONAL_ONLY, kinds.POSITIONAL_OR_KEYWORD)]
+    if len(args) > len(positional) and not any(p.kind is kinds.VAR_POSITIONAL for p in params):
+        raise DDFFInputError(
+            f"{cls.__name__} takes at most {len(positional)} positional arguments, got {len(args)}; {listing}"
+        )
+    given = set(positional[: len(args)])
+    for key in kwargs:
+        if key not in names and not any(p.kind is kinds.VAR_KEYWORD for p in params):
+            raise DDFFInputError(f"{cls.__name__} has no parameter {key!r}; {listing}")
+        if key in given:
+            raise DDFFInputError(f"{cls.__name__} got {key!r} twice (by position and by keyword)")
+    missing = [
+        p.name
+        for p in params
+        if p.default is kinds.empty
+        and p.kind not in (kinds.VAR_POSITIONAL, kinds.VAR_KEYWORD)
+        and p.name not in given
+        and p.name not in kwargs
+    ]
+    if missing:
+        raise DDFFInputError(
+            f"{cls.__name__} is missing the required argument{'s' if len(missing) > 1 else ''} "
+            f"{', '.join(repr(m) for m in missing)}; {listing}"
+        )
+
+
+def _binding_failed(exc: TypeError) -> bool:
+    """True if ``exc`` was raised binding the arguments of the call in the frame that
+    caught it (no frame of the called function in its traceback)."""
+    tb = exc.__traceback__
+    return tb is not None and tb.tb_next is None
+
+
+def checked_call(func: Callable[..., Any]) -> Callable[..., Any]:
+    """``func`` with arguments that do not bind reported as a DDFFInputError.
+
+    The message is Python's own (it names the function and the parameter); nothing else
+    changes: the signature (``inspect.signature`` follows ``__wrapped__``), the docstring,
+    the result and every other exception are those of ``func``.
+    """
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except TypeError as exc:
+            if not _binding_failed(exc):
+                raise
+            raise DDFFInputError(str(exc).splitlines()[0]) from exc
+
+    wrapper._ddff_checked = True  # type: ignore[attr-defined]
+    return wrapper
+
+
+def checked_init(cls: type) -> type:
+    """Make arguments that do not bind to ``cls.__init__`` a DDFFInputError (in place).
+
+    For the generated ``__init__`` of a dataclass as for a written one: the message
+    names the class and the parameter (:func:`check_arguments`); ``__init__`` runs
+    unchanged otherwise. Pickling and copying do not call ``__init__`` and are not
+    affected; ``inspect.signature(cls)`` is that of the original ``__init__``.
+    """
+    init = cls.__dict__["__init__"]
+
+    @functools.wraps(init)
+    def __init__(self: Any, *args: Any, **kwargs: Any) -> None:  # noqa: N807 - it is the __init__
+        try:
+            init(self, *args, **kwargs)
+        except TypeError as exc:
+            if not _binding_failed(exc):
+                raise
+            check_arguments(cls, args, kwargs)  # raises, naming the parameter
+            raise DDFFInputError(str(exc).splitlines()[0].replace(".__init__()", "()")) from exc
+
+    __init__._ddff_checked = True  # type: ignore[attr-defined]
+    cls.__init__ = __init__  # type: ignore[misc]
+    return cls
+
+
+def checked_api(namespace: dict[str, Any]) -> None:
+    """Apply :func:`checked_call` / :func:`checked_init` to the public names of a module.
+
+    Called at the end of a module with ``globals()``: every function and class in
+    ``__all__`` that the module defines itself (not one it re-exports) gets the check;
+    ``tests/test_bad_input.py`` verifies that every public callable has it.
+    """
+    module = namespace["__name__"]
+    for name in namespace.get("__all__", ()):
+        obj = namespace[name]
+        if getattr(obj, "__module__", None) != module:
+            continue  # re-exported: checked where it is defined
+        if inspect.isfunction(obj) and not getattr(obj, "_ddff_checked", False):
+            namespace[name] = checked_call(obj)
+        elif (
+            inspect.isclass(obj)
+            and not issubclass(obj, BaseException)
+            and not getattr(obj, "_is_protocol", False)  # typing.Protocol: not instantiated
+            and "__init__" in obj.__dict__
+            and not getattr(obj.__dict__["__init__"], "_ddff_checked", False)
+        ):
+            checked_init(obj)
+
+
+def warn(message: str, category: type[Warning]) -> None:
+    """``warnings.warn`` pointing at the first caller outside ddff (the user's line).
+
+    A fixed ``stacklevel`` is right for one call depth only; ddff's warnings are raised
+    at different depths (a public function, a helper of it, a design calling another),
+    so the level is counted here. ``category`` is a :class:`ddff.DDFFWarning` subclass.
+    """
+    level, frame = 2, sys._getframe(1)
+    while frame is not None and str(frame.f_globals.get("__name__", "")).partition(".")[0] == "ddff":
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

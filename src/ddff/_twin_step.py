@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, overload
 import numpy as np
 import scipy.linalg
 
-from ._checks import nonnegative_float
+from ._checks import checked_api, nonnegative_float
 from .errors import DDFFInputError
 
 if TYPE_CHECKING:
@@ -786,3 +786,7 @@ class TwinBatchStepper:
             self._stuck[i], self._sign[i] = ln._stuck, ln._sign
             self.y_mot[i], self.y_mir[i] = ln.y_mot, ln.y_mir
         return u
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -42,7 +42,17 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import all_finite, as_signal, as_signals, check_window, integer, positive_float
+from ._checks import (
+    all_finite,
+    as_signal,
+    as_signals,
+    check_window,
+    checked_api,
+    finite_float,
+    integer,
+    positive_float,
+    warn,
+)
 from ._compat import warn_renamed
 from ._exact import exact_poly, poly_exact_div, poly_gcd
 from ._lazy import signal
@@ -691,9 +701,22 @@ def prediction_filter(model: DelayedSystem, controller: DiscreteTF, fa0: Discret
         If the nominal loop ``1 + C P~`` or, with ``rho_0 != 0``, the operator
         ``I + C P~ + F_a(rho_0) P~'`` that the prediction inverts, is unstable.
     """
+    if not isinstance(model, DelayedSystem):
+        raise DDFFInputError(
+            f"model must be a DelayedSystem (e.g. ModalPlant().discretize(dt)), got {type(model).__name__}"
+        )
+    _check_tfs(controller=controller, fa0=fa0)
     parts = [model.delay_free, model.dead_time, controller] + ([] if fa0 is None else [fa0])
     key = (model.dt,) + tuple(c.tobytes() for tf in parts for c in (tf.num, tf.den))
     return _prediction_filter_cached(key)
+
+
+def _check_tfs(**named: object) -> None:
+    """Each of ``named`` a DiscreteTF (``fa0`` may be None), or a DDFFInputError naming it."""
+    for name, tf in named.items():
+        if not (isinstance(tf, DiscreteTF) or (name == "fa0" and tf is None)):
+            what = "a DiscreteTF or None" if name == "fa0" else "a DiscreteTF"
+            raise DDFFInputError(f"{name} must be {what}, got {type(tf).__name__}")
 
 
 @functools.lru_cache(maxsize=128)
@@ -756,6 +779,9 @@ def structure_prediction_filter(
     UnstableLoopError
         A pole of the filter on the unit circle (the operator is not invertible).
     """
+    if not isinstance(structure, FeedforwardStructure):
+        raise DDFFInputError(f"structure must be a FeedforwardStructure, got {type(structure).__name__}")
+    _check_tfs(controller=controller, fa0=fa0)
     if structure.paper_model is not None:
         return prediction_filter(structure.paper_model, controller, fa0)
     blocks = [structure.reference, structure.feedforward, structure.fa_input, (controller,)]
@@ -827,8 +853,10 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
             "apply_prediction_filter(label=...) is ignored and deprecated: the end-effect warning is "
             "warn_end_effect's, which takes the label",
             DeprecationWarning,
-            stacklevel=2,
+            stacklevel=3,  # this function, its argument check (checked_api), the caller
         )
+    if not isinstance(filt, DiscreteTF):
+        raise DDFFInputError(f"filt must be a DiscreteTF (from prediction_filter), got {type(filt).__name__}")
     y0 = as_signals("y0", y0)
     m_ed = integer("m_ed", m_ed, minimum=0)
     if m_ed >= y0.shape[-1]:
@@ -903,12 +931,11 @@ def warn_end_effect(
     tail = y0.shape[-1] - 1 - m_ed
     more = math.log(rel / _TAIL_TOL) / math.log(radius) if math.isfinite(rel) else math.inf
     need = f"at least {tail + math.ceil(more)}" if math.isfinite(more) else "more"
-    warnings.warn(
+    warn(
         f"{label}rho0 makes the prediction operator non-minimum phase (zero radius {radius:.4f}); the {tail} "
         f"samples recorded after M_ed still move the prediction in the window by {rel:.1e} of the stroke "
         f"(measured by cutting the record {tail // 2} samples shorter): record {need} samples after M_ed",
         PredictionAccuracyWarning,
-        stacklevel=4,
     )
 
 
@@ -1925,13 +1952,8 @@ class JointDesign:
         -------
         ndarray
         """
-        k = integer("run", run, minimum=0)
-        if k >= len(self.runs):
-            raise DDFFInputError(f"run must be in 0..{len(self.runs) - 1}, got {run}")
-        rr = self.runs[k]
-        if name not in rr.signals:
-            raise DDFFInputError(f"{name!r} was not measured in run {run} (known: {', '.join(rr.signals)})")
-        v0, v_s = rr.signals[name]
+        rr = self._run(run)
+        v0, v_s = self._signal(rr, run, name)
         p = rr.rho if rho is None else _as_rho("rho", rho, self.basis.size)
         return v0 + self.basis.apply_rows(v_s, 0) @ (p - rr.rho0)
 
@@ -1964,10 +1986,7 @@ class JointDesign:
         AdditiveFFDesign or ConstrainedDesign
             A :class:`ConstrainedDesign` when the run measured more than ``y_mot``.
         """
-        k = integer("run", run, minimum=0)
-        if k >= len(self.runs):
-            raise DDFFInputError(f"run must be in 0..{len(self.runs) - 1}, got {run}")
-        rr = self.runs[k]
+        rr = self._run(run)
         m_st, m_ed = rr.window
         y0, ys = rr.signals["y_mot"]
         wmot = self.basis.apply_rows(ys[: m_ed + 1], m_st)
@@ -2014,11 +2033,26 @@ class JointDesign:
         -------
         float
         """
-        return self._window_rms(run, self.runs[run].signals[name][0])
+        rr = self._run(run)
+        return self._window_rms(run, self._signal(rr, run, name)[0])
+
+    def _run(self, run: object) -> JointRunResult:
+        """Run ``run`` (an index), or a DDFFInputError naming ``run``."""
+        k = integer("run", run, minimum=0)
+        if k >= len(self.runs):
+            raise DDFFInputError(f"run must be in 0..{len(self.runs) - 1}, got {run}")
+        return self.runs[k]
+
+    @staticmethod
+    def _signal(rr: JointRunResult, run: object, name: object) -> tuple[np.ndarray, np.ndarray]:
+        """The prediction filter's outputs for signal ``name`` of run ``rr``, or a DDFFInputError."""
+        if not isinstance(name, str) or name not in rr.signals:
+            raise DDFFInputError(f"{name!r} was not measured in run {run} (known: {', '.join(rr.signals)})")
+        return rr.signals[name]
 
     def _window_rms(self, run: int, v: np.ndarray) -> float:
-        r = self.runs[run].r
-        return window_rms(r - v[: r.size], self.runs[run].window)
+        rr = self._run(run)
+        return window_rms(rr.r - v[: rr.r.size], rr.window)
 
 
 def design_joint(
@@ -2119,8 +2153,8 @@ def design_joint(
                 if v is not None and v.size != r_arr.size:
                     raise DDFFInputError(f"{name} must have {r_arr.size} samples (as r), got {v.size}")
             p0 = np.zeros(n) if run.rho0 is None else _as_rho("rho0", run.rho0, n)
-            stroke = float(r_arr[win[1]]) if run.stroke_rad is None else float(run.stroke_rad)
-            if not (math.isfinite(stroke) and stroke > 0.0):
+            stroke = float(r_arr[win[1]]) if run.stroke_rad is None else finite_float("stroke_rad", run.stroke_rad)
+            if not stroke > 0.0:
                 raise DDFFInputError(f"stroke_rad must be > 0, got {stroke!r}")
             wr = run.weight
             if isinstance(wr, bool) or not isinstance(wr, (int, float)) or not (math.isfinite(wr) and wr > 0.0):
@@ -2194,3 +2228,7 @@ def design_joint(
         active=sol.active,
         violations=sol.violations,
     )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._checks import as_frequencies, checked_api, finite_float, integer, nonnegative_float, positive_float
 from ._lazy import signal
 from ._twin_step import delay_line_ss, quantize, sample_delayed, two_output_control
 from .errors import DDFFInputError
@@ -351,6 +351,8 @@ def axis_twin(
     >>> round(twin.params.ksa_nm_per_v / ModalPlant().ksa_nm_per_v, 6), twin.params.amp_bandwidth_hz
     (1.03, 8000.0)
     """
+    if not isinstance(plant, (ModalPlant, TFPlant)):
+        raise DDFFInputError(f"plant must be a ddff.ModalPlant or ddff.TFPlant, got {type(plant).__name__}")
     dt = positive_float("dt", dt)
     if dead_time_s is None:
         base = plant.dead_time_s
@@ -366,8 +368,6 @@ def axis_twin(
             if finite_float(name, value) != 0.0:
                 raise DDFFInputError(f"{name} needs a modal plant (eq. (1) modes and a rigid body), got a TFPlant")
         return AxisTwin(plant, dt, gain_error, lag_hz, dead, noise_rms, quantization, u_limit)
-    if not isinstance(plant, ModalPlant):
-        raise DDFFInputError(f"plant must be a ddff.ModalPlant or ddff.TFPlant, got {type(plant).__name__}")
     from .twin import GalvoTwin, TwinParams
 
     g = finite_float("gain_error", gain_error)
@@ -395,3 +395,7 @@ def axis_twin(
         u_limit_v=u_limit,
     )
     return GalvoTwin(params, dt=dt)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

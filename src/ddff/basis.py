@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from ._checks import as_signal, integer
+from ._checks import as_array, as_signal, checked_api, integer
 from ._compat import warn_renamed
 from .errors import DDFFInputError
 from .paper import FIR_ORDER
@@ -56,6 +56,15 @@ class Basis:
         if self.kind not in ("fir", "difference", "custom"):
             raise DDFFInputError(f"basis kind must be 'fir', 'difference' or 'custom', got {self.kind!r}")
         integer("order", self.order, minimum=0)
+        if self.filters is not None:
+            filters = self.filters
+            if isinstance(filters, (str, bytes)) or not hasattr(filters, "__iter__"):
+                raise DDFFInputError(f"filters must be a sequence of DiscreteTF or None, got {type(filters).__name__}")
+            filters = tuple(filters)
+            for i, f in enumerate(filters):
+                if not isinstance(f, DiscreteTF):
+                    raise DDFFInputError(f"filters[{i}] must be a DiscreteTF, got {type(f).__name__}")
+            object.__setattr__(self, "filters", filters)
         if self.kind == "custom" and (self.filters is None or len(self.filters) != self.order + 1):
             raise DDFFInputError("a custom basis needs order + 1 filters")
 
@@ -107,7 +116,7 @@ class Basis:
         ndarray, shape (..., M, N + 1)
             Column ``i`` is ``x`` filtered by ``Psi_i``.
         """
-        x = np.asarray(x, dtype=float)
+        x = _samples(x)
         m, n = x.shape[-1], self.size
         lead = x.shape[:-1]
         if self.kind == "fir":
@@ -150,7 +159,7 @@ class Basis:
         ndarray
             ``out`` if given, else a new array of shape ``(..., M - start, N + 1)``.
         """
-        x = np.asarray(x, dtype=float)
+        x = _samples(x)
         m, n = x.shape[-1], self.size
         start = integer("start", start, minimum=0)
         if start >= m:
@@ -226,6 +235,14 @@ class Basis:
         if self.filters is not None:
             for i, f in enumerate(self.filters):
                 check_same_dt(("model", dt), (f"basis[{i}]", f.dt))
+
+
+def _samples(x: object) -> np.ndarray:
+    """``x`` as a float array with at least one sample along its last axis (no copy of an array)."""
+    arr = as_array("x", x)
+    if arr.ndim == 0 or arr.shape[-1] == 0:
+        raise DDFFInputError(f"x must be a signal (or signals, one per row) of samples, got shape {arr.shape}")
+    return arr
 
 
 def fir_basis(order: int = FIR_ORDER) -> Basis:
@@ -330,3 +347,7 @@ def as_basis(basis: Any, order: int, dt: float) -> Basis:
         )
     b.check_dt(dt)
     return b
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -128,7 +128,7 @@ def _design(args: argparse.Namespace) -> int:
     from .additive import design_additive_ff
     from .data import load_run
     from .fafile import load_fa, save_fa
-    from .runs import check_run_structure, check_stroke, group_moves, mean_run
+    from .runs import check_run_data, check_run_structure, check_stroke, group_moves, mean_run
 
     input_file(args.config, flag="--config")
     datas = list(args.data)
@@ -149,7 +149,7 @@ def _design(args: argparse.Namespace) -> int:
     if args.rho0:
         fa0 = from_flag("--rho0", load_fa, args.rho0)
         top = cfg.safe_design.get("max_order") or order
-        order = from_flag("--rho0", fa0.iteration_order, basis=basis, order=order, dt_s=cfg.dt, max_order=top)
+        order = from_flag("--rho0", fa0.iteration_order, basis=basis, order=order, dt=cfg.dt, max_order=top)
         rho0 = fa0.rho
     loaded = [from_flag("--data", load_run, p, dt=cfg.dt) for p in datas]
     moves = [([datas[k] for k in g], [loaded[k] for k in g]) for g in group_moves(loaded)]
@@ -160,16 +160,18 @@ def _design(args: argparse.Namespace) -> int:
     window, cond = _parse_window(args.window, cfg, args.condition)
     run = _library(mean_run, loaded, labels=[f"--data {p}" for p in datas])
     data = datas[0] if len(datas) == 1 else " + ".join(datas)
-    r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {data}")
-    if cond is not None:  # the file's unit: r must settle at the condition's stroke
-        _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {data}")
-    miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
-    safe, notes = _library(cfg.design_options, run.signals, fa_input=r_prime, rho0_miss_rms=miss)
     names = {  # the library's parameter names in the user's words: the flag, or the config key
         "window": "--window" if args.window else f"conditions.{cond.name}.window_length" if cond else "window",
         "order": "--order" if args.order is not None else "design.order",
         "rho0": "--rho0",
     }
+    with flag_names(names):  # what is wrong with the run first, then what follows from it
+        _library(check_run_data, run, window, label=f"--data {data}")
+    r_prime = _library(check_run_structure, run, cfg, model=model, label=f"--data {data}")
+    if cond is not None:  # the file's unit: r must settle at the condition's stroke
+        _library(check_stroke, run, cond.stroke_rad, window[1], unit=cfg.unit, label=f"--data {data}")
+    miss = fa0.prediction_miss_rms(run["y_mot"], window) if fa0 is not None else None
+    safe, notes = _library(cfg.design_options, run.signals, fa_input=r_prime, rho0_miss_rms=miss)
     with flag_names(names):
         models = {"model": model} if paper_structure else {"structure": cfg.structure()}
         with warnings.catch_warnings(record=True) as caught:
@@ -424,6 +426,8 @@ def _validate(args: argparse.Namespace) -> int:
     from .data import load_run
     from .fafile import load_fa
     from .plots import plot_validation
+    from .runs import check_stroke
+    from .sanity import check_follows
     from .validation import validate_run
 
     for flag, path in (("--config", args.config), ("--fa", args.fa), ("--data", args.data)):
@@ -438,10 +442,15 @@ def _validate(args: argparse.Namespace) -> int:
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     if not fa_file.has_prediction:
         raise CLIError(f"--fa {args.fa}: holds no prediction (predicted_error_rad, window, stroke_rad) to validate")
+    window = (int(fa_file.doc["window"][0]), int(fa_file.doc["window"][1]))
+    label = f"--data {args.data}"
+    # the run must be of the design's move and follow r (another move, unit or column)
+    _library(check_stroke, run, float(fa_file.doc["stroke_rad"]), window[1], unit=cfg.unit, label=label)
     try:
+        check_follows(run["r"][None, :], run["y_mot"][None, :], window)
         v = validate_run(fa_file, run["y_mot"], band_rad=cfg.band)
     except DDFFInputError as exc:
-        raise CLIError(f"--data {args.data}: {exc}") from exc
+        raise CLIError(f"{label}: {exc}") from exc
     print(f"validation run {args.data} against the prediction of {args.fa}")
     print(v.summary(unit=cfg.unit))
     if png is not None:

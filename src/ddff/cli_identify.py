@@ -65,6 +65,8 @@ def _frf_flags(paths: list[str]) -> Iterator[None]:
             lambda m: f"--frf {paths[int(m[1])]}" if int(m[1]) < len(paths) else m[0],
             str(exc),
         )
+        if text == str(exc) and re.search(r"\b(frf|freq_hz|response|coherence)\b", text):
+            text = f"--frf {paths[0] if len(paths) == 1 else ', '.join(paths)}: {text}"  # about the data
         if text == str(exc):
             raise
         raise CLIError(text) from exc
@@ -109,6 +111,14 @@ def _identify(args: argparse.Namespace) -> int:
             "[plant] (start from a config with plant.form = 'modal', e.g. ddff init)"
         )
     frfs = [from_flag("--frf", read_frf, path) for path in args.frf]
+    for path, frf in zip(args.frf, frfs, strict=True):  # measured through a DSP: at the axis' rate
+        if frf.dt_s is not None and not math.isclose(frf.dt_s, cfg.dt, rel_tol=1e-9):
+            raise CLIError(f"--frf {path}: measured at dt_s = {frf.dt_s} s; the config's axis.dt_s is {cfg.dt} s")
+        if frf.dt_s is not None and frf.freq_hz[-1] >= 0.5 / frf.dt_s:
+            raise CLIError(
+                f"--frf {path}: a line at {frf.freq_hz[-1]:g} Hz, at or above the Nyquist frequency "
+                f"{0.5 / frf.dt_s:g} Hz of its dt_s = {frf.dt_s} s: a sampled measurement has none"
+            )
     if args.zoh == "yes":  # measured through the DSP at the axis' rate
         frfs = [frf if frf.dt_s is not None else dataclasses.replace(frf, dt_s=cfg.dt) for frf in frfs]
     n_modes = args.n_modes if args.n_modes is not None else (len(cfg.plant.modes) or None)

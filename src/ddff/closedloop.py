@@ -23,6 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from ._checks import checked_api
 from ._exact import exact_poly, roots_z
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
@@ -438,3 +439,7 @@ def closed_loop_poles(plant: object, controller: object) -> np.ndarray:
     degree = max(sum(f.size for f in prod) - len(prod) for prod in products)
     poles = roots_z(chi)
     return np.concatenate([poles, np.zeros(degree - poles.size, complex)])
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

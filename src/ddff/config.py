@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import paper
-from ._checks import as_path
+from ._checks import as_path, checked_api
 from ._textparse import parse_document
 from .data import read_input_file
 from .errors import ConfigError, DDFFInputError
@@ -1209,6 +1209,8 @@ def config_to_dict(cfg: AxisConfig) -> dict[str, Any]:
     -------
     dict
     """
+    if not isinstance(cfg, AxisConfig):
+        raise DDFFInputError(f"cfg must be an AxisConfig, got {type(cfg).__name__}")
     fb = cfg.feedback
     doc: dict[str, Any] = {
         "axis": {
@@ -1287,3 +1289,7 @@ def config_to_toml(cfg: AxisConfig, *, header: str = "") -> str:
 
     comment = "".join(f"# {line}\n" for line in header.splitlines())
     return comment + tomli_w.dumps(config_to_dict(cfg))
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

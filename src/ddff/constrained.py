@@ -28,13 +28,12 @@ squares optimum.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, finite_float, nonnegative_float, positive_float
+from ._checks import as_signal, checked_api, finite_float, nonnegative_float, positive_float, warn
 from ._lstsq import RANK_TOL, reflector
 from .basis import Basis
 from .errors import DDFFInputError, DDFFWarning, RankDeficientError
@@ -662,7 +661,7 @@ def warn_infeasible(sol: Solution, unit: str = "") -> None:
             "the limits cannot all be met with this basis and data; the least-squares optimum is used, "
             f"violating {worst or 'them'}"
         )
-    warnings.warn(msg, DDFFWarning, stacklevel=3)
+    warn(msg, DDFFWarning)
 
 
 def estimate_noise_rms(y: np.ndarray, start: int) -> float:
@@ -713,3 +712,7 @@ def check_magnitude(name: str, arr: np.ndarray) -> np.ndarray:
             f"(|{name}| <= {MAX_SIGNAL_ABS:g}); a unit or scaling error?"
         )
     return arr
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -80,7 +80,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._checks import as_path, positive_float
+from ._checks import as_path, checked_api, integer, positive_float
 from ._io import write_atomic
 from ._textparse import RUN_CELL, number_cell
 from .errors import DataFileError, DDFFInputError
@@ -124,6 +124,11 @@ class MeasuredRun:
     ignored: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
+        if not isinstance(self.signals, dict):
+            raise DataFileError(
+                f"{self.source}: signals must be a dict of column name to 1-D float array, "
+                f"got {type(self.signals).__name__}"
+            )
         for name in REQUIRED_COLUMNS:
             if name not in self.signals:
                 raise DataFileError(f"{self.source}: missing required column {name!r}")
@@ -145,8 +150,11 @@ class MeasuredRun:
                 raise DataFileError(
                     f"{self.source}: column {name!r} has {v.size} samples but 'r' has {self.signals['r'].size}"
                 )
-        if not (math.isfinite(self.dt) and self.dt > 0):
-            raise DataFileError(f"{self.source}: sample time must be > 0, got {self.dt!r}")
+        dt = self.dt
+        if isinstance(dt, (bool, str, bytes)) or not isinstance(dt, (int, float, np.integer, np.floating)):
+            raise DataFileError(f"{self.source}: sample time must be a number > 0, got {type(dt).__name__} {dt!r}")
+        if not (math.isfinite(dt) and dt > 0):
+            raise DataFileError(f"{self.source}: sample time must be > 0, got {dt!r}")
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.signals[name]
@@ -164,6 +172,8 @@ class MeasuredRun:
         ndarray or None
             The column, or None when the run does not have it.
         """
+        if not isinstance(name, str):
+            raise DDFFInputError(f"name must be a column name (str), got {type(name).__name__} {name!r}")
         return self.signals.get(name)
 
     @property
@@ -186,6 +196,7 @@ class MeasuredRun:
         DataFileError
             If ``n_samples < n``.
         """
+        n = integer("n", n, minimum=0)
         if self.n_samples < n:
             raise DataFileError(f"{self.source}: has {self.n_samples} samples, {why} needs at least {n}")
 
@@ -720,7 +731,17 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     DataFileError
         If the signals do not form a valid :class:`MeasuredRun` (nothing is written).
     """
-    cols = {"t": np.arange(len(signals["r"])) * dt, **signals}
+    path = as_path("path", path)
+    if not isinstance(signals, dict):
+        raise DataFileError(
+            f"signals must be a dict of column name to 1-D float array, got {type(signals).__name__}"
+        )
+    dt = positive_float("dt", dt)
+    if not isinstance(comment, str):
+        raise DDFFInputError(f"comment must be a str, got {type(comment).__name__}")
+    r = signals.get("r")
+    n = r.size if isinstance(r, np.ndarray) and r.ndim == 1 else 0  # else MeasuredRun names the column
+    cols = {"t": np.arange(n) * dt, **signals}
     run = MeasuredRun(dict(cols), dt, str(path))  # validates before anything is written
     names = list(run.signals)
     buf = io.StringIO()
@@ -730,4 +751,8 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     data = np.column_stack([run.signals[n] for n in names])
     for row in data:
         buf.write(",".join(repr(float(v)) for v in row) + "\n")
-    return write_atomic(Path(path), buf.getvalue())
+    return write_atomic(path, buf.getvalue())
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

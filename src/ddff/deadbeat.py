@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ._checks import integer, nonnegative_float, positive_float
+from ._checks import checked_api, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError, RankDeficientError
@@ -100,7 +100,7 @@ class Band:
         DDFFInputError
             If the upper -3 dB edge reaches the Nyquist frequency.
         """
-        nyq = 0.5 / dt
+        nyq = 0.5 / positive_float("dt", dt)
         if self.center_hz + 0.5 * self.width_hz >= nyq:
             raise DDFFInputError(
                 f"{name} reaches {self.center_hz + 0.5 * self.width_hz:.6g} Hz "
@@ -580,3 +580,7 @@ def _step_response(b: np.ndarray, x: np.ndarray, horizon: int) -> np.ndarray:
     k = min(c.size, horizon)
     out[:k] = c[:k]
     return np.cumsum(out)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

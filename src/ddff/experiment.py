@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import integer, positive_float
+from ._checks import checked_api, integer, positive_float
 from .additive import AdditiveFFDesign, design_additive_ff
 from .deadbeat import DeadbeatFF
 from .errors import DDFFInputError, DDFFWarning
@@ -26,7 +26,7 @@ from .metrics import PositioningMetrics, error_spectrum
 from .paper import FIR_ORDER, SAMPLE_TIME_S
 from .plant import ModalPlant
 from .scenarios import CONDITIONS, Condition
-from .systems import DelayedSystem, DiscreteTF
+from .systems import DelayedSystem, DiscreteTF, as_discrete_tf
 
 __all__ = [
     "ExperimentSettings",
@@ -423,10 +423,19 @@ def run_experiment(
     """
     from .twin import GalvoTwin, TwinParams
 
-    s = settings or ExperimentSettings()
+    if settings is not None and not isinstance(settings, ExperimentSettings):
+        raise DDFFInputError(f"settings must be an ExperimentSettings or None, got {type(settings).__name__}")
+    if progress is not None and not callable(progress):
+        raise DDFFInputError(f"progress must be a callable or None, got {type(progress).__name__}")
+    if model is not None and not isinstance(model, DelayedSystem):
+        raise DDFFInputError(
+            f"model must be a DelayedSystem (e.g. ModalPlant().discretize(dt)) or None, got {type(model).__name__}"
+        )
+    s = ExperimentSettings() if settings is None else settings
     say = progress or (lambda msg: None)
-    model = model or ModalPlant().discretize(s.dt, dead_time=s.model_dead_time)  # type: ignore[arg-type]
-    controller = controller or default_feedback(s.dt)
+    if model is None:
+        model = ModalPlant().discretize(s.dt, dead_time=s.model_dead_time)  # type: ignore[arg-type]
+    controller = default_feedback(s.dt) if controller is None else as_discrete_tf(controller, name="controller")
     if twin is None:
         known = {f.name for f in dataclasses.fields(TwinParams)}
         unknown = sorted(set(s.twin_overrides) - known)
@@ -436,7 +445,12 @@ def run_experiment(
             )
         twin = GalvoTwin(TwinParams(**s.twin_overrides), dt=s.dt)
     if conditions is not None:
+        if isinstance(conditions, (str, bytes)) or not hasattr(conditions, "__iter__"):
+            raise DDFFInputError(f"conditions must be a sequence of Condition, got {type(conditions).__name__}")
         conds = list(conditions)
+        for i, c in enumerate(conds):
+            if not isinstance(c, Condition):
+                raise DDFFInputError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
     else:
         missing = [n for n in s.conditions if n not in CONDITIONS]
         if missing:
@@ -707,3 +721,7 @@ def identified_design_plant(
         }
     }
     return res.plant, extra
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

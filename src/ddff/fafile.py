@@ -68,7 +68,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import as_path, positive_float
+from ._checks import as_array, as_path, checked_api, checked_call, finite_float, integer, positive_float
 from ._compat import renamed_keyword
 from ._io import write_atomic
 from ._textparse import json_position, parse_document
@@ -155,7 +155,7 @@ class FAFile:
             and isinstance(d.get("stroke_rad"), (int, float))
         )
 
-    def iteration_order(self, *, basis: str, order: int, dt_s: float, max_order: int | None = None) -> int:
+    def iteration_order(self, *, basis: str, order: int, dt: float, max_order: int | None = None) -> int:
         """The order N of a design that iterates from this F_a (``rho0``), checked against it.
 
         A design iterating from this file must use its basis, order and sample time. One
@@ -168,7 +168,7 @@ class FAFile:
             The new design's basis name ("fir" or "difference").
         order : int
             The new design's order N.
-        dt_s : float
+        dt : float
             The new design's sample time, s.
         max_order : int, optional
             The largest N the new design may use (the safe design's ``max_order``);
@@ -184,8 +184,12 @@ class FAFile:
         DDFFInputError
             Another basis, another N, or another sample time (relative 1e-9).
         """
+        if not isinstance(basis, str):
+            raise DDFFInputError(f"basis must be a basis name ('fir' or 'difference'), got {_show(basis)}")
+        order = integer("order", order, minimum=0)
+        dt = positive_float("dt", dt)
         own_basis, own_order = self.doc["basis"], int(self.doc["order"])
-        top = order if max_order is None else max_order
+        top = order if max_order is None else integer("max_order", max_order, minimum=0)
         if own_basis == basis and order < own_order <= top:
             order = own_order
         if own_basis != basis or own_order != order:
@@ -193,8 +197,8 @@ class FAFile:
                 f"{self.source}: designed with basis {own_basis!r}, N = {own_order}; "
                 f"this design uses basis {basis!r}, N = {order}"
             )
-        if not math.isclose(self.dt, dt_s, rel_tol=1e-9):
-            raise DDFFInputError(f"{self.source}: designed for sample time {self.dt} s, not {dt_s} s")
+        if not math.isclose(self.dt, dt, rel_tol=1e-9):
+            raise DDFFInputError(f"{self.source}: designed for sample time {self.dt} s, not {dt} s")
         return order
 
     @property
@@ -289,11 +293,11 @@ class FAFile:
         """
         from .validation import validate_run
 
-        m_st, m_ed = window
+        m_st, m_ed = _window_pair(window)
         pe = self.doc.get("predicted_error_rad")
         if not isinstance(pe, list) or len(pe) != m_ed + 1 or list(self.doc.get("window", [])) != [m_st, m_ed]:
             return None
-        y = np.asarray(y_mot, dtype=float)
+        y = as_array("y_mot", y_mot)
         stroke = self.doc.get("stroke_rad")
         if y.ndim != 1 or y.size < m_ed + 1 or not isinstance(stroke, (int, float)) or isinstance(stroke, bool):
             return None
@@ -307,6 +311,24 @@ class FAFile:
         DiscreteTF
         """
         return self.basis.tf(self.rho, self.dt)
+
+
+def _window_pair(window: object) -> tuple[int, int]:
+    """``(M_st, M_ed)`` as two integers >= 0, or a DDFFInputError naming ``window``."""
+    try:
+        m_st, m_ed = window  # type: ignore[misc]
+    except (TypeError, ValueError) as exc:
+        raise DDFFInputError(f"window must be a pair (M_st, M_ed) of sample indices, got {_show(window)}") from exc
+    return integer("window[0] (M_st)", m_st, minimum=0), integer("window[1] (M_ed)", m_ed, minimum=0)
+
+
+def _check_design(design: object) -> None:
+    from .additive import AdditiveFFDesign
+
+    if not isinstance(design, AdditiveFFDesign):
+        raise DDFFInputError(
+            f"design must be an AdditiveFFDesign (from ddff.design_additive_ff), got {type(design).__name__}"
+        )
 
 
 def fa_document(
@@ -354,6 +376,7 @@ def fa_document(
         A basis outside the FIR span, bad ``provenance``, ``schedule`` not a
         StrokeSchedule or not matching the design (size, or ``rho`` at the stroke).
     """
+    _check_design(design)
     if design.basis.kind not in ("fir", "difference"):
         raise DDFFInputError(
             f"FA.json stores FIR-span designs ('fir' or 'difference' basis), got a {design.basis.kind!r} basis"
@@ -366,7 +389,7 @@ def fa_document(
                 f"schedule has {schedule.n_params} parameters per function, the design N+1 = {design.basis.size}"
             )
     m_ed = design.window[1]
-    stroke = float(design.r[m_ed]) if stroke_rad is None else float(stroke_rad)
+    stroke = float(design.r[m_ed]) if stroke_rad is None else finite_float("stroke_rad", stroke_rad)
     pred_err = stroke - design.predict()
     st = settling_time(pred_err, dt=design.dt, band_rad=band_rad)
     if provenance is not None and not (
@@ -466,6 +489,8 @@ def save_fa(
     >>> bool(np.array_equal(fa.rho, d.rho)), fa.dt
     (True, 2e-05)
     """
+    _check_design(design)
+    path = as_path("path", path)
     doc = fa_document(
         design,
         stroke_rad=stroke_rad,
@@ -476,7 +501,7 @@ def save_fa(
         command_unit=command_unit,
         schedule=schedule,
     )
-    return write_atomic(Path(path), json.dumps(doc, indent=2) + "\n")
+    return write_atomic(path, json.dumps(doc, indent=2) + "\n")
 
 
 # ----------------------------------------------------------------------------- validation
@@ -778,6 +803,7 @@ def load_fa(path: str | Path) -> FAFile:
 
 
 @renamed_keyword("fa", "fa_file")
+@checked_call  # inside: the deprecation warning points at the caller
 def fa_to_json(fa_file: FAFile) -> str:
     """The coefficients and their provenance as JSON.
 
@@ -803,6 +829,7 @@ def _valid(fa: Any) -> FAFile:
 
 
 @renamed_keyword("fa", "fa_file")
+@checked_call  # inside: the deprecation warning points at the caller
 def fa_to_csv(fa_file: FAFile) -> str:
     """One row per tap: index k, FIR tap (V/rad), parameter in the design basis.
 
@@ -889,6 +916,7 @@ def _fmt(v: Any, spec: str) -> str:
 
 
 @renamed_keyword("fa", "fa_file")
+@checked_call  # inside: the deprecation warning points at the caller
 def fa_to_c_header(fa_file: FAFile, *, prefix: str = "DDFF_FA") -> str:
     """A C header with the taps as double and float arrays, N, Ts and provenance.
 
@@ -1076,3 +1104,7 @@ def _si(v: Any, unit: str) -> str:
 
     text = format_si(v, unit) if isinstance(v, (int, float)) and not isinstance(v, bool) else "?"
     return text.replace("µ", "u")  # the header stays ASCII
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

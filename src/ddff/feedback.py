@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from . import closedloop
-from ._checks import as_frequencies, integer, nonnegative_float, positive_float
+from ._checks import as_frequencies, checked_api, checked_call, integer, nonnegative_float, positive_float
 from ._compat import renamed_function, warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError
@@ -256,6 +256,7 @@ class LowPass:
         return np.array([w * w]), np.array([1.0, 2 * self.damping * w, w * w])
 
 
+@checked_call  # before pid_filter (below) wraps it
 def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteTF:
     """The discrete PID: Tustin's map of a :class:`PID`, prewarped at ``prewarp_hz`` if given.
 
@@ -284,6 +285,7 @@ def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteT
     return _tustin(num, den, positive_float("dt", dt), prewarp_hz)
 
 
+@checked_call  # before notch_filter (below) wraps it
 def notch_tf(notch: Notch, dt: float) -> DiscreteTF:
     """The discrete notch: Tustin's map of a :class:`Notch`, prewarped at its centre.
 
@@ -504,6 +506,12 @@ def closed_loop_poles(controller: Any, plant: Any) -> np.ndarray:
         P(z).
     """
     warn_renamed(
-        "ddff.feedback.closed_loop_poles(controller, plant)", "ddff.closedloop.closed_loop_poles(plant, controller)"
+        "ddff.feedback.closed_loop_poles(controller, plant)",
+        "ddff.closedloop.closed_loop_poles(plant, controller)",
+        stacklevel=4,  # warn_renamed, this function, its argument check (checked_api), the caller
     )
     return closedloop.closed_loop_poles(plant, controller)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -32,15 +32,15 @@ and ``K_sa = gain * J``.
 from __future__ import annotations
 
 import functools
+import inspect
 import itertools
 import math
-import warnings
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from ._checks import integer, nonnegative_float, positive_float
+from ._checks import as_frequencies, checked_api, checked_call, integer, nonnegative_float, positive_float, warn
 from ._compat import warn_renamed
 from ._lazy import optimize
 from .errors import DDFFInputError, IdentificationWarning
@@ -97,6 +97,8 @@ def frf_weights(frf: FRFData, *, floor: float = 1e-3) -> np.ndarray:
     DDFFInputError
         If ``floor`` is not > 0 or the response has a zero.
     """
+    if not isinstance(frf, FRFData):
+        raise DDFFInputError(f"frf must be an FRFData, got {type(frf).__name__}")
     fl = positive_float("floor", floor)
     mag = np.abs(frf.response)
     if np.any(mag == 0):
@@ -128,7 +130,7 @@ def known_factors(freq_hz: object, *, zoh_dt_s: float | None, known_lag_hz: floa
     ndarray of complex, same shape as ``freq_hz``
         The product of the factors (all ones when both are None).
     """
-    f = np.asarray(freq_hz, dtype=float)
+    f = as_frequencies("freq_hz", freq_hz)
     g = np.ones(f.shape, complex)
     if zoh_dt_s is not None:
         g = g * np.sinc(f * positive_float("zoh_dt_s", zoh_dt_s))
@@ -143,8 +145,8 @@ _LAG_STEPS_PER_HZ = 40.0
 #: Most phase wraps ``f_max * max_dead_time_s`` of a dead-time search (a lag grid of at
 #: most 4e7 points, about 1 ns each): a phase slope over more is no estimate.
 _MAX_PHASE_WRAPS = 1e6
-#: Most cost terms (lag grid points x lines of positive weight) of the grid search:
-#: 0.12 s measured (2 cores; 0.2 s on one) on 10,000 lines reaching 9.99 MHz.
+#: Most cost terms (lag grid points x lines of positive weight) of the grid search: a
+#: fraction of a second at the limit (``benchmarks/README.md`` has the timing).
 _MAX_COST_TERMS = 2e9
 #: Side of the square blocks of lags (baby steps x giant steps) of the grid search.
 _LAG_BLOCK = 1024
@@ -681,6 +683,7 @@ def _linalg_errors_are_input_errors(func: Any) -> Any:
 
 
 @_linalg_errors_are_input_errors
+@checked_call  # inside: the binding error is raised in its frame
 def fit_modal(
     frf: FRFData | list[FRFData] | tuple[FRFData, ...],
     *,
@@ -848,11 +851,10 @@ def fit_modal(
             + ")"
         )
     if n_modes is not None and modes.shape[0] < n_modes:
-        warnings.warn(
+        warn(
             f"fit_modal: n_modes={n_modes} asked for but only {modes.shape[0]} mode(s) pass the tests; "
             "see result.dropped",
             IdentificationWarning,
-            stacklevel=3,
         )
     if refine:
         modes, lag = _polish(
@@ -874,7 +876,7 @@ def fit_modal(
     for text in findings:
         if not force:
             raise DDFFInputError(f"{text} (force=True accepts the fit anyway; ddff identify: --force)")
-        warnings.warn(text, IdentificationWarning, stacklevel=3)
+        warn(text, IdentificationWarning)
         notes.append(text)
     with np.errstate(divide="ignore", invalid="ignore"):
         s_parts = coefs_m[:, 1 + n :] * modes[:, 0] / coefs_m[:, 1 : 1 + n] if s_part else np.zeros((h.shape[0], n))
@@ -1043,7 +1045,7 @@ def relative_errors(identified: ModalPlant, reference: Any) -> dict[str, float]:
     """
     from .twin import relative_deviations
 
-    warn_renamed("ddff.identify.relative_errors", "ddff.relative_deviations")
+    warn_renamed("ddff.identify.relative_errors", "ddff.relative_deviations", stacklevel=4)
     out = relative_deviations(identified, reference)
     for key in ("ksa_nm_per_v", "inertia_kgm2"):
         out.pop(key, None)
@@ -1071,6 +1073,21 @@ def latency_dead_time(dt: float, *, computation_samples: float = 1.0) -> float:
         The latency in s (30 us at ``dt = 20e-6`` with the default).
     """
     return (nonnegative_float("computation_samples", computation_samples) + 0.5) * positive_float("dt", dt)
+
+
+#: The keyword arguments of :func:`fit_modal` that :func:`identify_twin` passes on.
+_FIT_OPTIONS = frozenset(inspect.signature(fit_modal).parameters) - {"frf", "band_hz", "dead_time_s"}
+
+
+def _twin_dt(twin: object) -> float:
+    """The sample time of the plant ``twin``, or a DDFFInputError naming ``twin``."""
+    dt = getattr(twin, "dt", None)
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) or not dt > 0:
+        raise DDFFInputError(
+            "twin must be a sampled plant with a sample time dt (a GalvoTwin, an AxisTwin or a discrete "
+            f"system), got {type(twin).__name__}"
+        )
+    return float(dt)
 
 
 def identify_twin(
@@ -1125,12 +1142,24 @@ def identify_twin(
     from .frf import measure_frf
     from .systems import check_same_dt
 
+    # everything that can be checked before the measurement (seconds of simulation) is
+    unknown = sorted(set(fit_options) - _FIT_OPTIONS)
+    if unknown:
+        raise DDFFInputError(
+            f"identify_twin got unknown fit option(s) {', '.join(map(repr, unknown))}; "
+            f"the options of fit_modal are {', '.join(sorted(_FIT_OPTIONS))}"
+        )
+    band_hz = _band("band_hz", band_hz)
     if dt is not None:
-        check_same_dt(("dt", positive_float("dt", dt)), ("twin", float(twin.dt)))
+        check_same_dt(("dt", positive_float("dt", dt)), ("twin", _twin_dt(twin)))
     if isinstance(dead_time_s, str):
         if dead_time_s != "latency":
             raise DDFFInputError(f"dead_time_s must be 'latency', a number or None, got {dead_time_s!r}")
-        dead_time_s = latency_dead_time(float(twin.dt))
+        dead_time_s = latency_dead_time(_twin_dt(twin))
     m = measure_frf(twin, controller, excitation=excitation, n_periods=n_periods, rng=rng)
     res = fit_modal(m.motor, band_hz=band_hz, dead_time_s=dead_time_s, **fit_options)
     return replace(res, measurement=m)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -41,7 +41,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._checks import as_signal, finite_float, positive_float
+from ._checks import as_signal, checked_api, finite_float, positive_float
 from ._compat import warn_renamed
 from ._lsim import iterate_states, lsim_rows
 from .closedloop import BatchSampledPlant, PlantStepper, SampledPlant, closed_loop_ss, is_sampled_plant
@@ -442,9 +442,8 @@ def simulate_loops(
     Nonlinear SampledPlants that offer a batch stepper (each a
     :class:`~ddff.closedloop.BatchSampledPlant`, as :class:`ddff.twin.GalvoTwin` is)
     and runs of one length are simulated together, one sample of all of them per step
-    of the per-sample engine:
-    ~0.3 us per run and sample instead of ~6 us (``benchmarks/sweep_speed.py``). Any
-    other run is simulated alone with the ``"auto"`` engine.
+    of the per-sample engine (the speed-up is measured by ``benchmarks/sweep_speed.py``).
+    Any other run is simulated alone with the ``"auto"`` engine.
 
     Parameters
     ----------
@@ -516,7 +515,7 @@ def simulate_loops(
         else:
             groups.setdefault((type(prep.plant), key, prep.u_mff.size), []).append(i)
     for idx in groups.values():
-        if len(idx) < _MIN_BATCH:  # a few runs: the scalar engine is faster (~6 us per run and sample)
+        if len(idx) < _MIN_BATCH:  # a few runs: the scalar engine is faster
             for i in idx:
                 out[i] = _run_prepared(preps[i])
             continue
@@ -528,8 +527,8 @@ def simulate_loops(
     return out  # type: ignore[return-value]
 
 
-#: Fewest runs simulated as one batch: a batched sample costs ~40 us whatever the number
-#: of runs, a run alone ~6 us a sample.
+#: Fewest runs simulated as one batch: a batched sample costs about as much as this many
+#: runs simulated alone (``benchmarks/sweep_speed.py``).
 _MIN_BATCH = 8
 
 
@@ -650,3 +649,7 @@ def _finish(
         engine=prep.engine,
         friction_events=int(events),
     )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

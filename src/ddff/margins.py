@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import integer
+from ._checks import checked_api, integer
 from ._compat import warn_renamed
 from ._lazy import optimize
 from .closedloop import closed_loop_poles, is_sampled_plant
@@ -178,7 +178,7 @@ def loop_margins(plant: object, controller: object, *, n_freq: int = 20000) -> L
     (True, 958, 41.6, 7.8)
     """
     if is_sampled_plant(controller) and not is_sampled_plant(plant):
-        warn_renamed("loop_margins(controller, plant)", "loop_margins(plant, controller)")
+        warn_renamed("loop_margins(controller, plant)", "loop_margins(plant, controller)", stacklevel=4)
         plant, controller = controller, plant
     n_freq = integer("n_freq", n_freq, minimum=100)
     c, p_resp, stable = _resolve_loop(plant, controller)
@@ -232,3 +232,7 @@ def loop_margins(plant: object, controller: object, *, n_freq: int = 20000) -> L
         phase_crossovers_hz=tuple(float(x) for x in pc),
         gain_margins_db=tuple(float(x) for x in gms),
     )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, check_window, finite_float, integer, positive_float
+from ._checks import as_signal, check_window, checked_api, finite_float, integer, positive_float
 from .errors import DDFFInputError
 from .paper import SETTLING_BAND_RAD as PAPER_SETTLING_BAND_RAD
 from .units import format_si
@@ -278,3 +278,7 @@ def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: floa
         return math.nan, math.nan
     band = (f >= 500.0) & (f <= 1200.0)
     return float(f[keep][np.argmax(spec[keep])]), float(spec[band].sum() / total)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -19,7 +19,16 @@ import numpy as np
 from scipy import linalg
 
 from . import paper
-from ._checks import as_coefficients, as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._checks import (
+    as_coefficients,
+    as_frequencies,
+    checked_api,
+    checked_call,
+    finite_float,
+    integer,
+    nonnegative_float,
+    positive_float,
+)
 from ._compat import renamed_function
 from ._lazy import signal
 from .errors import DDFFInputError
@@ -150,7 +159,7 @@ class ModalPlant:
         -------
         ModalPlant
         """
-        return replace(self, modes=tuple(modes))
+        return replace(self, modes=modes)  # __post_init__ checks them
 
     # ------------------------------------------------------------ continuous time
     def freqresp(self, freq_hz: object, *, with_dead_time: bool = True) -> np.ndarray:
@@ -589,6 +598,11 @@ def _tustin_tf(num: np.ndarray, den: np.ndarray, c: float, dt: float) -> Discret
     power of ``c`` overflows.
     """
     n = den.size - 1
+    if c < 1.0 and n * -math.log10(c) > 300.0:
+        raise DDFFInputError(
+            f"dt = {dt!r} s is too long for the Tustin transform of a degree-{n} denominator: "
+            f"(2/dt)^-{n} leaves the double range (check the units: seconds)"
+        )
     b = np.concatenate([np.zeros(n + 1 - num.size), num])
     bz, az = np.zeros(n + 1), np.zeros(n + 1)
     for i in range(n + 1):
@@ -670,7 +684,7 @@ def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
     """
     n = integer("order", order, minimum=1)
     d = finite_float("delay_samples", delay_samples)
-    if d <= n - 1:
+    if d <= n - 1 or (d - n) + 1 <= 0.0:  # the second: d - n + 1 (a denominator below) rounds to 0
         raise DDFFInputError(f"delay_samples must exceed order - 1 = {n - 1} for a stable Thiran filter, got {d}")
     a = np.ones(n + 1)
     for k in range(1, n + 1):
@@ -685,6 +699,7 @@ def thiran(delay_samples: float, order: int, dt: float) -> DiscreteTF:
 _MAX_DEAD_TIME_SAMPLES = 1e5
 
 
+@checked_call  # before dead_time_filter (below) wraps it
 def dead_time_tf(
     dead_time_s: float,
     dt: float,
@@ -765,3 +780,7 @@ def dead_time_tf(
 
 
 dead_time_filter = renamed_function("ddff.plant.dead_time_filter", dead_time_tf, "ddff.dead_time_tf")
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import checked_api
 from .experiment import ConditionResult
 from .metrics import SETTLING_BAND_RAD
 from .paper import TABLE2_MODES
@@ -792,3 +793,7 @@ def plot_validation(validation: Any, path: str | Path, *, title: str = "", unit:
     ax[1].set_xlabel("time [ms]")
     ax[0].set_title(title or ("prediction holds" if v.holds else "prediction does NOT hold"))
     return _save(fig, Path(path))
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._checks import as_path, positive_float
+from ._checks import as_path, checked_api, positive_float
 from .data import MeasuredRun, read_input_file
 from .errors import DataFileError, DDFFInputError, RunDataError
 
@@ -50,6 +50,7 @@ __all__ = [
     "mean_run",
     "condition_of",
     "check_run_structure",
+    "check_run_data",
     "check_stroke",
     "design_provenance",
 ]
@@ -373,6 +374,7 @@ def check_run_structure(
                 FeedforwardStructure.paper(model), run["r"], u_ff=run.get("u_mff"), fa_input=run.get("r_prime")
             )
         except DDFFInputError as exc:
+            _swapped(FeedforwardStructure.paper(model), run, label, "u_mff", "r_prime", exc)
             text = str(exc).replace("u_ff ", "u_mff ", 1).replace("fa_input ", "r_prime ", 1)
             raise DDFFInputError(
                 f"{label}: {text}; the design assumes r = P~ u_mff and F_a fed by r' = P~' u_mff "
@@ -382,6 +384,7 @@ def check_run_structure(
         try:
             check_structure(cfg.structure(), run["r"], u_ff=run.get("u_ff"), fa_input=run.get("fa_input"))
         except DDFFInputError as exc:
+            _swapped(cfg.structure(), run, label, "u_ff", "fa_input", exc)
             raise DDFFInputError(
                 f"{label}: {exc}; the design assumes r = G_r x, u_ff = G_u x and F_a fed by G_s x with "
                 "the config's [feedforward] filters (docs/checks.md)"
@@ -390,6 +393,20 @@ def check_run_structure(
     if paper_structure and fa_input is None and run.get("u_mff") is not None:
         fa_input = model.delay_free.filter(run["u_mff"])  # type: ignore[union-attr]
     return fa_input
+
+
+def _swapped(structure: object, run: MeasuredRun, label: str, ff: str, fa: str, exc: Exception) -> None:
+    """The logged commands fit ``y_mot`` where they do not fit ``r``: say the columns are swapped."""
+    from .structure import check_structure
+
+    try:
+        check_structure(structure, run["y_mot"], u_ff=run.get(ff), fa_input=run.get(fa))  # type: ignore[arg-type]
+    except DDFFInputError:
+        return
+    raise RunDataError(
+        f"{label}: the columns r and y_mot look swapped: the logged {ff} gives the column y_mot as its reference "
+        "(r = P~ u_mff), not the column r"
+    ) from exc
 
 
 def design_provenance(
@@ -445,6 +462,48 @@ def design_provenance(
     }
 
 
+def check_run_data(run: MeasuredRun, window: tuple[int, int], *, label: str | None = None) -> None:
+    """Refuse a learning run the design cannot use, before anything else is checked of it.
+
+    The checks of :func:`ddff.sanity.check_learning_runs` (``r`` moves, the record
+    starts at rest, ``y_mot`` follows ``r``) that :func:`ddff.design_additive_ff` makes
+    too, run first, so that a run of the wrong kind is refused for what is wrong with it
+    rather than for a consequence (its logged commands not matching the structure). Its
+    warnings are left to the design, which repeats the checks.
+
+    Parameters
+    ----------
+    run : MeasuredRun
+        The learning run.
+    window : (int, int)
+        ``(M_st, M_ed)`` of the design.
+    label : str, optional
+        How to name the run (default ``run.source``).
+
+    Raises
+    ------
+    RunDataError
+        The run is too short for the window, or fails a check (the message says which).
+    """
+    import warnings
+
+    from ._checks import check_window
+    from .errors import DataWarning
+    from .sanity import check_learning_runs
+
+    if not isinstance(run, MeasuredRun):
+        raise DDFFInputError(f"run must be a MeasuredRun, got {type(run).__name__}")
+    name = label if label is not None else run.source
+    r, y = run["r"], run["y_mot"]
+    window = check_window(window, r.size, data="the run")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DataWarning)
+            check_learning_runs(r[None, :], y[None, :], window)
+    except RunDataError as exc:
+        raise RunDataError(f"{name}: {exc}") from exc
+
+
 def check_stroke(run: MeasuredRun, stroke: float, m_ed: int, *, unit: str = "rad", label: str | None = None) -> None:
     """Refuse a run whose ``r`` does not settle at the condition's stroke (another unit, another move).
 
@@ -474,11 +533,20 @@ def check_stroke(run: MeasuredRun, stroke: float, m_ed: int, *, unit: str = "rad
         raise DDFFInputError(f"run must be a MeasuredRun, got {type(run).__name__}")
     name = label if label is not None else run.source
     r = run["r"]
-    if not 0 <= m_ed < r.size or not (math.isfinite(stroke) and stroke != 0):
-        raise DDFFInputError(f"{name}: m_ed {m_ed} outside the run of {r.size} samples, or a zero stroke")
+    if not (math.isfinite(stroke) and stroke != 0):
+        raise DDFFInputError(f"stroke must be a finite nonzero number, got {stroke!r}")
+    if not 0 <= m_ed < r.size:
+        raise RunDataError(
+            f"{name}: {r.size} samples, too short for the window ending at sample {m_ed} (M_ed): record the "
+            "move to its end"
+        )
     ratio = float(r[m_ed]) / float(stroke)
     if not 0.5 <= ratio <= 2.0:
         raise RunDataError(
             f"{name}: r settles at {float(r[m_ed]):.4g} {unit}, {ratio:.3g} times the condition's stroke "
             f"{stroke:g} {unit}: a different unit (the files are in {unit}), or another move?"
         )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -31,11 +31,9 @@ The thresholds are module constants, documented below.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-from ._checks import as_signal
+from ._checks import as_signal, checked_api, warn
 from .errors import DataWarning, RunDataError
 
 __all__ = [
@@ -145,23 +143,21 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
                 if rough_y[i] > 0
                 else "rough while y_mot is exactly smooth"
             )
-            warnings.warn(
+            warn(
                 f"{_runs_word(swapped, n_runs)}r is {how} (median |second difference| {rough_r[i]:.3g} vs "
                 f"{rough_y[i]:.3g} rad): are the columns r and y_mot swapped? A reference is a model output, "
                 "a measurement carries noise",
                 DataWarning,
-                stacklevel=4,
             )
     k = max(2, min(20, (m - 1 - m_ed) // 2)) if m - 1 > m_ed else 2
     drift = np.abs(r[:, -1] - r[:, -k])
     moving_end = np.flatnonzero(drift > END_MOTION_TOL * peak)
     if moving_end.size:
         i = int(moving_end[0])
-        warnings.warn(
+        warn(
             f"{_runs_word(moving_end, n_runs)}r still moves at the end of the record (by {drift[i]:.3g} rad over "
             f"its last {k} samples): was the move recorded to its end?",
             DataWarning,
-            stacklevel=4,
         )
 
 
@@ -220,3 +216,7 @@ def check_follows(
             f"{_runs_word(bad, n_runs)}{name} does not follow r: its settled level is {ratio[i]:.4g} times the final "
             f"r (expected {lo:g}..{hi:g}); {hint}?"
         )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from ._checks import integer, positive_float
+from ._checks import checked_api, integer, positive_float
 from .errors import DDFFInputError
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, evaluate
 from .paper import CONDITIONS_TABLE1, SAMPLE_TIME_S, TABLE4, WINDOW_LENGTH_SAMPLES
@@ -285,3 +285,7 @@ PAPER_TABLE4: MappingProxyType[tuple[str, bool], PaperResult] = MappingProxyType
         for r in (PaperResult(cond, with_fa, *values) for (cond, with_fa), values in TABLE4.items())
     }
 )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

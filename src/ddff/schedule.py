@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import positive_float
+from ._checks import as_array, checked_api, positive_float
 from .errors import DDFFInputError
 
 __all__ = ["StrokeSchedule", "SCHEDULE_FUNCTIONS", "DEFAULT_SCHEDULE"]
@@ -50,7 +50,7 @@ def check_functions(functions: object, name: str = "schedule") -> tuple[str, ...
         known = list(SCHEDULE_FUNCTIONS)
         raise DDFFInputError(f"{name} must be a list of function names from {known}, got {functions!r}")
     out = tuple(functions)
-    bad = [f for f in out if f not in SCHEDULE_FUNCTIONS]
+    bad = [f for f in out if not isinstance(f, str) or f not in SCHEDULE_FUNCTIONS]
     if bad:
         raise DDFFInputError(f"{name}: unknown function(s) {bad}; known: {list(SCHEDULE_FUNCTIONS)}")
     if len(set(out)) != len(out):
@@ -62,7 +62,7 @@ def check_functions(functions: object, name: str = "schedule") -> tuple[str, ...
 
 def basis_values(functions: Sequence[str], stroke_rad: float | np.ndarray, stroke_ref_rad: float) -> np.ndarray:
     """``phi_j(s)`` for each function (rows) and stroke (columns; a scalar stroke gives shape (J,))."""
-    s = np.asarray(stroke_rad, dtype=float)
+    s = as_array("stroke_rad", stroke_rad)
     if np.any(~np.isfinite(s)) or np.any(s <= 0.0):
         raise DDFFInputError(f"stroke_rad must be > 0 (the move's length), got {stroke_rad!r}")
     x = np.log(s / stroke_ref_rad)
@@ -181,3 +181,7 @@ def reference_stroke(strokes: Sequence[float]) -> float:
     """``s_ref``: the geometric mean of the learned strokes (centres ``ln(s / s_ref)``)."""
     s = np.asarray(strokes, dtype=float)
     return float(math.exp(float(np.mean(np.log(s)))))
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

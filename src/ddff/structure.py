@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, finite_float, integer
+from ._checks import as_signal, checked_api, finite_float, integer, positive_float
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 
@@ -209,6 +209,12 @@ def check_structure(
     DDFFInputError
         A residual above ``rtol``, with its value and the likely cause.
     """
+    if not isinstance(structure, FeedforwardStructure):
+        raise DDFFInputError(
+            f"structure must be a FeedforwardStructure (e.g. FeedforwardStructure.paper(model)), "
+            f"got {type(structure).__name__}"
+        )
+    rtol = positive_float("rtol", rtol)
     g_r, g_u, g_s = (structure.tf(w) for w in ("reference", "feedforward", "fa_input"))
     r_arr = as_signal("r", r)
     out: dict[str, float] = {}
@@ -268,3 +274,7 @@ def point_to_point(stroke: float, move_samples: int, n_samples: int) -> np.ndarr
     n = integer("n_samples", n_samples, minimum=1)
     t = np.clip(np.arange(n) / m, 0.0, 1.0)
     return stroke * t**3 * (10.0 + t * (-15.0 + 6.0 * t))
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import checked_api
 from ._io import write_atomic
 from .errors import DataWarning, DDFFInputError, DDFFWarning, PredictionAccuracyWarning, UnstableLoopError
 from .metrics import window_rms
@@ -201,6 +202,15 @@ def validation_twin(cfg: Any, params: Any, design: str, twin: Any = None) -> tup
     return u_limit, GalvoTwin(params, dt=cfg.dt)
 
 
+def _job(job: object, name: str) -> tuple[Any, ...]:
+    """A task of :func:`run_draw` / :func:`run_block`: five fields, the first two strings."""
+    if not (isinstance(job, tuple) and len(job) == 5 and all(isinstance(x, str) for x in job[:2])):
+        raise DDFFInputError(
+            f"{name}: job must be a tuple (config JSON, source, seed, draws, noise), got {type(job).__name__}"
+        )
+    return job
+
+
 def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any]]:
     """Every condition of one draw: one record each (:func:`run_block` of one draw).
 
@@ -213,7 +223,7 @@ def run_draw(job: tuple[str, str, int, int, float | None]) -> list[dict[str, Any
     -------
     list of dict
     """
-    doc_json, source, seed, i, noise = job
+    doc_json, source, seed, i, noise = _job(job, "run_draw")
     return run_block((doc_json, source, seed, (int(i),), noise))
 
 
@@ -239,7 +249,7 @@ def run_block(job: tuple[str, str, int, Sequence[int], float | None]) -> list[di
     from .loop import STABILITY_TOLERANCE
     from .twin import GalvoTwin
 
-    doc_json, source, seed, draws, noise = job
+    doc_json, source, seed, draws, noise = _job(job, "run_block")
     s = study_setup(doc_json, source)
     cfg = s["cfg"]
     base: dict[int, dict[str, Any]] = {}
@@ -662,3 +672,7 @@ def _json_safe(x: Any) -> Any:
     if isinstance(x, np.bool_):
         return bool(x)
     return x
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -26,7 +26,15 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_coefficients, as_frequencies, as_signals, positive_float
+from ._checks import (
+    as_coefficients,
+    as_frequencies,
+    as_signals,
+    checked_api,
+    finite_float,
+    integer,
+    positive_float,
+)
 from ._exact import exact_poly, roots_z, to_float
 from ._lazy import signal
 from .errors import DDFFInputError, SampleTimeError
@@ -173,6 +181,7 @@ class DiscreteTF:
         -------
         bool
         """
+        margin = finite_float("margin", margin)
         p = self.poles()
         return bool(np.all(np.abs(p) < 1.0 - margin)) if p.size else True
 
@@ -292,7 +301,7 @@ class DiscreteTF:
         ndarray, shape (n_samples,)
             ``h[k]``, the response at time ``k * dt`` s.
         """
-        e = np.zeros(int(n_samples))
+        e = np.zeros(integer("n_samples", n_samples, minimum=1))
         e[0] = 1.0
         return self._filter_unchecked(e)
 
@@ -337,6 +346,19 @@ class DiscreteTF:
         """Convert a discrete python-control ``TransferFunction``/``StateSpace``.
 
         See :func:`as_discrete_tf`.
+
+        Parameters
+        ----------
+        sys : control.TransferFunction or control.StateSpace
+            A discrete-time SISO system.
+        dt : float, optional
+            Expected sample time in s; a mismatch is a :class:`SampleTimeError`.
+        name : str, default "sys"
+            The argument's name in error messages.
+
+        Returns
+        -------
+        DiscreteTF
         """
         return as_discrete_tf(sys, dt=dt, name=name)
 
@@ -431,8 +453,8 @@ def zpk_sos(zeros: np.ndarray, poles: np.ndarray, gain: float) -> np.ndarray:
     to the unit circle, with its conjugate or the next such real pole, takes the zero
     nearest to it (with its conjugate, or the next nearest real zero); the sections are
     ordered so that those poles come last, and the gain goes into the first. Written
-    here because scipy's was a large part of a design with a new ``rho0`` (this one is
-    ~15 times faster, ``benchmarks/README.md``); ``tests/test_systems.py`` holds its
+    here because scipy's was a large part of a design with a new ``rho0`` (the ratio is
+    in ``benchmarks/README.md``); ``tests/test_systems.py`` holds its
     filtering equal to scipy's.
 
     Parameters
@@ -565,7 +587,31 @@ def tustin_constant(freq_hz: float | None, dt: float, *, name: str = "prewarp") 
 
 
 def check_same_dt(*named: tuple[str, float]) -> float:
-    """Check that all ``(name, dt)`` pairs agree to 1e-9 relative; return the first dt."""
+    """Check that all ``(name, dt)`` pairs agree to 1e-9 relative; return the first dt.
+
+    Parameters
+    ----------
+    *named : (str, float)
+        One or more pairs of a name (for the message) and a sample time in seconds (> 0).
+
+    Returns
+    -------
+    float
+        The first sample time.
+
+    Raises
+    ------
+    SampleTimeError
+        If two sample times differ, or one is not a finite number > 0.
+    DDFFInputError
+        If no pair is given, or an argument is not a (name, dt) pair.
+    """
+    if not named:
+        raise DDFFInputError("check_same_dt needs at least one (name, dt) pair, got none")
+    for i, pair in enumerate(named):
+        if not (isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str)):
+            raise DDFFInputError(f"check_same_dt argument {i} must be a (name, dt) pair, got {pair!r}")
+        _sample_time(*pair)
     ref_name, ref = named[0]
     for name, dt in named[1:]:
         if not math.isclose(dt, ref, rel_tol=_DT_RTOL, abs_tol=0.0):
@@ -574,6 +620,22 @@ def check_same_dt(*named: tuple[str, float]) -> float:
                 "all systems must share one sample time"
             )
     return ref
+
+
+def _sample_time(name: str, dt: object) -> float:
+    """``dt`` as a finite float > 0, or a SampleTimeError naming ``name``."""
+    try:
+        v = math.nan if isinstance(dt, (str, bytes, bool)) else float(dt)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
+    if not (math.isfinite(v) and v > 0.0):
+        raise SampleTimeError(f"{name} must be a sample time in seconds (a finite number > 0), got {_short(dt)}")
+    return v
+
+
+def _short(x: object) -> str:
+    text = repr(x)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def is_control_system(obj: object) -> bool:
@@ -620,11 +682,16 @@ def as_discrete_tf(sys: Any, *, dt: float | None = None, name: str = "sys") -> D
     else:
         out = _from_control(sys, name)
     if dt is not None:
-        check_same_dt(("the sample time dt", float(dt)), (name, out.dt))
+        check_same_dt(("the sample time dt", dt), (name, out.dt))
     return out
 
 
 def _from_control(sys: Any, name: str) -> DiscreteTF:
+    if not is_control_system(sys):  # also when python-control is not imported: then sys cannot be one
+        raise DDFFInputError(
+            f"{name} must be a ddff DiscreteTF/DelayedSystem or a discrete "
+            f"control.TransferFunction/StateSpace, got {type(sys).__name__}"
+        )
     try:
         import control
     except ImportError as exc:  # pragma: no cover - control is a hard dependency
@@ -823,3 +890,7 @@ def _exact_divide(a: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray | Non
     if np.max(np.abs(rem)) > rtol * scale:
         return None
     return q
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

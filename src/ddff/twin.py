@@ -29,15 +29,14 @@ identified model's) parameter by parameter.
 from __future__ import annotations
 
 import functools
-import inspect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
 
-from ._checks import as_frequencies, finite_float, integer, nonnegative_float, positive_float
+from ._checks import as_frequencies, checked_api, finite_float, integer, nonnegative_float, positive_float
 from ._compat import warn_renamed
 from ._lazy import signal
 from ._twin_step import (
@@ -103,28 +102,6 @@ def _as_tuple(name: str, value: object) -> tuple[Any, ...]:
         raise DDFFInputError(f"{name} must be a sequence, got {type(value).__name__}") from exc
 
 
-def _init_signature(cls: type) -> type:
-    """Give ``cls`` the signature of its ``__init__`` (its ``__new__(*args, **kwargs)`` hides it)."""
-    sig = inspect.signature(cls.__init__)  # type: ignore[misc]
-    params = list(sig.parameters.values())[1:]
-    cls.__signature__ = sig.replace(parameters=params, return_annotation=inspect.Signature.empty)  # type: ignore[attr-defined]
-    return cls
-
-
-def _check_arguments(cls: type, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
-    """Raise a DDFFInputError (not Python's TypeError) for arguments the dataclass lacks."""
-    names = [f.name for f in fields(cls) if f.init]
-    if len(args) > len(names):
-        raise DDFFInputError(f"{cls.__name__} takes at most {len(names)} positional arguments, got {len(args)}")
-    positional = set(names[: len(args)])
-    for key in kwargs:
-        if key not in names:
-            raise DDFFInputError(f"{cls.__name__} has no parameter {key!r}; the parameters are {', '.join(names)}")
-        if key in positional:
-            raise DDFFInputError(f"{cls.__name__} got {key!r} twice (by position and by keyword)")
-
-
-@_init_signature
 @dataclass(frozen=True)
 class TwinParams:
     """Physical parameters of the galvano-scanner twin; each effect has its own field.
@@ -212,11 +189,6 @@ class TwinParams:
     mirror_noise_rms_rad: float = 0.1e-6
     u_limit_v: float | None = None
     friction_substeps: int = 8
-
-    def __new__(cls, *args: Any, **kwargs: Any) -> TwinParams:
-        # unknown or repeated arguments are user input errors, not Python TypeErrors
-        _check_arguments(cls, args, kwargs)
-        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -466,7 +438,11 @@ def twin_deviations(
         ``name -> (twin / design - 1)``, e.g. ``"mode1.freq_hz": 0.01``, including
         ``"equivalent_delay_s"`` (the twin's at ``dt`` against the model's ``L``).
     """
-    warn_renamed("ddff.twin.twin_deviations(params, design)", "ddff.twin.relative_deviations(params, design, dt=dt)")
+    warn_renamed(
+        "ddff.twin.twin_deviations(params, design)",
+        "ddff.twin.relative_deviations(params, design, dt=dt)",
+        stacklevel=4,  # warn_renamed, this function, its argument check (checked_api), the caller
+    )
     if not isinstance(params, TwinParams):
         raise DDFFInputError(f"params must be a ddff.twin.TwinParams, got {type(params).__name__}")
     design = ModalPlant() if design is None else design
@@ -488,7 +464,6 @@ def _sample_cached(core: TwinParams, dt: float) -> SampledTwin:
     return sample_twin(core, dt)
 
 
-@_init_signature
 @dataclass(frozen=True, eq=False)
 class GalvoTwin:
     """The sampled twin: exact ZOH + fractional dead time + friction sub-steps.
@@ -534,10 +509,6 @@ class GalvoTwin:
 
     params: TwinParams = field(default_factory=TwinParams)
     dt: float = SAMPLE_TIME_S
-
-    def __new__(cls, *args: Any, **kwargs: Any) -> GalvoTwin:
-        _check_arguments(cls, args, kwargs)
-        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, TwinParams):
@@ -699,7 +670,11 @@ class GalvoTwin:
         TwinBatchStepper
             Used by :func:`ddff.loop.simulate_loops`.
         """
-        return TwinBatchStepper([t.sampled for t in twins])
+        items = _as_tuple("twins", twins)
+        for i, t in enumerate(items):
+            if not isinstance(t, GalvoTwin):
+                raise DDFFInputError(f"twins[{i}] must be a GalvoTwin, got {type(t).__name__}")
+        return TwinBatchStepper([t.sampled for t in items])
 
     # ------------------------------------------------------------------ deprecated
     def linear_motor(self) -> DiscreteTF:
@@ -772,3 +747,7 @@ def measurement_noise(params: TwinParams, n: int, rng: np.random.Generator) -> t
     nmot = rng.standard_normal(n) * params.encoder_noise_rms_rad if params.encoder_noise_rms_rad else np.zeros(n)
     nmir = rng.standard_normal(n) * params.mirror_noise_rms_rad if params.mirror_noise_rms_rad else np.zeros(n)
     return nmot, nmir
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

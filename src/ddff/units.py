@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import math
 
+from ._checks import checked_api, integer
+from .errors import DDFFInputError
+
 __all__ = ["format_si", "si_prefix"]
 
 _PREFIXES = ((1e-15, "f"), (1e-12, "p"), (1e-9, "n"), (1e-6, "µ"), (1e-3, "m"), (1.0, ""), (1e3, "k"), (1e6, "M"))
@@ -35,7 +38,10 @@ def format_si(value: float, unit: str, *, digits: int = 3) -> str:
     >>> format_si(13.2e-6, "rad"), format_si(3.8e-9, "m"), format_si(0.0, "m"), format_si(2e-3, "s")
     ('13.2 µrad', '3.80 nm', '0 m', '2.00 ms')
     """
-    v = float(value)
+    v = _number(value)
+    digits = integer("digits", digits, minimum=1)
+    if not isinstance(unit, str):
+        raise DDFFInputError(f"unit must be a str, got {type(unit).__name__} {unit!r}")
     if v == 0.0 or not math.isfinite(v):
         return f"{v:g} {unit}"
     scale, prefix = si_prefix(v, digits=digits)
@@ -64,9 +70,24 @@ def si_prefix(value: float, *, digits: int = 3) -> tuple[float, str]:
     >>> si_prefix(13.2e-6), si_prefix(2.5e-9)
     ((1e-06, 'µ'), (1e-09, 'n'))
     """
-    mag = abs(float(value))
+    mag = abs(_number(value))
+    digits = integer("digits", digits, minimum=1)
     scale, prefix = _PREFIXES[0]
     for s, p in _PREFIXES:
         if mag >= s * (1 - 0.5 * 10.0**-digits):  # 999.5 n rounds to 1.00 µ
             scale, prefix = s, p
     return scale, prefix
+
+
+def _number(value: object) -> float:
+    """``value`` as a float (not a str: ``"1e-6"`` is text, not a value), or a DDFFInputError."""
+    if not isinstance(value, (str, bytes)):
+        try:
+            return float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError, OverflowError):
+            pass
+    raise DDFFInputError(f"value must be a number, got {type(value).__name__} {value!r}"[:120])
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

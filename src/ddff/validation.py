@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, positive_float
+from ._checks import as_signal, checked_api, positive_float
 from .errors import DDFFInputError
 from .fafile import FAFile
 from .metrics import SETTLING_BAND_RAD, settling_time, window_rms
@@ -161,3 +161,7 @@ def validate_run(fa: FAFile, y_mot: object, *, band_rad: float = SETTLING_BAND_R
         miss_rms_rad=window_rms(meas - pred, (m_st, m_ed)),
         holds=bool(holds),
     )
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -21,13 +21,12 @@ vibration modes (real, outside the band, over-damped, insignificant) and
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_array, integer, positive_float
-from .errors import DDFFInputError
+from ._checks import as_array, as_frequencies, checked_api, integer, positive_float, warn
+from .errors import DDFFInputError, IdentificationWarning
 
 __all__ = [
     "VectorFit",
@@ -131,7 +130,7 @@ class VectorFit:
         ndarray of complex, shape (K,) or (R, K)
             One row per response when ``R`` responses were fitted.
         """
-        f = np.asarray(freq_hz, dtype=float)
+        f = as_frequencies("freq_hz", freq_hz)
         s = 2j * np.pi * f
         res = np.atleast_2d(self.residues)
         g = np.atleast_2d(self.rigid)
@@ -210,7 +209,9 @@ def relative_weights(response: object) -> np.ndarray:
     DDFFInputError
         If the response has a zero.
     """
-    h = np.abs(np.asarray(response, dtype=complex))
+    h = np.abs(as_array("response", response, complex))
+    if not np.all(np.isfinite(h)):
+        raise DDFFInputError("response must be finite for relative weights")
     if np.any(h == 0.0):
         raise DDFFInputError("response must be nonzero everywhere for relative weights, got a zero")
     return 1.0 / h
@@ -548,7 +549,7 @@ def vector_fit(
 
     Warns
     -----
-    RuntimeWarning
+    IdentificationWarning
         Only when the misfit was still falling when ``n_iter`` ran out: the last is more
         than 1 % below the best of the three before (a fit at rounding level, or one
         whose misfit has settled while noise-fitting poles wander, does not warn).
@@ -608,11 +609,10 @@ def vector_fit(
     # jitters (poles fitting noise wander) has settled
     falling = 1.0 - history[-1] / min(history[-4:-1]) if len(history) > 1 else 0.0
     if not converged and falling > _STILL_FALLING:
-        warnings.warn(
+        warn(
             f"vector_fit: the misfit still fell by {falling:.2g} of itself in the last iterations of "
             f"n_iter={n_iter} (RMS misfit {terms.rms:.3g}); raise n_iter or check the data",
-            RuntimeWarning,
-            stacklevel=2,
+            IdentificationWarning,
         )
     return _physical(current, terms, w0, one, it, converged)
 
@@ -786,3 +786,7 @@ def _mark_duplicates(verdicts: list[PoleVerdict]) -> tuple[PoleVerdict, ...]:
             f"duplicate of the mode at {verdicts[twin].freq_hz:.6g} Hz",
         )
     return tuple(verdicts)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())
