@@ -101,7 +101,8 @@ def test_state_space_tools_equal_dense_solve(chain, inp, out):
 def test_default_is_non_proportional():
     t = modal_truth(DEFAULT)
     # complex modes: the modal constants A_i = 2 j Im(p_i) r_i are not real; 1 % .. 10 % is the
-    # regime asked for (visible in an identification, but a small perturbation of eq. (1))
+    # regime asked for (visible in an identification, but a small perturbation of eq. (1));
+    # measured 5.1 %
     assert 0.01 < np.max(np.abs(t.im_re)) < 0.10
     assert np.all(np.abs(t.c * t.w) > 1e-3)  # a real s-part in every flexible term
 
@@ -136,7 +137,11 @@ def test_proportional_variant_has_real_modal_constants():
 def test_default_is_galvo_like():
     t = modal_truth(DEFAULT)
     assert t.f_hz.size == 2
-    np.testing.assert_allclose(t.f_hz, [3000.0, 6000.0], rtol=0.01)
+    # the chain's parameters were chosen for modes near 3 and 6 kHz (docstring of Chain):
+    # measured 3004.0 and 6002.7 Hz, 1.3e-3 and 4.5e-4 relative, a property of the rounded
+    # parameters, not an error; 2e-3 pins them there
+    np.testing.assert_allclose(t.f_hz, [3000.0, 6000.0], rtol=2e-3)
+    # the lightly damped regime of a galvo (measured 2.27 % and 1.18 %)
     assert np.all((t.zeta > 0.005) & (t.zeta < 0.05))
 
 

@@ -86,7 +86,7 @@ def test_predicted_u_and_mirror_are_exact_for_a_linear_plant(plant):
         assert _peak(pred - meas) <= 1e-9 * _peak(meas)
     # the motor over the whole record is the plain prediction on 0..M_ed (same formula)
     np.testing.assert_allclose(d.predict_signal("y_mot")[: WINDOW[1] + 1], d.predict(), rtol=0, atol=1e-14)
-    # and the design changed something worth predicting
+    # and the design changed something worth predicting (measured 1.34 twin, 4.5 lti)
     assert _peak(check.u - run.u) > 0.1 * _peak(run.u)
 
 

@@ -90,10 +90,12 @@ def test_default_fm_has_notches_at_resonances(name, designs):
 
 
 def test_fm_is_a_differentiator_at_low_frequency(designs):
-    # F_m(1) = A(1) X(1) = 0 and F_m ~ 1/P~ ~ s^2 at low frequency: +40 dB/decade
+    # F_m(1) = A(1) X(1) = 0 and F_m ~ 1/P~ ~ s^2 at low frequency: +40 dB/decade. Not exact:
+    # the higher-order terms of F_m bend the slope by ~f^2 (measured -0.0186 dB over 10-100 Hz,
+    # -1.9e-4 dB over 1-10 Hz); 0.05 dB is 2.7x that, deterministic
     ff = designs["C1"]
     g = np.abs(ff.freqresp([10.0, 100.0]))
-    assert 20 * np.log10(g[1] / g[0]) == pytest.approx(40.0, abs=0.1)
+    assert 20 * np.log10(g[1] / g[0]) == pytest.approx(40.0, abs=0.05)
 
 
 def test_x_is_the_constrained_minimiser_of_a_brute_force_cost(model):

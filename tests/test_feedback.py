@@ -54,7 +54,11 @@ def test_margins_match_python_control_on_the_design_loop():
     for f, m in zip(ours.phase_crossovers_hz, ours.gain_margins_db, strict=True):
         k = int(np.argmin(np.abs(f_pc - f)))
         assert f_pc[k] == pytest.approx(f, rel=1e-5)
-        assert 20 * math.log10(gm[k]) == pytest.approx(m, abs=0.02)
+        # 0.02 dB only at the steep 2536 Hz crossing, where control's frd interpolation is
+        # off by 0.0127 dB (our margin is the exact loop's, see the headline check above);
+        # elsewhere 2e-4 dB, 4x the worst measured (4.7e-5 dB at 165 Hz)
+        tol = 0.02 if 2400.0 < f < 2700.0 else 2e-4
+        assert 20 * math.log10(gm[k]) == pytest.approx(m, abs=tol)
 
 
 def test_margins_on_the_twin_match_python_control_where_both_resolve_the_crossing():
@@ -70,14 +74,14 @@ def test_margins_on_the_twin_match_python_control_where_both_resolve_the_crossin
     assert len(ours.gain_crossovers_hz) == 3  # 944 Hz plus the phase-stabilised 2nd mode
     for f, m in zip(ours.phase_crossovers_hz, ours.gain_margins_db, strict=True):
         k = int(np.argmin(np.abs(wpc / (2 * math.pi) - f)))
-        assert 20 * math.log10(gm[k]) == pytest.approx(m, abs=1e-3)
+        assert 20 * math.log10(gm[k]) == pytest.approx(m, abs=1e-3)  # 6.5x the 1.5e-4 dB measured
 
 
 def test_default_design_meets_the_targets():
     m = loop_margins(MODEL, C)
     assert m.stable
     assert m.phase_margin_deg >= 30.0 and m.gain_margin_db >= 6.0
-    assert 900 < m.crossover_hz < 1000
+    assert 900 < m.crossover_hz < 1000  # the design target (measured 958.5 Hz, pinned below)
     # documented values (FeedbackDesign docstring, docs/feedback.md)
     assert (round(m.crossover_hz), round(m.phase_margin_deg, 1), round(m.gain_margin_db, 1)) == (
         958,
@@ -124,7 +128,9 @@ def test_deprecated_closed_loop_poles_takes_the_old_order():
 def test_lower_gain_margin_is_reported():
     m = loop_margins(MODEL, C)
     k = int(np.argmin(np.abs(np.array(m.phase_crossovers_hz) - 165.0)))
-    assert m.gain_margins_db[k] == pytest.approx(-19.04, abs=0.01)
+    # measured -19.0360 dB (docs/feedback.md prints -19.04); the exact loop, deterministic, and
+    # python-control's frd agrees to 4.7e-5 dB (test above): 1e-3 dB pins the value
+    assert m.gain_margins_db[k] == pytest.approx(-19.036, abs=1e-3)
     assert "gain margin" in m.summary(detail=True) and "phase margin" in str(m)
 
 

@@ -39,7 +39,7 @@ def test_multisine_spectrum():
     assert spec[~on].max() < 1e-9 * spec[on][0]  # nothing elsewhere
     assert np.sqrt(np.mean(ms.period**2)) == pytest.approx(1.5)
     crest = np.abs(ms.period).max() / 1.5
-    assert crest < 2.0  # Schroeder phases (a random-phase multisine is about 3-4)
+    assert crest < 2.0  # Schroeder phases, measured 1.90 (a random-phase multisine is about 3-4)
     assert ms.signal(3).size == 7500
     with pytest.raises(DDFFInputError, match="Nyquist"):
         multisine(DT, f_max_hz=30e3)
@@ -73,12 +73,18 @@ def test_noisy_estimate_is_unbiased_and_coherence_predicts_its_error(noisy):
         err = np.abs(frf.response / twin.freqresp(frf.freq_hz, output=true) - 1)
         g2 = frf.coherence
         predicted = np.sqrt((1 - g2) / (2 * frf.n_averages * g2))  # Bendat-Piersol, |H| error
-        # the complex error is sqrt(2) x the magnitude error; 0.5..3 allows for chi statistics
-        assert 0.5 < np.median(err / predicted) < 3.0
-        assert np.median(err) < 0.02
-        # unbiased: the mean relative error over many lines is far below its spread
+        # the complex error is sqrt(2) x the magnitude error: with the true coherence the
+        # median ratio would be the Rayleigh median sqrt(2 ln 2) = 1.18; measured 1.09 (motor)
+        # and 1.10 (mirror) with seed 7, 1.02-1.12 over seeds 0-2 (g2 is itself estimated
+        # from 8 averages). Over 1196 lines the median's sigma is ~0.03: 0.7..1.6 is > 10 sigma
+        assert 0.7 < np.median(err / predicted) < 1.6
+        # measured 1.7e-3 (motor) and 4.6e-3 (mirror), seed 7; 4.4e-3..4.6e-3 over seeds 0-2
+        assert np.median(err) < 0.01
+        # unbiased: the mean relative error over many lines is far below its spread (5 sigma;
+        # measured 1.3 and 1.2 sigma)
         rel = frf.response / twin.freqresp(frf.freq_hz, output=true) - 1
         assert abs(np.mean(rel)) < 5 * np.std(rel) / np.sqrt(rel.size)
+        # measured min 0.89 (motor) and 0.97 (mirror), median 0.99997 and 0.99972
         assert 0.5 < g2.min() and np.median(g2) > 0.999
 
 

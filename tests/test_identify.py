@@ -60,10 +60,12 @@ def test_noise_free_twin_with_its_lag_known_meets_item_4():
     res = fit_modal(frf, band_hz=TWIN_FIT_BAND_HZ, known_lag_hz=params.amp_bandwidth_hz)
     errs = relative_errors(res.plant, params)
     assert not _within(errs, 1e-3, 0.05, 0.02), errs
-    # what is left is the twin's viscous friction and ZOH aliasing: 1e-5 level
+    # what is left is the twin's viscous friction and ZOH aliasing: 1e-5 level (measured: f
+    # 7.5e-7, zeta 1.1e-4, k 2.9e-5, gain -1.1e-5; deterministic, 3.5-13x below the bounds)
     assert not _within(errs, 1e-5, 1e-3, 1e-4), errs
     assert abs(errs["gain"]) < 1e-4
-    # dead time + ZOH half sample: the twin's delay (the lag was divided out)
+    # dead time + ZOH half sample: the twin's delay (the lag was divided out); measured
+    # -0.012 us, 0.05 us = 4x that
     assert res.dead_time_s == pytest.approx(params.dead_time_s + DT / 2, abs=0.05e-6)
     assert {v.reason.split(" ")[0] for v in res.dropped} <= {"real", "outside", "contribution", "duplicate"}
 
@@ -78,11 +80,15 @@ def test_noise_free_twin_without_the_lag_absorbs_it():
     fa = params.amp_bandwidth_hz
     for fitted, true in zip(res.plant.modes, params.modes, strict=True):
         droop = 1 / math.hypot(1.0, true.freq_hz / fa)
-        assert fitted.freq_hz == pytest.approx(true.freq_hz, rel=1e-3)
-        assert fitted.coefficient / true.coefficient == pytest.approx(droop, abs=0.01)
+        # noise-free, deterministic: measured f 1.8e-5 and 3.2e-6; the lag's gain droop is
+        # only what eq. (1) can absorb of it (the rest goes to the other parameters):
+        # measured 7.6e-4 and 1.7e-3 off |A(j w_i)|, a model floor
+        assert fitted.freq_hz == pytest.approx(true.freq_hz, rel=1e-4)
+        assert fitted.coefficient / true.coefficient == pytest.approx(droop, abs=5e-3)
     lag = 1 / (2 * math.pi * fa)
     extra = res.dead_time_s - (params.dead_time_s + DT / 2)
-    assert 0.7 * lag < extra < 1.05 * lag  # the lag's group delay, 1/w_a at DC, less at the modes
+    # the lag's group delay, 1/w_a at DC, less at the modes (measured 0.992 / w_a)
+    assert 0.7 * lag < extra < 1.05 * lag
 
 
 def test_default_noise_meets_item_4(tmp_path):
@@ -117,8 +123,10 @@ def test_full_twin_accuracy_with_the_lag_known(full_twin_id):
     params = twin.params
     again = fit_modal(res.measurement.motor, band_hz=TWIN_FIT_BAND_HZ, known_lag_hz=params.amp_bandwidth_hz)
     errs = relative_errors(again.plant, params)
-    assert not _within(errs, 0.01, 0.20, 0.10), errs
-    assert abs(errs["gain"]) < 0.01
+    assert not _within(errs, 0.01, 0.20, 0.10), errs  # issue item 4 (measured <= 3.1e-3, zeta)
+    # measured -5.6e-4 (seed 5), a bias of friction and quantization more than noise (the
+    # 2-period CLI measurement below: -7.4e-4 .. -1.1e-3 over seeds 0, 1, 3)
+    assert abs(errs["gain"]) < 3e-3
 
 
 def test_identify_twin_defaults(full_twin_id):
@@ -204,9 +212,11 @@ def test_cli_measure_then_identify(tmp_path, capsys):
     assert "mode 2: f = 59" in printed and f"wrote {out}" in printed
     cfg, before = load_config(out), load_config(cfg_path)
     twin = TwinParams()
-    assert [m.freq_hz for m in cfg.plant.modes] == pytest.approx([m.freq_hz for m in twin.modes], rel=1e-3)
+    # full twin, 2 periods, seed 3: measured f 3.2e-5 and 4.9e-5 (<= 5.0e-5 over seeds 0, 1),
+    # gain -1.07e-3 (-9.7e-4, -7.4e-4 over seeds 0, 1): noise and the friction bias
+    assert [m.freq_hz for m in cfg.plant.modes] == pytest.approx([m.freq_hz for m in twin.modes], rel=3e-4)
     assert cfg.plant.inertia_kgm2 == before.plant.inertia_kgm2  # only K_sa / J is identifiable
-    assert cfg.plant.gain == pytest.approx(twin.gain, rel=0.01)  # measured -1.1e-3 (full twin, 2 periods)
+    assert cfg.plant.gain == pytest.approx(twin.gain, rel=5e-3)
     assert cfg.feedback == before.feedback and cfg.conditions == before.conditions  # the rest is kept
     assert out.read_text().startswith("# identified by ddff identify from")
     assert (tmp_path / "identified_fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

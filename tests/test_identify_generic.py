@@ -32,7 +32,8 @@ def _chain_fit(chain, **kw):
 def test_non_proportional_chain_modal_parameters(refine):
     """Complex residues (Im/Re of the modal constants up to 5 % at the motor, 9 % at the
     mirror): f and zeta within 0.1 %, k within 1 % asked; noise-free data of the exact
-    complex-residue form, so measured 1e-14. The s-parts are the truth's c_i w_i / k_i."""
+    complex-residue form, so measured <= 5.3e-15 (f, zeta, k, mirror k; refine on and off),
+    checked to 1e-9 as the rigid-body gain. The s-parts are the truth's c_i w_i / k_i."""
     chain = Chain()
     truth, mirror = modal_truth(chain), modal_truth(chain, out=-1)
     assert np.max(np.abs(truth.im_re)) > 0.02  # the residues really are complex
@@ -40,10 +41,10 @@ def test_non_proportional_chain_modal_parameters(refine):
     modes = res.plant.modes
     assert len(modes) == 2
     for i, m in enumerate(modes):
-        assert m.freq_hz == pytest.approx(truth.f_hz[i], rel=1e-3)
-        assert m.damping == pytest.approx(truth.zeta[i], rel=1e-3)
-        assert m.coefficient == pytest.approx(truth.k[i], rel=1e-2)
-        assert m.mirror_coefficient == pytest.approx(mirror.k[i], rel=1e-2)
+        assert m.freq_hz == pytest.approx(truth.f_hz[i], rel=1e-9)
+        assert m.damping == pytest.approx(truth.zeta[i], rel=1e-9)
+        assert m.coefficient == pytest.approx(truth.k[i], rel=1e-9)
+        assert m.mirror_coefficient == pytest.approx(mirror.k[i], rel=1e-9)
         assert res.outputs[0].coefficients[i] == m.mirror_coefficient
         assert res.s_parts[i] == pytest.approx(truth.c[i] * truth.w[i] / truth.k[i], rel=1e-6)
     assert res.plant.gain == pytest.approx(truth.rigid, rel=1e-9)
@@ -95,18 +96,21 @@ def test_twin_motor_and_mirror_with_shared_poles():
     twin, mot, mir = _twin_frfs(params)
     both = fit_modal([mot, mir], known_lag_hz=params.amp_bandwidth_hz)
     alone = fit_modal(mot, known_lag_hz=params.amp_bandwidth_hz)
-    # the sampled twin is eq. (1) only up to its discretisation: measured 3e-7 (f), 2.4e-4
-    # (zeta), 3e-5 (k), 1.5e-4 (mirror k)
+    # the sampled twin is eq. (1) only up to its discretisation, a model floor (noise-free,
+    # deterministic): measured 3.4e-7 and 8.9e-6 (f), 2.4e-4 (zeta), 2.7e-5 (k), 1.5e-4
+    # (mirror k); the shared fit against the motor alone: 9.1e-6 (f), 5.5e-5 (k); the
+    # mirror's gain ratio 5.4e-5
     for m, true, mc in zip(both.plant.modes, params.modes, params.mirror_coefficients, strict=True):
-        assert m.freq_hz == pytest.approx(true.freq_hz, rel=1e-5)
+        assert m.freq_hz == pytest.approx(true.freq_hz, rel=5e-5)  # 8.9e-6 measured: 5x
         assert m.damping == pytest.approx(true.damping, rel=1e-3)
-        assert m.coefficient == pytest.approx(true.coefficient, rel=1e-3)
+        assert m.coefficient == pytest.approx(true.coefficient, rel=2e-4)
         assert m.mirror_coefficient == pytest.approx(mc, rel=1e-3)
     for a, b in zip(both.plant.modes, alone.plant.modes, strict=True):
-        assert a.freq_hz == pytest.approx(b.freq_hz, rel=1e-5)
-        assert a.coefficient == pytest.approx(b.coefficient, rel=1e-3)
-    assert both.outputs[0].name == "y_mir" and both.outputs[0].gain_ratio == pytest.approx(1.0, rel=1e-3)
-    # the mirror model as the measurement sees it (eq. (1) drops the tiny s-parts)
+        assert a.freq_hz == pytest.approx(b.freq_hz, rel=5e-5)  # 9.1e-6 measured: 5x
+        assert a.coefficient == pytest.approx(b.coefficient, rel=3e-4)
+    assert both.outputs[0].name == "y_mir" and both.outputs[0].gain_ratio == pytest.approx(1.0, rel=3e-4)
+    # the mirror model as the measurement sees it (eq. (1) drops the tiny s-parts): a model
+    # floor, measured 4.5e-3
     np.testing.assert_allclose(both.freqresp(mir.freq_hz, output=1), mir.response, rtol=5e-3)
     with pytest.raises(DDFFInputError, match="output must be 0..1"):
         both.freqresp(mir.freq_hz, output=2)
@@ -224,7 +228,7 @@ def test_cli_identify_motor_and_mirror(tmp_path, capsys):
     assert "2 responses with shared poles" in printed and "y_mir: gain" in printed
     cfg = load_config(out)
     got = [m.mirror_coefficient for m in cfg.plant.modes]
-    assert got == pytest.approx(list(params.mirror_coefficients), rel=1e-3)
+    assert got == pytest.approx(list(params.mirror_coefficients), rel=1e-3)  # measured 1.5e-4, as above
     assert "mirror_coefficient: from" in out.read_text()
     from ddff.axis_twin import axis_twin
 

@@ -148,7 +148,7 @@ def test_design_with_lowpasses_is_the_product_of_independently_discretized_block
     c0 = default_feedback(DT)
     ratio = c.freqresp(10.0) / c0.freqresp(10.0)
     assert abs(abs(ratio) - 1) < 1e-5
-    assert -3e-3 < np.angle(ratio) < 0
+    assert -3e-3 < np.angle(ratio) < 0  # measured -1.86e-3 rad (|ratio| - 1: -1.0e-7)
     assert abs(c.freqresp(20000.0)) < abs(c0.freqresp(20000.0)) / 2
 
 

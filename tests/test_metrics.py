@@ -195,5 +195,6 @@ def test_error_spectrum_finds_a_known_tone():
     t = np.arange(4000) * dt
     e = 1e-6 * np.sin(2 * np.pi * 800.0 * t) * np.exp(-t / 2e-3)
     peak, share = error_spectrum(e, dt=dt)
-    assert abs(peak - 800.0) < 10.0  # FFT bin 6.1 Hz; damping widens the peak slightly
-    assert share > 0.8
+    # FFT bin 6.1 Hz; damping widens the peak slightly: measured 793.5 Hz, one bin off
+    assert abs(peak - 800.0) < 10.0
+    assert share > 0.8  # measured 0.88

@@ -59,10 +59,14 @@ def test_prewarp_puts_resonances_in_place_and_plain_tustin_shifts_them():
     plain = p.discretize(DT, prewarp=None).delay_free
     cont = p.freqresp(np.linspace(5600, 6400, 20001), with_dead_time=False)
     f_cont = np.linspace(5600, 6400, 20001)[np.argmax(np.abs(cont))]
-    # the peak of a lightly damped mode sits at w*sqrt(1-2 zeta^2) ~ w: grid 0.04 Hz
+    # the peak of a lightly damped mode sits at w*sqrt(1-2 zeta^2) ~ w: grid 0.04 Hz. Measured
+    # 0.20 Hz (3.3e-5; 0.16 Hz with this mode alone): the rigid-body term, plain Tustin, and
+    # the other mode move the peak a little; 0.5 Hz is 2.5x that, deterministic (plain
+    # Tustin: -269 Hz)
     assert abs(_peak_hz(warped, 5600, 6400) - f_cont) < 0.5
     shift = _peak_hz(plain, 5000, 6400) / f_cont - 1
-    assert -0.05 < shift < -0.04  # docs/paper-notes.md: plain Tustin moves the 6.05 kHz mode by ~ -4.5 %
+    # docs/paper-notes.md: plain Tustin moves the 6.05 kHz mode by ~ -4.5 % (measured -4.44 %)
+    assert -0.05 < shift < -0.04
 
 
 @pytest.mark.parametrize("method", ["thiran", "integer+thiran", "pade"])
@@ -71,7 +75,9 @@ def test_dead_time_approximants_low_frequency_phase(method):
     g = dead_time_tf(L, DT, method=method)
     f = np.array([10.0, 100.0, 500.0, 1000.0])
     err_deg = np.degrees(np.angle(g.freqresp(f) * np.exp(2j * np.pi * f * L)))
-    assert np.all(np.abs(err_deg) < 0.1)
+    # the approximants' phase error grows as f^3; worst at 1 kHz, measured 0.0163 deg (thiran),
+    # 0.0140 (pade), 0.0035 (integer+thiran): deterministic, 0.05 deg is 3x the worst
+    assert np.all(np.abs(err_deg) < 0.05)
     np.testing.assert_allclose(np.abs(g.freqresp(f)), 1.0, atol=1e-9 if method != "pade" else 1e-9)
 
 

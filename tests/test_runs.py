@@ -103,7 +103,9 @@ def test_mean_run_is_numpys_mean_of_the_common_columns():
     np.testing.assert_allclose(m["y_mot"], expected, rtol=0.0, atol=1e-18)
     np.testing.assert_allclose(m["u"], (u[0] + u[1] + u[2]) / 3.0, rtol=0.0, atol=1e-15)
     np.testing.assert_allclose(m["r"], r, rtol=0.0, atol=1e-18)
-    # averaging lowers the noise: the mean's deviation from r is about 1e-7 / sqrt(3)
+    # averaging lowers the noise: the mean's deviation from r is about 1e-7 / sqrt(3). The RMS
+    # of 400 samples has a relative sigma of 1/sqrt(2 * 400) = 3.5 %: 0.15 is 4.2 sigma
+    # (measured -2.8 %, seeds 0-2)
     rms = float(np.sqrt(np.mean((m["y_mot"] - r) ** 2)))
     assert rms == pytest.approx(1e-7 / math.sqrt(3.0), rel=0.15)
     assert m.dt == TS and m.source == "mean of 3 runs" and m.ignored == ()
@@ -135,7 +137,10 @@ def test_mean_run_accepts_noise_and_refuses_another_fa():
     assert text.startswith("--data c.csv: its y_mot differs from --data a.csv's by ")
     assert "runs averaged must be made with the same F_a" in text
     diff = float(text.split(" by ")[1].split(" RMS")[0])
-    assert diff == pytest.approx(math.sqrt((2.0 * NOISE_FACTOR * s) ** 2 + 2.0 * s**2), rel=0.05)
+    # measured 4.9e-5 relative (seeds 0, 2). Over 400 samples the RMS of 10 s + noise of
+    # sqrt(2) s has a relative sigma of 0.7 %, and the message rounds to 3 digits (<= 0.5 %):
+    # 0.04 is 5 sigma plus the rounding
+    assert diff == pytest.approx(math.sqrt((2.0 * NOISE_FACTOR * s) ** 2 + 2.0 * s**2), rel=0.04)
 
 
 def test_mean_run_refuses_mismatched_runs():

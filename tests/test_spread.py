@@ -78,8 +78,12 @@ def test_relative_fields_stay_in_range_and_reach_both_ends(many):
         for get in getters:
             x = _ratios(many, get)
             assert x.min() >= 1 - rel - 1e-12 and x.max() <= 1 + rel + 1e-12, name
-            # 2000 uniform draws: the extremes lie within ~0.5 % of the range of its ends
+            # 2000 uniform draws on a width of 2 rel: an extreme misses its end by 0.02 rel (1 %
+            # of the width) with probability 0.99^2000 = 2e-9; expected gap 2 rel / 2001 =
+            # 1e-3 rel, measured <= 2.3e-3 rel (seed 7)
             assert x.min() < 1 - rel + 0.02 * rel and x.max() > 1 + rel - 0.02 * rel, name
+            # the median's sigma is rel / sqrt(2000) = 0.022 rel: 0.1 rel is 4.5 sigma (measured
+            # <= 0.028 rel)
             assert abs(np.median(x) - 1.0) < 0.1 * rel, name
 
 
@@ -89,7 +93,8 @@ def test_mirror_coefficient_scales_with_its_mode(many):
             f_mot = p.modes[k].coefficient / BASE.modes[k].coefficient
             f_mir = p.mirror_coefficients[k] / BASE.mirror_coefficients[k]
             assert f_mir == pytest.approx(f_mot, rel=1e-14)
-    # the two modes draw independent factors
+    # the two modes draw independent factors: the sample correlation of 2000 independent
+    # pairs has sigma 1/sqrt(2000) = 0.022, 0.1 is 4.5 sigma (measured -6.9e-4)
     f1 = _ratios(many, lambda p: p.modes[0].coefficient / BASE.modes[0].coefficient)
     f2 = _ratios(many, lambda p: p.modes[1].coefficient / BASE.modes[1].coefficient)
     assert abs(np.corrcoef(f1, f2)[0, 1]) < 0.1
@@ -108,6 +113,8 @@ def test_range_fields_stay_in_range_and_reach_both_ends(many, name, get):
     x = _ratios(many, get)
     assert x.min() >= lo * (1 - 1e-12) and x.max() <= hi * (1 + 1e-12)
     span = math.log(hi / lo) if name != "dead_time_s" else hi - lo
+    # uniform (in the log for the log-uniform fields): an extreme misses its end by 1 % of
+    # the span with probability 0.99^2000 = 2e-9 (measured <= 4.7e-4 of the span, seed 7)
     if name == "dead_time_s":
         assert x.min() < lo + 0.01 * span and x.max() > hi - 0.01 * span
     else:
@@ -125,16 +132,21 @@ def test_log_uniform_median_is_the_geometric_mean(many, name, get):
     lo, hi = getattr(SPREAD, name)
     x = _ratios(many, get)
     geo, arith = math.sqrt(lo * hi), (lo + hi) / 2
-    # standard error of the median of 2000 draws: ~1.1 % of the log-span
+    # standard error of the median of 2000 draws: span / (2 sqrt(2000)) = 1.1 % of the
+    # log-span, so 0.05 is 4.5 sigma (measured 3.9e-3 and 2.8e-5 of the log-span, seed 7)
     assert abs(math.log(np.median(x) / geo)) < 0.05 * math.log(hi / lo)
     assert abs(np.median(x) - geo) < abs(np.median(x) - arith)
-    # uniform in the logarithm: each half of the log range holds half of the draws
+    # uniform in the logarithm: each half of the log range holds half of the draws; the
+    # binomial sigma is 0.5 / sqrt(2000) = 0.011, 0.04 is 3.6 sigma (two-sided 3e-4 for a
+    # fresh seed; measured -0.002 and 0.000 with seed 7)
     assert abs(np.mean(x < geo) - 0.5) < 0.04
 
 
 def test_dead_time_is_uniform(many):
     x = _ratios(many, lambda p: p.dead_time_s)
     lo, hi = SPREAD.dead_time_s
+    # the median's sigma is (hi - lo) / (2 sqrt(2000)) = 0.011 (hi - lo): 0.05 is 4.5 sigma
+    # (measured 0.013 (hi - lo), seed 7)
     assert abs(np.median(x) - (lo + hi) / 2) < 0.05 * (hi - lo)
 
 

@@ -94,7 +94,7 @@ def test_generalized_prediction_is_exact(ts, name):
     err = float(np.max(np.abs(d.predict() - y1[: window[1] + 1]))) / stroke
     # measured 4e-14 .. 1.3e-10 of the stroke over the 8 cases; the acceptance bound is 1e-9
     assert err <= 1e-9, f"{name} at {ts * 1e6:g} us: {err:.3g}"
-    assert d.predicted_rms < 0.8 * d.measured_rms  # and F_a does something
+    assert d.predicted_rms < 0.8 * d.measured_rms  # and F_a does something (measured 0.14-0.35)
     # the check of the logged signals passes for the declared structure
     sig = structure.signals(x)
     res = check_structure(structure, sig["r"], u_ff=sig["u_ff"], fa_input=sig["fa_input"])
