@@ -15,7 +15,7 @@ import warnings
 from collections.abc import Sequence
 from typing import NoReturn
 
-from ._cliutil import CLIError, output_dir, written
+from ._cliutil import CLIError, flag_names, output_dir, written
 from ._version import __version__
 from .errors import DDFFInputError
 from .paper import FIR_ORDER
@@ -36,13 +36,16 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise CLIError(
             f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = {FIR_ORDER}), got {args.order}"
         )
-    out = output_dir(args.out)
+    if args.seed < 0:
+        raise CLIError(f"--seed must be an integer >= 0, got {args.seed}")
+    with flag_names({"seed": "--seed", "order": "--order", "basis": "--basis"}):
+        settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
+    out = output_dir(args.out)  # once every flag is checked: a refused run creates no directory
     t0 = time.perf_counter()
 
     def say(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:5.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
     done = written(
         lambda: reproduce(out, settings, identified=args.identified, joint=args.joint, progress=say), out
     )

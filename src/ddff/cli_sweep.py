@@ -3,12 +3,32 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 from ._cliutil import CLIError, from_flag, input_file, output_dir
 
 __all__ = ["add_parser"]
+
+#: Most draws of one study: a sweep keeps every record in memory (a few kB per draw and
+#: condition), and a typo such as ``--draws 10000000000`` must be refused, not run out of memory.
+MAX_DRAWS = 1_000_000
+#: Largest ``--noise-rad``: 1 rad RMS is a thousand strokes; far above it the noise samples
+#: overflow and a study stops at its first stable draw, after the draws before it were kept.
+MAX_NOISE_RAD = 1.0
+
+
+def _missing_dirs(path: Path) -> list[Path]:
+    """``path`` and those of its ancestors that do not exist yet, deepest first."""
+    out = []
+    p = Path(os.path.abspath(path))
+    while not os.path.lexists(p) and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -19,14 +39,19 @@ def _sweep(args: argparse.Namespace) -> int:
     input_file(args.config, flag="--config")
     if args.draws < 1:
         raise CLIError(f"--draws must be an integer >= 1, got {args.draws}")
+    if args.draws > MAX_DRAWS:
+        raise CLIError(f"--draws must be at most {MAX_DRAWS} (a study keeps every record in memory), got {args.draws}")
     if args.seed < 0:
         raise CLIError(f"--seed must be an integer >= 0, got {args.seed}")
     if args.workers < 1:
         raise CLIError(f"--workers must be an integer >= 1, got {args.workers}")
-    if args.noise_rad is not None and not (math.isfinite(args.noise_rad) and args.noise_rad >= 0):
-        raise CLIError(f"--noise-rad must be a number >= 0 (rad RMS), got {args.noise_rad}")
+    if args.noise_rad is not None and not (math.isfinite(args.noise_rad) and 0 <= args.noise_rad <= MAX_NOISE_RAD):
+        raise CLIError(f"--noise-rad must be a number from 0 to {MAX_NOISE_RAD:g} (rad RMS), got {args.noise_rad}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise CLIError(f"--scheduler must be the address of a Dask scheduler (tcp://host:port), got {args.scheduler!r}")
     cfg = from_flag("--config", load_config, args.config)
     out = output_dir(args.out, create=False)  # made by the sweep, removed again if it fails at once
+    made = _missing_dirs(out)
     try:
         res = sweep(
             cfg,
@@ -38,9 +63,14 @@ def _sweep(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             progress=True,
         )
-    except DDFFInputError as exc:
-        text = str(exc).replace("scheduler", "--scheduler", 1) if "scheduler" in str(exc) else str(exc)
-        raise CLIError(text) from exc
+    except BaseException as exc:
+        for d in made:  # the parents of a new --out made for a study that failed: removed again if empty
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        if isinstance(exc, DDFFInputError):
+            text = str(exc).replace("scheduler", "--scheduler", 1) if "scheduler" in str(exc) else str(exc)
+            raise CLIError(text) from exc
+        raise
     s = res.summary
 
     def pct(x: Any) -> str:

@@ -241,16 +241,22 @@ def multisine(
     """
     dt = positive_float("dt", dt)
     res = positive_float("resolution_hz", resolution_hz)
-    if 1.0 / (res * dt) > MAX_SAMPLES:
+    span = res * dt  # may underflow to 0 (5e-324 Hz)
+    if span * MAX_SAMPLES < 1.0:
         raise DDFFInputError(
-            f"resolution_hz {res:g} needs periods of {1.0 / (res * dt):.3g} samples at dt = {dt:g} s "
+            f"resolution_hz {res:g} needs periods of {1.0 / span if span else math.inf:.3g} samples at dt = {dt:g} s "
             f"(at most {MAX_SAMPLES:.0e}); choose a coarser line spacing"
         )
     n = int(round(1.0 / (res * dt)))
     lo, hi = positive_float("f_min_hz", f_min_hz), positive_float("f_max_hz", f_max_hz)
     fny = 0.5 / dt
+    if n < 2:  # a period of 0 or 1 sample: no line below Nyquist
+        raise DDFFInputError(f"resolution_hz {res:g} leaves no line below Nyquist {fny:g} Hz at dt = {dt:g} s")
     if not lo < hi < fny:
         raise DDFFInputError(f"need 0 < f_min_hz < f_max_hz < Nyquist {fny:g} Hz, got {lo:g} and {hi:g}")
+    rms = positive_float("rms_v", rms_v)  # checked before the period is built (long at a fine resolution)
+    if rms > MAX_RMS_V:
+        raise DDFFInputError(f"rms_v must be at most {MAX_RMS_V:g} (command unit RMS), got {rms:g}")
     f0 = 1.0 / (n * dt)
     bins = np.arange(int(math.ceil(lo / f0 - 1e-9)), int(math.floor(hi / f0 + 1e-9)) + 1)
     if bins.size == 0:
@@ -260,9 +266,6 @@ def multisine(
     spec = np.zeros(n // 2 + 1, complex)
     spec[bins] = np.exp(1j * phases)
     x = np.fft.irfft(spec, n)
-    rms = positive_float("rms_v", rms_v)
-    if rms > MAX_RMS_V:
-        raise DDFFInputError(f"rms_v must be at most {MAX_RMS_V:g} (command unit RMS), got {rms:g}")
     x *= rms / np.sqrt(np.mean(x**2))
     x.flags.writeable = False
     b = bins.copy()
@@ -290,8 +293,14 @@ def _periods(x: np.ndarray, n: int, n_skip: int, name: str) -> np.ndarray:
 def _coherence(spectra: np.ndarray) -> np.ndarray:
     """Magnitude-squared coherence with a periodic excitation: ``|sum X|^2 / (P sum |X|^2)``."""
     p = spectra.shape[0]
-    num = np.abs(spectra.sum(axis=0)) ** 2
-    den = p * np.sum(np.abs(spectra) ** 2, axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        num = np.abs(spectra.sum(axis=0)) ** 2
+        den = p * np.sum(np.abs(spectra) ** 2, axis=0)
+    big = ~(np.isfinite(num) & np.isfinite(den))
+    if big.any():  # |X|^2 overflowed (huge signals): the coherence is scale-free, scale those lines first
+        x = spectra[:, big] / np.max(np.abs(spectra[:, big]), axis=0)
+        num[big] = np.abs(x.sum(axis=0)) ** 2
+        den[big] = p * np.sum(np.abs(x) ** 2, axis=0)
     return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
 
 
@@ -338,10 +347,19 @@ def estimate_frf(
     bins = excitation.bins
     us = np.fft.rfft(uu, axis=1)[:, bins]
     ys = np.fft.rfft(yy, axis=1)[:, bins]
-    u_mean = us.mean(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        u_mean, y_mean = us.mean(axis=0), ys.mean(axis=0)
+    if not (np.all(np.isfinite(u_mean)) and np.all(np.isfinite(y_mean))):
+        raise DDFFInputError(
+            f"u and y are too large for an FRF estimate (|u| up to {np.max(np.abs(uu)):.3g}, |y| up to "
+            f"{np.max(np.abs(yy)):.3g}: their spectra overflow)"
+        )
     if np.any(u_mean == 0):
         raise DDFFInputError("u has no content on some excited line; was the excitation added to u?")
-    h = ys.mean(axis=0) / u_mean
+    with np.errstate(over="ignore"):
+        h = y_mean / u_mean
+    if not np.all(np.isfinite(h)):
+        raise DDFFInputError(f"the FRF estimate Y/U overflows on {int(np.sum(~np.isfinite(h)))} lines (y far above u)")
     coh = _coherence(ys) * _coherence(us)
     return FRFData(
         freq_hz=excitation.freq_hz,
@@ -442,7 +460,15 @@ def measure_frf(
             "use fewer periods"
         )
     d = excitation.signal(n_p + n_t)
-    run = simulate_loop(plant, controller, u_mff=d, r=np.zeros(d.size), rng=rng)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as one error
+        run = simulate_loop(plant, controller, u_mff=d, r=np.zeros(d.size), rng=rng)
+    bad = [name for name in ("u", "y_mot", "y_mir") if getattr(run, name) is not None]
+    bad = [name for name in bad if not np.all(np.isfinite(getattr(run, name)))]
+    if bad:
+        raise DDFFInputError(
+            f"the closed loop overflowed during the measurement ({', '.join(bad)} not finite): the plant's gain "
+            "or noise, or the excitation, is far too large"
+        )
     motor = estimate_frf(excitation, run.u, run.y_mot, n_transient_periods=n_t, output_name="y_mot")
     mirror = None
     if run.y_mir is not None:
