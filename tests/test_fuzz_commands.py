@@ -34,9 +34,8 @@ thousands of ``--periods``).
 
 Known bugs outside the files this campaign may change (reported, not fixed here) do not
 fail a case that meets them: the test runs every example and ends as xfail, naming the
-bug and the number of cases (:data:`RECORD_BUG`: sweep.py keeps resumed records of the wrong
-shape; :data:`PID_BUG`: feedback.py overflows on extreme PID values). Once fixed, the
-tests pass.
+bug and the number of cases (:data:`PID_BUG`: feedback.py overflows on extreme PID
+values). Once fixed, the tests pass.
 
 Cases at the default ``DDFF_FUZZ_EXAMPLES`` (400), per test: sweep damaged config 25,
 spread and values 80, resumed damaged directory 25, resumed hostile records 20, real
@@ -419,28 +418,6 @@ def _is_record(rec: object, param_keys: set[str]) -> bool:
     )
 
 
-#: Known bug (reported, in src/ddff/sweep.py, not fixed here): ``_read_done`` keeps every JSON
-#: line of a resumed ``draws.jsonl`` that has an int "draw" and a str "condition"; one of the
-#: wrong shape (a field null, a string, missing; an unknown condition) then crashes
-#: ``summarize()`` or the report: exit 3.
-RECORD_BUG = "known bug: sweep.py _read_done keeps a resumed record of the wrong shape"
-
-
-def _record_bug(draws_file: Path, param_keys: set[str]) -> str | None:
-    """RECORD_BUG if ``draws_file`` holds a line the resume keeps although it is no ddff record."""
-    if not draws_file.is_file() or draws_file.is_symlink():
-        return None
-    for raw in draws_file.read_bytes().splitlines():
-        try:
-            rec = json.loads(raw.decode("utf-8"))
-        except ValueError:
-            continue
-        kept = isinstance(rec, dict) and type(rec.get("draw")) is int and isinstance(rec.get("condition"), str)
-        if kept and not _is_record(rec, param_keys):
-            return RECORD_BUG
-    return None
-
-
 def _previous_run(valid, tmp_path: Path) -> tuple[Path, Path]:  # noqa: ANN001
     cfg = tmp_path / "axis.toml"
     cfg.write_bytes(valid["one"])
@@ -451,7 +428,6 @@ def _previous_run(valid, tmp_path: Path) -> tuple[Path, Path]:  # noqa: ANN001
     return cfg, out
 
 
-@_xfail_on_known_bugs
 @_fuzz(16)
 @given(data=st.data())
 def test_sweep_resumes_a_damaged_directory(valid, cheap_png, tmp_path, data):
@@ -479,12 +455,10 @@ def test_sweep_resumes_a_damaged_directory(valid, cheap_png, tmp_path, data):
         elif how == "empty":
             path.write_bytes(b"")
     draws = data.draw(st.sampled_from(["1", "2", "2", "3"]))
-    bug = _record_bug(out / "draws.jsonl", valid["param_keys"])
-    if _check(_sweep_argv(cfg, out, draws), tmp_path, [cfg], known_bug=bug) == 0:
+    if _check(_sweep_argv(cfg, out, draws), tmp_path, [cfg]) == 0:
         _sweep_ok(out, int(draws))
 
 
-@_xfail_on_known_bugs
 @_fuzz(20)
 @given(data=st.data())
 def test_sweep_resumes_hostile_records(valid, cheap_png, tmp_path, data):
@@ -498,12 +472,10 @@ def test_sweep_resumes_hostile_records(valid, cheap_png, tmp_path, data):
         doc[data.draw(st.sampled_from([*sorted(doc), "extra"]))] = data.draw(JSON_HOSTILE)
         (out / "sweep.json").write_text(json.dumps(doc))
     draws = data.draw(st.sampled_from(["1", "2", "3"]))
-    bug = _record_bug(out / "draws.jsonl", valid["param_keys"])
-    if _check(_sweep_argv(cfg, out, draws), tmp_path, [cfg], known_bug=bug) == 0:
+    if _check(_sweep_argv(cfg, out, draws), tmp_path, [cfg]) == 0:
         _sweep_ok(out, int(draws))
 
 
-@_xfail_on_known_bugs
 @_fuzz(200)
 @given(data=st.data())
 def test_sweep_resumed_report_with_real_figures(valid, tmp_path, data):
@@ -511,8 +483,7 @@ def test_sweep_resumed_report_with_real_figures(valid, tmp_path, data):
     tmp_path = _fresh(tmp_path)
     cfg, out = _previous_run(valid, tmp_path)
     (out / "draws.jsonl").write_bytes(data.draw(damaged_text(valid["run"]["draws.jsonl"])))
-    bug = _record_bug(out / "draws.jsonl", valid["param_keys"])
-    if _check(_sweep_argv(cfg, out, "2"), tmp_path, [cfg], known_bug=bug) == 0:
+    if _check(_sweep_argv(cfg, out, "2"), tmp_path, [cfg]) == 0:
         _sweep_ok(out, 2)
 
 

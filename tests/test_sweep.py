@@ -225,7 +225,7 @@ def test_damaged_draws_file_lines_are_dropped_not_fatal(tmp_path):
     were internal errors), the valid ones kept."""
     from ddff.sweep import _read_done
 
-    good = json.dumps({"draw": 0, "condition": "C1"})
+    good = json.dumps({"draw": 0, "condition": "C1", "stable": False, "params": {"f1_hz": 2954.0}})
     lines = [
         good.encode(),
         b"\xff\xfe{not utf-8",
@@ -233,8 +233,13 @@ def test_damaged_draws_file_lines_are_dropped_not_fatal(tmp_path):
         json.dumps({"draw": True, "condition": "C1"}).encode(),
         b"[1, 2]",
         b"{garbled",
+        # records of another shape (the fuzz campaign's finding: they crashed the summary)
+        json.dumps({"draw": 2, "condition": "C9", "stable": False, "params": {"f1_hz": 1.0}}).encode(),
+        json.dumps({"draw": 3, "condition": "C1", "stable": False, "params": None}).encode(),
+        json.dumps({"draw": 4, "condition": "C1", "stable": True, "params": {"f1_hz": 1.0}}).encode(),
+        json.dumps({"draw": 5, "condition": "C1", "params": {"f1_hz": 1.0}}).encode(),
     ]
     path = tmp_path / "draws.jsonl"
     path.write_bytes(b"\n".join(lines) + b"\n")
-    keep, dropped = _read_done(path, 1)
-    assert keep == [json.loads(good)] and dropped == 5
+    keep, dropped = _read_done(path, ("C1",), {"f1_hz"})
+    assert keep == [json.loads(good)] and dropped == 9

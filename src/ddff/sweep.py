@@ -472,8 +472,64 @@ def summarize(records: list[dict[str, Any]], *, draws: int, seed: int, noise_rad
 
 
 # --------------------------------------------------------------------------- the study
-def _read_done(path: Path, n_conditions: int) -> tuple[list[dict[str, Any]], int]:
-    """Valid records of an earlier run of the same study, complete draws only; lines dropped."""
+def _is_number(x: Any, none: bool = False) -> bool:
+    if x is None:
+        return none
+    if isinstance(x, int) and not isinstance(x, bool):
+        return abs(x) < 2**53
+    return isinstance(x, float) and math.isfinite(x)
+
+
+_METRIC_NUMBERS = ("rms_motor_rad", "rms_mirror_rad", "peak_after_motor_rad", "peak_after_mirror_rad", "peak_u_v",
+                   "peak_u_aff_v")
+
+
+def _is_metrics(m: Any) -> bool:
+    """A metrics dict as :func:`_metrics` writes it."""
+    return (
+        isinstance(m, dict)
+        and all(isinstance(m.get(k), bool) for k in ("meets", "meets_motor", "meets_mirror"))
+        and all(_is_number(m.get(k)) for k in _METRIC_NUMBERS)
+        and all(_is_number(m.get(k), none=True) for k in ("settling_motor_s", "settling_mirror_s"))
+        and isinstance(m.get("n_clipped"), int)
+        and not isinstance(m.get("n_clipped"), bool)
+    )
+
+
+def _is_record(rec: Any, conditions: Sequence[str], param_keys: set[str]) -> bool:
+    """A draws.jsonl record of this study (its conditions, its drawn parameters), as a draw writes it."""
+    if not (
+        isinstance(rec, dict)
+        and isinstance(rec.get("draw"), int)
+        and not isinstance(rec["draw"], bool)
+        and rec["draw"] >= 0
+        and rec.get("condition") in conditions
+        and isinstance(rec.get("stable"), bool)
+    ):
+        return False
+    params = rec.get("params")
+    numbers = isinstance(params, dict) and all(_is_number(v, True) for v in params.values())
+    if not (numbers and set(params) == param_keys):
+        return False
+    if not rec["stable"]:
+        return True
+    designs = rec.get("designs")
+    if not (_is_metrics(rec.get("ff_only")) and isinstance(designs, dict)):
+        return False
+    for d in DESIGNS:
+        chain = designs.get(d)
+        if not isinstance(chain, dict) or not all(chain.get(r) is None or _is_metrics(chain[r]) for r in RUNS[1:]):
+            return False
+    return True
+
+
+def _read_done(path: Path, conditions: Sequence[str], param_keys: set[str]) -> tuple[list[dict[str, Any]], int]:
+    """Valid records of an earlier run of the same study, complete draws only; lines dropped.
+
+    A line is kept only if it is a record this study writes (:func:`_is_record`): an
+    interrupted line, bad UTF-8, or a record of another shape (hand-edited, another
+    version) is dropped like an incomplete draw, and that draw is made again.
+    """
     if not path.exists():
         return [], 0
     recs: list[dict[str, Any]] = []
@@ -481,21 +537,16 @@ def _read_done(path: Path, n_conditions: int) -> tuple[list[dict[str, Any]], int
     for raw in path.read_bytes().splitlines():  # line by line: a damaged line is dropped, not fatal
         try:
             rec = json.loads(raw.decode("utf-8"))
-            if (
-                isinstance(rec, dict)
-                and isinstance(rec.get("draw"), int)
-                and not isinstance(rec.get("draw"), bool)
-                and isinstance(rec.get("condition"), str)
-            ):
-                recs.append(rec)
-                continue
         except (UnicodeDecodeError, ValueError):
-            pass
-        dropped += 1
+            rec = None
+        if _is_record(rec, conditions, param_keys):
+            recs.append(rec)
+        else:
+            dropped += 1
     count: dict[int, set[str]] = {}
     for r in recs:
         count.setdefault(r["draw"], set()).add(r["condition"])
-    complete = {d for d, c in count.items() if len(c) == n_conditions}
+    complete = {d for d, c in count.items() if len(c) == len(conditions)}
     keep, seen = [], set()
     for r in recs:
         key = (r["draw"], r["condition"])
@@ -563,7 +614,7 @@ def sweep(
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise DDFFInputError(f"workers must be an integer >= 1, got {workers!r}")
     doc_json = json.dumps(config_to_dict(cfg), sort_keys=True)
-    study_setup(doc_json, cfg.source)  # refuse a config the sweep cannot run, here and not in a worker
+    setup = study_setup(doc_json, cfg.source)  # refuse a config the sweep cannot run, here and not in a worker
     settings = {
         "config_sha256": hashlib.sha256(doc_json.encode()).hexdigest(),
         "seed": int(seed),
@@ -572,7 +623,6 @@ def sweep(
     files: dict[str, Path] = {}
     done: list[dict[str, Any]] = []
     fh = None
-    n_cond = len(cfg.conditions)
     created: list[Path] = []  # what this call made, removed again if it fails before a draw is done
     if out is not None:
         out_dir = Path(out)
@@ -604,7 +654,8 @@ def sweep(
                     f"{out_dir}: holds a sweep of another config, seed or noise ({meta}); choose another directory"
                 )
         write_atomic(meta, json.dumps(settings, indent=2) + "\n")
-        done, dropped = _read_done(files["draws"], n_cond)
+        param_keys = set(setup["spread"].describe(setup["base"], setup["base"]))
+        done, dropped = _read_done(files["draws"], tuple(cfg.conditions), param_keys)
         if dropped:  # an interrupted line or an incomplete draw: keep only whole draws
             write_atomic(files["draws"], "".join(json.dumps(r) + "\n" for r in done))
         fh = files["draws"].open("a", encoding="utf-8")
