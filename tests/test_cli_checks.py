@@ -185,3 +185,25 @@ def test_identify_holds_an_frf_to_the_axis_rate_and_names_it(w, capsys):
         line = _error(capsys)
         assert "--frf" in line and str(w / name) in line and says in line, line
         assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["simulate", "measure-frf", "reproduce", "sweep"])
+@pytest.mark.parametrize("seed", ["-1", "x", "1e3", str(2**53 + 1)])
+def test_every_seed_flag_is_checked_alike(w, capsys, command, seed):
+    """One argparse type for every --seed: 0..2**53 (a seed is written into files as a JSON
+    number); before, simulate and measure-frf said "rng must be ..." without the flag."""
+    extra = {"simulate": ["--config", str(w / "axis.toml"), "--condition", "C1"],
+             "sweep": ["--config", str(w / "axis.toml")]}.get(command, [])
+    with pytest.raises(SystemExit) as info:  # argparse's own refusal: exit 2, one line
+        main([command, *extra, "--seed", seed, "--out", str(w / "out")])
+    assert info.value.code == 2
+    line = _error(capsys)
+    assert "argument --seed: must be an integer 0..2**53" in line, line
+    assert not (w / "out").exists()
+
+
+def test_an_empty_path_names_its_flag(w, capsys):
+    assert main(["measure-frf", "--config", "", "--out", str(w / "frf")]) == 2
+    assert _error(capsys).endswith("--config: an empty path")
+    assert main(["design", "--config", str(w / "axis.toml"), "--data", str(w / "C1.csv"), "--out", ""]) == 2
+    assert _error(capsys).endswith("--out: an empty path")

@@ -15,6 +15,7 @@ Each failure is one :class:`CLIError` line naming the flag(s).
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import re
@@ -34,12 +35,39 @@ __all__ = [
     "distinct_files",
     "flag_names",
     "from_flag",
+    "seed_flag",
     "input_file",
     "output_dir",
     "output_file",
     "unstable_feedback",
     "written",
 ]
+
+
+#: Largest --seed: numpy's generators take any integer; a seed is written into files and
+#: read back as a JSON number, exact up to 2**53.
+MAX_SEED = 2**53
+
+
+def seed_flag(text: str) -> int:
+    """argparse ``type=`` of every ``--seed``: an integer 0 .. :data:`MAX_SEED`.
+
+    Parameters
+    ----------
+    text : str
+        What the user typed.
+
+    Returns
+    -------
+    int
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be an integer 0..2**53, got {text!r}")
+    return value
 
 
 def from_flag(flag: str, read: Callable[..., T], *args: Any, **kwargs: Any) -> T:
@@ -93,7 +121,9 @@ def flag_names(mapping: dict[str, str]) -> Iterator[None]:
 
 
 def _no_nul(path: object, flag: str) -> None:
-    """No operating system accepts a NUL character in a path: say so, naming the flag."""
+    """No operating system accepts an empty path or a NUL character in one: say so, naming the flag."""
+    if str(path) == "":
+        raise CLIError(f"{flag}: an empty path")
     if "\x00" in str(path):
         raise CLIError(f"{flag} {str(path)!r}: a path cannot contain a NUL character")
 

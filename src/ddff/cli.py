@@ -15,7 +15,7 @@ import warnings
 from collections.abc import Sequence
 from typing import NoReturn
 
-from ._cliutil import CLIError, flag_names, output_dir, written
+from ._cliutil import CLIError, flag_names, output_dir, seed_flag, written
 from ._version import __version__
 from .errors import DDFFInputError
 from .paper import FIR_ORDER
@@ -36,8 +36,6 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise CLIError(
             f"--order must be an integer >= 1 (N + 1 FIR taps, the paper's N = {FIR_ORDER}), got {args.order}"
         )
-    if args.seed < 0:
-        raise CLIError(f"--seed must be an integer >= 0, got {args.seed}")
     with flag_names({"seed": "--seed", "order": "--order", "basis": "--basis"}):
         settings = ExperimentSettings(seed=args.seed, order=args.order, basis=args.basis)
     out = output_dir(args.out)  # once every flag is checked: a refused run creates no directory
@@ -70,7 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="run the paper's experiment on the digital twin")
     rep.add_argument("--out", default="out", help="output directory (default: out)")
-    rep.add_argument("--seed", type=int, default=0, help="noise seed of the twin (default: 0)")
+    rep.add_argument("--seed", type=seed_flag, default=0, help="noise seed of the twin (default: 0)")
     rep.add_argument(
         "--order", type=int, default=FIR_ORDER, help=f"FIR order N of F_a (default: {FIR_ORDER}, the paper's)"
     )

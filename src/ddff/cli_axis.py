@@ -19,6 +19,7 @@ from ._cliutil import (
     from_flag,
     input_file,
     output_file,
+    seed_flag,
     unstable_feedback,
     written,
 )
@@ -471,7 +472,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--condition", required=True, help="condition name from the config, e.g. C1")
     p.add_argument("--fa", help="FA.json: run with this additive FF active")
     p.add_argument("--out", required=True, help="CSV file to write")
-    p.add_argument("--seed", type=int, help="noise seed (default: the config's [twin] seed)")
+    p.add_argument("--seed", type=seed_flag, help="noise seed (default: the config's [twin] seed)")
     p.add_argument(
         "--tail", type=int, default=2000, help="samples simulated after M_ed (default 2000: 40 ms at 50 kHz)"
     )

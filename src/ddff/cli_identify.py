@@ -33,6 +33,7 @@ from ._cliutil import (
     input_file,
     output_dir,
     output_file,
+    seed_flag,
     unstable_feedback,
     written,
 )
@@ -174,7 +175,7 @@ def _measure(args: argparse.Namespace) -> int:
     from .config import load_config, paper_config
     from .frf import measure_frf, multisine, write_frf
 
-    if args.config:
+    if args.config is not None:  # an empty --config "" is an error, not the default axis
         input_file(args.config, flag="--config")
     out = output_dir(args.out, create=False)  # created once measured: a refused run leaves nothing
     names = {"motor": out / "frf_mot.csv", "mirror": out / "frf_mir.csv"}
@@ -182,7 +183,7 @@ def _measure(args: argparse.Namespace) -> int:
         for path in names.values():
             output_file(path)
     distinct_files([("--out", path) for path in names.values()], [("--config", args.config)])
-    if args.config:
+    if args.config is not None:  # an empty --config "" is an error, not the default axis
         cfg = from_flag("--config", load_config, args.config)
     else:
         cfg = paper_config()
@@ -284,7 +285,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("measure-frf", help="measure u->y_mot and u->y_mir on the twin in closed loop")
     p.add_argument("--out", required=True, help="directory for frf_mot.csv and frf_mir.csv")
     p.add_argument("--config", help="axis config: dt, feedback and [twin] (default: the paper's axis)")
-    p.add_argument("--seed", type=int, help="noise seed (default: the config's [twin] seed, or 0)")
+    p.add_argument("--seed", type=seed_flag, help="noise seed (default: the config's [twin] seed, or 0)")
     p.add_argument("--periods", type=int, default=8, help="averaged periods (default 8)")
     p.add_argument("--rms-v", type=float, default=2.0, help="excitation RMS in V (default 2.0)")
     p.add_argument("--resolution-hz", type=float, default=10.0, help="line spacing (default 10 Hz)")

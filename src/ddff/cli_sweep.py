@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ._cliutil import CLIError, from_flag, input_file, output_dir
+from ._cliutil import CLIError, from_flag, input_file, output_dir, seed_flag
 
 __all__ = ["add_parser"]
 
@@ -41,8 +41,6 @@ def _sweep(args: argparse.Namespace) -> int:
         raise CLIError(f"--draws must be an integer >= 1, got {args.draws}")
     if args.draws > MAX_DRAWS:
         raise CLIError(f"--draws must be at most {MAX_DRAWS} (a study keeps every record in memory), got {args.draws}")
-    if args.seed < 0:
-        raise CLIError(f"--seed must be an integer >= 0, got {args.seed}")
     if args.workers < 1:
         raise CLIError(f"--workers must be an integer >= 1, got {args.workers}")
     if args.noise_rad is not None and not (math.isfinite(args.noise_rad) and 0 <= args.noise_rad <= MAX_NOISE_RAD):
@@ -91,7 +89,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser("sweep", help="robustness study: draw plants around the twin, design and validate on each")
     p.add_argument("--config", required=True, help="axis config ([sweep] spread, [design], [actuator], conditions)")
     p.add_argument("--draws", type=int, required=True, help="number of plants drawn")
-    p.add_argument("--seed", type=int, default=0, help="seed: draw i depends only on (seed, i) (default 0)")
+    p.add_argument("--seed", type=seed_flag, default=0, help="seed: draw i depends only on (seed, i) (default 0)")
     p.add_argument("--out", required=True, help="directory: draws.jsonl, summary.json, report.html (resumed)")
     p.add_argument("--noise-rad", type=float, help="RMS of the encoder and mirror noise, rad (default: the twin's)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
