@@ -361,3 +361,23 @@ def test_apply_prediction_filter_direct():
         apply_prediction_filter(filt, y0, 3000)
     with pytest.warns(DeprecationWarning, match="label"):
         apply_prediction_filter(filt, y0[0], 10, label="run 0: ")
+
+
+def test_prediction_miss_rms_of_the_design_and_of_its_file(run0):
+    """AdditiveFFDesign.prediction_miss_rms of the validation run of a linear plant is ~0
+    (the prediction is exact); on a perturbed run it is the window RMS of the perturbation,
+    and FAFile.prediction_miss_rms of the design's FA.json gives the same figure."""
+    from ddff.fafile import FAFile, fa_document
+    from ddff.metrics import window_rms
+
+    r, _, y = run0
+    d = design_additive_ff(r, y, model=MODEL, controller=C, window=WINDOW)
+    _, (_, y1) = _max_pred_error(d, d.rho)
+    assert d.prediction_miss_rms(y1) <= 1e-9 * abs(r[-1])  # exact up to rounding (~1e-11 measured)
+    bump = 1e-6 * np.sin(np.arange(y1.size) / 3.0)
+    miss = d.prediction_miss_rms(y1 + bump)
+    assert miss == pytest.approx(window_rms(bump, WINDOW), rel=1e-4)  # the rounding above, against 7e-7
+    fa = FAFile(fa_document(d, r_prime=r))
+    assert fa.prediction_miss_rms(y1 + bump, WINDOW) == pytest.approx(miss, rel=1e-9, abs=1e-15)
+    with pytest.raises(DDFFInputError, match="fewer than the window's end"):
+        d.prediction_miss_rms(y1[: WINDOW[1]])

@@ -247,6 +247,30 @@ class AdditiveFFDesign:
         self._verify_inputs()
         return self.y0 + self.q @ (p - self.rho0)
 
+    def prediction_miss_rms(self, y_mot: object) -> float:
+        """How far a run measured with this design's F_a lies from its prediction ``y_hat(rho*)``.
+
+        The RMS over the window of ``y_mot - y_hat(rho*)``: zero for a linear, noise-free
+        plant; on a real machine (or the nonlinear twin) it measures nonlinearity and
+        noise. The same figure as :meth:`ddff.fafile.FAFile.prediction_miss_rms` of the
+        design's FA.json.
+
+        Parameters
+        ----------
+        y_mot : array_like, shape (>= M_ed+1,)
+            Motor position measured in the run made with this design's F_a, rad.
+
+        Returns
+        -------
+        float
+            In rad.
+        """
+        y = as_signal("y_mot", y_mot)
+        m_ed = self.window[1]
+        if y.size < m_ed + 1:
+            raise DDFFInputError(f"y_mot has {y.size} samples, fewer than the window's end M_ed + 1 = {m_ed + 1}")
+        return window_rms(y[: m_ed + 1] - self.predict(), self.window)
+
     def predicted_error(self, rho: object = None) -> np.ndarray:
         """``r - y_hat(rho)`` over t = 0..M_ed (the paper's Fig. 11).
 

@@ -39,7 +39,6 @@ import numpy as np
 from ._checks import checked_api
 from ._io import write_atomic
 from .errors import DataWarning, DDFFInputError, DDFFWarning, PredictionAccuracyWarning, UnstableLoopError
-from .metrics import window_rms
 
 __all__ = ["sweep", "SweepResult", "run_draw", "run_block", "summarize", "DESIGNS", "RUNS"]
 
@@ -160,11 +159,6 @@ def _metrics(cond: Any, run: Any, band: float, u_limit: float | None) -> dict[st
 
 def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
-
-
-def _miss(design: Any, run: Any, window: tuple[int, int]) -> float:
-    """RMS over ``window`` of the run's motor position against the design's prediction."""
-    return window_rms(run.y_mot[: window[1] + 1] - design.predict(), window)
 
 
 def draw_design(name: str, s: dict[str, Any], ff: Any, cond: Any, run: Any, rho0: Any, miss: float | None) -> Any:
@@ -311,7 +305,7 @@ def _run_condition(
             continue
         out["one_run"] = _metrics(cond, run1, cfg.band, validation[i][d][0])
         out["order_1"] = d1.basis.order
-        miss1 = _miss(d1, run1, cond.window)
+        miss1 = d1.prediction_miss_rms(run1.y_mot)
         out["prediction_miss_rad"] = miss1
         second[(i, d)] = _guarded(out, caught[i], draw_design, d, s, ff, cond, run1, d1.rho, miss1)
     # stage 2: the second designs (rho0 = the first) and their runs
@@ -324,7 +318,7 @@ def _run_condition(
             continue
         out["two_runs"] = _metrics(cond, run2, cfg.band, validation[i][d][0])
         out["step_2"] = float(getattr(d2, "step", 1.0))
-        out["prediction_miss_2_rad"] = _miss(d2, run2, cond.window)
+        out["prediction_miss_2_rad"] = d2.prediction_miss_rms(run2.y_mot)
     share = (time.perf_counter() - t0) / len(stable)  # the block's time, shared by its draws
     for i in stable:
         recs[i]["designs"] = {d: chains[(i, d)] for d in DESIGNS}
