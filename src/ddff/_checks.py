@@ -163,6 +163,25 @@ def integer(name: str, value: object, *, minimum: int | None = None) -> int:
     return v
 
 
+def sequence_of(name: str, value: object, kind: type | tuple[type, ...]) -> tuple[Any, ...]:
+    """``value`` as a tuple of ``kind`` instances, or a DDFFInputError naming ``name`` (and the index).
+
+    A string is not a sequence here (it is a common mistake for one name or one path).
+    """
+    label = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+    what = f"{name} must be a sequence of {label}, got {type(value).__name__}"
+    if isinstance(value, (str, bytes)):
+        raise DDFFInputError(what)
+    try:
+        out = tuple(value)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise DDFFInputError(what) from exc
+    for i, item in enumerate(out):
+        if not isinstance(item, kind):
+            raise DDFFInputError(f"{name}[{i}] must be a {label}, got {type(item).__name__}")
+    return out
+
+
 def check_window(
     window: object,
     n_samples: int,

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from ._checks import as_array, as_signal, checked_api, integer
+from ._checks import as_array, as_signal, checked_api, integer, sequence_of
 from ._compat import warn_renamed
 from .errors import DDFFInputError
 from .paper import FIR_ORDER
@@ -57,14 +57,7 @@ class Basis:
             raise DDFFInputError(f"basis kind must be 'fir', 'difference' or 'custom', got {self.kind!r}")
         integer("order", self.order, minimum=0)
         if self.filters is not None:
-            filters = self.filters
-            if isinstance(filters, (str, bytes)) or not hasattr(filters, "__iter__"):
-                raise DDFFInputError(f"filters must be a sequence of DiscreteTF or None, got {type(filters).__name__}")
-            filters = tuple(filters)
-            for i, f in enumerate(filters):
-                if not isinstance(f, DiscreteTF):
-                    raise DDFFInputError(f"filters[{i}] must be a DiscreteTF, got {type(f).__name__}")
-            object.__setattr__(self, "filters", filters)
+            object.__setattr__(self, "filters", sequence_of("filters", self.filters, DiscreteTF))
         if self.kind == "custom" and (self.filters is None or len(self.filters) != self.order + 1):
             raise DDFFInputError("a custom basis needs order + 1 filters")
 

@@ -23,7 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._checks import checked_api
+from ._checks import checked_api, sequence_of
 from ._exact import exact_poly, roots_z
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
@@ -352,14 +352,11 @@ def loop_denominator(plant_factors: Sequence[DiscreteTF], controller: DiscreteTF
     """
     if not isinstance(controller, DiscreteTF):
         raise DDFFInputError(f"controller must be a DiscreteTF, got {type(controller).__name__}")
-    if isinstance(plant_factors, DiscreteTF) or not isinstance(plant_factors, Sequence):
-        raise DDFFInputError(f"plant_factors must be a sequence of DiscreteTF, got {type(plant_factors).__name__}")
-    factors = list(plant_factors)
+    if isinstance(plant_factors, DiscreteTF):
+        raise DDFFInputError("plant_factors must be a sequence of DiscreteTF, got DiscreteTF")
+    factors = list(sequence_of("plant_factors", plant_factors, DiscreteTF))
     if not factors:
         raise DDFFInputError("plant_factors must hold at least one DiscreteTF, got none")
-    for i, f in enumerate(factors):
-        if not isinstance(f, DiscreteTF):
-            raise DDFFInputError(f"plant_factors[{i}] must be a DiscreteTF, got {type(f).__name__}")
     check_same_dt(("controller", controller.dt), *((f"plant_factors[{i}]", f.dt) for i, f in enumerate(factors)))
     return [[controller.den] + [f.den for f in factors], [controller.num] + [f.num for f in factors]]
 

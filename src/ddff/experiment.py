@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import checked_api, integer, positive_float
+from ._checks import checked_api, integer, positive_float, sequence_of
 from .additive import AdditiveFFDesign, design_additive_ff
 from .deadbeat import DeadbeatFF
 from .errors import DDFFInputError, DDFFWarning
@@ -445,12 +445,7 @@ def run_experiment(
             )
         twin = GalvoTwin(TwinParams(**s.twin_overrides), dt=s.dt)
     if conditions is not None:
-        if isinstance(conditions, (str, bytes)) or not hasattr(conditions, "__iter__"):
-            raise DDFFInputError(f"conditions must be a sequence of Condition, got {type(conditions).__name__}")
-        conds = list(conditions)
-        for i, c in enumerate(conds):
-            if not isinstance(c, Condition):
-                raise DDFFInputError(f"conditions[{i}] must be a Condition, got {type(c).__name__}")
+        conds = list(sequence_of("conditions", conditions, Condition))
     else:
         missing = [n for n in s.conditions if n not in CONDITIONS]
         if missing:
