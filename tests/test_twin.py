@@ -492,7 +492,7 @@ def test_defaults_come_from_the_paper_constants():
         (lambda: GalvoTwin().measurement_noise(10, 3), "rng must be"),
         (lambda: GalvoTwin().measurement_noise(2.5, np.random.default_rng()), "n must be an integer"),
         (lambda: TwinStepper(GalvoTwin()), "sampled must be a SampledTwin"),
-        (lambda: GalvoTwin(dt=1e300), "overflows"),
+        (lambda: GalvoTwin(dt=1e300), "dt must be a sample time"),
         (lambda: quantize(1.0, -0.1), "step_rad"),
         (lambda: quantize(1.0, "q"), "step_rad"),
         (lambda: quantize("y", 0.1), "y must be a number"),

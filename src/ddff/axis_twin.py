@@ -32,16 +32,57 @@ from ._checks import as_frequencies, checked_api, finite_float, integer, nonnega
 from ._lazy import signal
 from ._twin_step import delay_line_ss, quantize, sample_delayed, two_output_control
 from .errors import DDFFInputError
-from .plant import ModalPlant, TFPlant, dead_time_tf
+from .plant import ModalPlant, TFPlant, check_dt, dead_time_tf
 from .systems import DiscreteTF
 
 __all__ = ["AxisTwin", "axis_twin"]
 
 StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
+#: Largest relative error of the twin's gain, mode frequencies and dampings: 10 (the
+#: twin's value 11 times the model's, +21 dB of gain: beyond any loop's gain margin and
+#: any identification error). The smallest is just above -1: a -100 % error leaves no
+#: gain, no frequency, no damping. A value beyond is a unit mistake (per cent as a fraction).
+MAX_RELATIVE_ERROR = 10.0
+#: Largest lag bandwidth, Hz: 1 GHz (:data:`ddff.twin.MAX_AMP_BANDWIDTH_HZ`); a wider lag is
+#: no lag at all (leave ``lag_hz`` unset), and ``e^(-w dt)`` of a far larger one overflows.
+MAX_LAG_HZ = 1e9
+#: Largest measurement noise RMS and quantization step, in the axis' unit (rad or m): 1e3,
+#: beyond any real stroke (a noise of 1e300 would print "RMS inf").
+MAX_SENSOR = 1e3
+#: Largest Coulomb friction, as the command that balances it (V, A or N): 1e3, more than
+#: any servo amplifier delivers.
+MAX_COULOMB_COMMAND = 1e3
+
 
 def _optional_positive(name: str, value: object) -> float | None:
     return None if value is None else positive_float(name, value)
+
+
+def _relative_error(name: str, value: object) -> float:
+    """A relative error in (-1, :data:`MAX_RELATIVE_ERROR`], or a DDFFInputError naming ``name``."""
+    v = finite_float(name, value)
+    if not -1.0 < v <= MAX_RELATIVE_ERROR:
+        raise DDFFInputError(
+            f"{name} must be a relative error in (-1, {MAX_RELATIVE_ERROR:g}] (the twin's value is (1 + {name}) "
+            f"times the model's; {MAX_RELATIVE_ERROR:g} is already 11 times), got {value!r}"
+        )
+    return v
+
+
+def _bounded(name: str, value: float, bound: float, why: str) -> float:
+    if value > bound:
+        raise DDFFInputError(f"{name} must be at most {bound:g} ({why}), got {value!r}")
+    return value
+
+
+def _lag(value: object) -> float | None:
+    lag = _optional_positive("lag_hz", value)
+    return None if lag is None else _bounded("lag_hz", lag, MAX_LAG_HZ, "Hz: a wider lag is none; leave it unset")
+
+
+def _sensor(name: str, value: object) -> float:
+    return _bounded(name, nonnegative_float(name, value), MAX_SENSOR, "in the axis' unit, beyond any stroke")
 
 
 @dataclass(frozen=True)
@@ -62,18 +103,22 @@ class AxisTwin:
     dt : float
         Sample time in seconds (for ``domain="z"`` equal to ``plant.dt``).
     gain_error : float
-        Relative error of the overall gain: the twin is ``(1 + gain_error) P`` (> -1).
+        Relative error of the overall gain: the twin is ``(1 + gain_error) P``
+        (> -1, at most :data:`MAX_RELATIVE_ERROR`, 10).
     lag_hz : float or None
         Bandwidth of an unmodelled first-order lag ``1 / (1 + s / w)`` before the plant,
-        Hz (None: off). In ``z`` the lag is ``(1 - a) / (1 - a z^-1)``, ``a = e^{-w dt}``.
+        Hz (None: off; at most :data:`MAX_LAG_HZ`, 1 GHz). In ``z`` the lag is
+        ``(1 - a) / (1 - a z^-1)``, ``a = e^{-w dt}``.
     dead_time_s : float or None
         The twin's dead time in seconds (None: ``plant.dead_time_s``). In ``s`` it is a
         transport delay before the hold's output, exact for any fraction of a sample; in
         ``z`` it is ``z^-m`` times a first-order Thiran all-pass for the fraction.
     noise_rms : float
-        RMS of white noise on the measured output, in the axis' unit (0: off).
+        RMS of white noise on the measured output, in the axis' unit (0: off; at most
+        :data:`MAX_SENSOR`, 1e3).
     quantization : float
-        Quantization step of the measured output, in the axis' unit (0: off).
+        Quantization step of the measured output, in the axis' unit (0: off; at most
+        :data:`MAX_SENSOR`).
     u_limit : float or None
         Symmetric command saturation ``|u| <= u_limit`` (None: off).
 
@@ -108,16 +153,13 @@ class AxisTwin:
         if not isinstance(self.plant, TFPlant):
             raise DDFFInputError(f"plant must be a ddff.TFPlant, got {type(self.plant).__name__}")
         set_ = object.__setattr__
-        set_(self, "dt", positive_float("dt", self.dt))
-        g = finite_float("gain_error", self.gain_error)
-        if not g > -1.0:
-            raise DDFFInputError(f"gain_error must be > -1 (the twin's gain is (1 + gain_error) P), got {g!r}")
-        set_(self, "gain_error", g)
-        set_(self, "lag_hz", _optional_positive("lag_hz", self.lag_hz))
+        set_(self, "dt", check_dt(self.dt))
+        set_(self, "gain_error", _relative_error("gain_error", self.gain_error))
+        set_(self, "lag_hz", _lag(self.lag_hz))
         if self.dead_time_s is not None:
             set_(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
-        set_(self, "noise_rms", nonnegative_float("noise_rms", self.noise_rms))
-        set_(self, "quantization", nonnegative_float("quantization", self.quantization))
+        set_(self, "noise_rms", _sensor("noise_rms", self.noise_rms))
+        set_(self, "quantization", _sensor("quantization", self.quantization))
         set_(self, "u_limit", _optional_positive("u_limit", self.u_limit))
         if self.lag_hz is not None and self.lag_hz >= 0.5 / self.dt and self.plant.domain == "z":
             raise DDFFInputError(
@@ -315,21 +357,25 @@ def axis_twin(
         ``dead_time_s - dt / 2`` (not below 0), the hold being the twin's own. False
         (a ZOH or z-domain model): the twin's default dead time is ``dead_time_s``.
     gain_error : float
-        Relative error of the overall gain (``K_sa`` of a modal plant).
+        Relative error of the overall gain (``K_sa`` of a modal plant); > -1, at most
+        :data:`MAX_RELATIVE_ERROR` (10), as the two below.
     mode_freq_error, mode_damping_error : float
         Relative error of every mode's frequency / damping (modal plants only).
     lag_hz : float or None
-        Unmodelled first-order lag before the plant, Hz (None: off).
+        Unmodelled first-order lag before the plant, Hz (None: off; at most
+        :data:`MAX_LAG_HZ`, 1 GHz).
     dead_time_s : float or None
         The twin's dead time, seconds (None: from the model, see ``hold_in_model``).
     noise_rms : float
-        White measurement noise on ``y_mot``, RMS in the axis' unit.
+        White measurement noise on ``y_mot``, RMS in the axis' unit (at most
+        :data:`MAX_SENSOR`, 1e3).
     quantization : float
-        Quantization step of ``y_mot`` in the axis' unit.
+        Quantization step of ``y_mot`` in the axis' unit (at most :data:`MAX_SENSOR`).
     u_limit : float or None
         Command saturation (None: off).
     coulomb_friction : float
-        Coulomb friction as the command that balances it (modal plants only; 0: off).
+        Coulomb friction as the command that balances it (modal plants only; 0: off; at
+        most :data:`MAX_COULOMB_COMMAND`, 1e3).
 
     Returns
     -------
@@ -353,7 +399,7 @@ def axis_twin(
     """
     if not isinstance(plant, (ModalPlant, TFPlant)):
         raise DDFFInputError(f"plant must be a ddff.ModalPlant or ddff.TFPlant, got {type(plant).__name__}")
-    dt = positive_float("dt", dt)
+    dt = check_dt(dt)
     if dead_time_s is None:
         base = plant.dead_time_s
         dead = max(base - dt / 2.0, 0.0) if hold_in_model else base
@@ -370,14 +416,21 @@ def axis_twin(
         return AxisTwin(plant, dt, gain_error, lag_hz, dead, noise_rms, quantization, u_limit)
     from .twin import GalvoTwin, TwinParams
 
-    g = finite_float("gain_error", gain_error)
-    fe, de = finite_float("mode_freq_error", mode_freq_error), finite_float("mode_damping_error", mode_damping_error)
-    for name, v in (("gain_error", g), ("mode_freq_error", fe), ("mode_damping_error", de)):
-        if not v > -1.0:
-            raise DDFFInputError(f"{name} must be > -1 (a relative error), got {v!r}")
+    g = _relative_error("gain_error", gain_error)
+    fe, de = (
+        _relative_error("mode_freq_error", mode_freq_error),
+        _relative_error("mode_damping_error", mode_damping_error),
+    )
+    lag = _lag(lag_hz)
+    noise, step = _sensor("noise_rms", noise_rms), _sensor("quantization", quantization)
+    friction = _bounded(
+        "coulomb_friction",
+        nonnegative_float("coulomb_friction", coulomb_friction),
+        MAX_COULOMB_COMMAND,
+        "as the command that balances it: more than any amplifier delivers",
+    )
     modes = tuple(replace(m, freq_hz=m.freq_hz * (1.0 + fe), damping=m.damping * (1.0 + de)) for m in plant.modes)
     ksa = plant.ksa_nm_per_v * (1.0 + g)
-    friction = nonnegative_float("coulomb_friction", coulomb_friction)
     params = TwinParams(
         ksa_nm_per_v=ksa,
         inertia_kgm2=plant.inertia_kgm2,
@@ -386,11 +439,11 @@ def axis_twin(
             m.coefficient if m.mirror_coefficient is None else m.mirror_coefficient for m in modes
         ),
         dead_time_s=dead,
-        amp_bandwidth_hz=lag_hz,
+        amp_bandwidth_hz=lag,
         coulomb_friction_nm=friction * abs(ksa),
         viscous_friction_nms_per_rad=0.0,
-        encoder_resolution_rad=nonnegative_float("quantization", quantization),
-        encoder_noise_rms_rad=nonnegative_float("noise_rms", noise_rms),
+        encoder_resolution_rad=step,
+        encoder_noise_rms_rad=noise,
         mirror_noise_rms_rad=0.0,
         u_limit_v=u_limit,
     )

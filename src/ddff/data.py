@@ -452,9 +452,7 @@ def _check_header(header: list[str], label: str, no: int, sep: str) -> None:
     for j, h in enumerate(header):
         if not h:
             where = f" (after {header[j - 1]!r})" if j else " (a pandas index? write it with index=False)"
-            raise DataFileError(
-                f"{label}: line {no}: header column {j + 1} has no name{where}; every column needs one"
-            )
+            raise DataFileError(f"{label}: line {no}: header column {j + 1} has no name{where}; every column needs one")
     seen: dict[str, int] = {}
     for j, h in enumerate(header):
         if h in seen:
@@ -509,9 +507,7 @@ def _column(name: str, a: np.ndarray, label: str) -> tuple[np.ndarray, float]:
     if a.ndim == 0:
         raise DataFileError(f"{label}: column {name!r} is a scalar, expected a vector (one value per sample)")
     if sum(d != 1 for d in a.shape) > 1:
-        raise DataFileError(
-            f"{label}: column {name!r} has shape {a.shape}, expected a vector: (N,), (N, 1) or (1, N)"
-        )
+        raise DataFileError(f"{label}: column {name!r} has shape {a.shape}, expected a vector: (N,), (N, 1) or (1, N)")
     v = a.reshape(-1)
     if v.dtype.kind == "c":
         im = v.imag
@@ -702,15 +698,19 @@ def load_run(path: str | Path, *, dt: float | None = None) -> MeasuredRun:
 
 
 def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, comment: str = "") -> Path:
-    """Write a run as CSV with a ``t`` column (atomically: no partial file on error).
+    """Write a run with a ``t`` column, in the format its suffix names (atomically: no partial file on error).
 
-    The file reads back with :func:`load_run`; values are written at full double
-    precision.
+    ``.csv`` (or any other case of it): CSV text at full double precision, the
+    ``comment`` as leading ``#`` lines. ``.npz``: a :func:`numpy.savez` archive, one
+    float64 array per column. ``.mat``: a MATLAB v5 file (:func:`scipy.io.savemat`), one
+    variable per column. The file reads back with :func:`load_run`, bit for bit; another
+    suffix is refused (nothing is written), since :func:`load_run` would refuse it.
 
     Parameters
     ----------
     path : str or os.PathLike
-        Target CSV file; its directory must exist. An existing file is replaced.
+        Target file, ending ``.csv``, ``.npz`` or ``.mat``; its directory must exist. An
+        existing file is replaced.
     signals : dict of str to ndarray
         The columns, 1-D float arrays of equal length: ``r`` and ``y_mot`` required,
         any of the optional columns (``OPTIONAL_COLUMNS``) (SI units). A ``t`` entry
@@ -718,8 +718,9 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     dt : float
         Sample time in s, > 0: the ``t`` column is ``k * dt``.
     comment : str, default ""
-        Text written as leading ``#`` comment lines (one per line); ``key: value``
-        lines come back as :attr:`MeasuredRun.meta`.
+        Text written as leading ``#`` comment lines of a CSV file (one per line);
+        ``key: value`` lines come back as :attr:`MeasuredRun.meta`. An NPZ or MAT file
+        holds the columns only: the comment is not stored.
 
     Returns
     -------
@@ -729,13 +730,18 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     Raises
     ------
     DataFileError
-        If the signals do not form a valid :class:`MeasuredRun` (nothing is written).
+        If the signals do not form a valid :class:`MeasuredRun`, or ``path`` ends in
+        another suffix than ``.csv``, ``.npz`` or ``.mat`` (nothing is written).
     """
     path = as_path("path", path)
-    if not isinstance(signals, dict):
+    ext = path.suffix.lower()
+    if ext not in (".csv", ".npz", ".mat"):
         raise DataFileError(
-            f"signals must be a dict of column name to 1-D float array, got {type(signals).__name__}"
+            f"data file {path}: unknown format {ext or '(no extension)'!r}; save_run writes .csv, .npz or .mat "
+            "(the suffix chooses the format, as for load_run)"
         )
+    if not isinstance(signals, dict):
+        raise DataFileError(f"signals must be a dict of column name to 1-D float array, got {type(signals).__name__}")
     dt = positive_float("dt", dt)
     if not isinstance(comment, str):
         raise DDFFInputError(f"comment must be a str, got {type(comment).__name__}")
@@ -744,6 +750,16 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     cols = {"t": np.arange(n) * dt, **signals}
     run = MeasuredRun(dict(cols), dt, str(path))  # validates before anything is written
     names = list(run.signals)
+    if ext == ".npz":
+        raw = io.BytesIO()
+        np.savez(raw, **{k: run.signals[k] for k in names})
+        return write_atomic(path, raw.getvalue())
+    if ext == ".mat":
+        from scipy.io import savemat
+
+        raw = io.BytesIO()
+        savemat(raw, {k: run.signals[k] for k in names}, format="5", oned_as="column")
+        return write_atomic(path, raw.getvalue())
     buf = io.StringIO()
     for line in comment.splitlines():
         buf.write(f"# {line}\n")

@@ -32,6 +32,7 @@ from ._compat import warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError, RankDeficientError
 from .paper import TABLE2_MODES
+from .scenarios import _check_stroke
 from .systems import DelayedSystem, DiscreteTF
 
 __all__ = [
@@ -46,6 +47,20 @@ __all__ = [
 _UNIT_ROOT_RTOL = 1e-9
 #: Default number of samples appended after the settling sample.
 _DEFAULT_TAIL_SAMPLES = 200
+#: Longest target settling time the deadbeat design takes, in samples (40 ms at 50 kHz,
+#: 2 s at 1 kHz). What the algorithm needs: ``H`` has ``N_s - deg B + 1`` rows and is
+#: built from dense ``(N_s + deg A)``-square matrices (the Toeplitz autocorrelation of each
+#: band and its products), so 2000 samples take about 300 MB and 5 s; and ``cond(H)``
+#: grows as ``N_s^4`` (4e14 at 2000 samples, 7e15 -- one over the double's epsilon, no
+#: correct digit left -- at 4000). A longer move wants a trajectory, not a deadbeat FF.
+MAX_DEADBEAT_SETTLING_SAMPLES = 2000
+#: Largest relative miss of ``r`` after the settling sample that the design accepts: 1e-6.
+#: It is 1e-16 on the paper's model and grows with the cancellation of ``B(1)`` (1 part in
+#: 2e13 misses by 5e-5: a mode coefficient of 1e12); a miss that large is no deadbeat.
+_MAX_SETTLED_MISS = 1e-6
+#: Longest ``horizon`` (length of the returned signals), samples: 200 s at 50 kHz, four
+#: signals of 80 MB each.
+MAX_HORIZON_SAMPLES = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -350,10 +365,11 @@ def deadbeat_ff(
         (``model.delay_free``), e.g. ``ModalPlant().discretize(20e-6)``. It must contain
         at least one pole at ``z = 1`` (rigid body), so that ``u_mff`` is finite.
     stroke_rad : float
-        Stroke ``Y_r`` in rad (> 0).
+        Stroke ``Y_r`` in rad (> 0, at most :data:`ddff.scenarios.MAX_STROKE` = 1e6).
     settling_samples : int
         Target settling time ``N_s`` in samples (Table I); at least
-        :func:`min_settling_samples`.
+        :func:`min_settling_samples`, at most :data:`MAX_DEADBEAT_SETTLING_SAMPLES`
+        (2000: the size and the conditioning of the cost matrix grow with it).
     jerk_weight : float
         Weight of the input jerk ``||Delta u_mff||^2`` (>= 0).
     shaping_bands : sequence of Band
@@ -361,7 +377,8 @@ def deadbeat_ff(
         :data:`DEFAULT_SHAPING_BANDS` (the two resonances of Table II).
     horizon : int, optional
         Length of the returned signals in samples; default ``N_s + 200``. Must cover
-        the support of ``u_mff`` and sample ``N_s``.
+        the support of ``u_mff`` and sample ``N_s``; at most
+        :data:`MAX_HORIZON_SAMPLES` (10^7).
 
     Returns
     -------
@@ -372,7 +389,9 @@ def deadbeat_ff(
     DDFFInputError
         Bad arguments; each message names the argument.
     RankDeficientError
-        If the cost matrix is not positive definite.
+        If the cost matrix is not positive definite, or the model is beyond the design's
+        precision (``r`` misses ``Y_r`` after ``N_s`` by more than 1e-6 relative: its
+        numerator cancels at ``z = 1``, e.g. a mode coefficient of 1e12).
 
     Notes
     -----
@@ -413,8 +432,13 @@ def deadbeat_ff(
     """
     _check_model(model)
     dt = model.dt
-    y_r = positive_float("stroke_rad", stroke_rad)
+    y_r = _check_stroke("stroke_rad", stroke_rad)
     n_s = integer("settling_samples", settling_samples, minimum=1)
+    if n_s > MAX_DEADBEAT_SETTLING_SAMPLES:
+        raise DDFFInputError(
+            f"settling_samples={n_s:,} is beyond the deadbeat design's {MAX_DEADBEAT_SETTLING_SAMPLES:,} samples: "
+            "its cost matrix grows with the square of it and loses every digit to its condition number"
+        )
     jerk_weight = nonnegative_float("jerk_weight", jerk_weight)
     bands = _check_bands(shaping_bands, dt)
     if jerk_weight == 0.0 and all(b.weight == 0.0 for b in bands):
@@ -447,8 +471,19 @@ def deadbeat_ff(
             "check jerk_weight and shaping_bands"
         ) from exc
     y = scipy.linalg.cho_solve(chol, np.ones(n + 1))
-    x = y / np.sum(y) / np.sum(b_num)
-    x = x / _step_response(b_num, x, horizon)[-1]
+    with np.errstate(all="ignore"):  # a model beyond the design's precision: checked below
+        x = y / np.sum(y) / np.sum(b_num)
+        x = x / _step_response(b_num, x, horizon)[-1]
+        r = y_r * _step_response(b_num, x, horizon)
+        miss = float(np.max(np.abs(r[n_s:] / y_r - 1.0)))
+    if not miss <= _MAX_SETTLED_MISS:
+        b1 = float(np.sum(b_num))
+        how = f"misses the stroke by {miss:.3g} (relative)" if math.isfinite(miss) else "is not finite"
+        cancel = f"to 1 part in {float(np.sum(np.abs(b_num))) / abs(b1):.3g}" if b1 != 0.0 else "to 0"
+        raise RankDeficientError(
+            f"the deadbeat design is lost to rounding on this model: r {how} after settling_samples; the "
+            f"model's numerator B cancels at z = 1 {cancel} (a mode coefficient k_i far above the rigid body's 1?)"
+        )
 
     u = np.zeros(horizon)
     u[:u_len] = y_r * np.convolve(a_1, x)
@@ -462,7 +497,7 @@ def deadbeat_ff(
         dt=dt,
         x=x,
         u_mff=u,
-        r=y_r * _step_response(b_num, x, horizon),
+        r=r,
         r_prime=y_r * _step_response(b_prime, x, horizon),
         fm=fm,
         u_mff_length=u_len,
@@ -499,6 +534,8 @@ def _check_horizon(horizon: object, n_s: int, u_len: int) -> int:
     if horizon is None:
         return max(n_s + _DEFAULT_TAIL_SAMPLES, need)
     h = integer("horizon", horizon, minimum=1)
+    if h > MAX_HORIZON_SAMPLES:
+        raise DDFFInputError(f"horizon={h:,} must be at most {MAX_HORIZON_SAMPLES:,} samples (200 s at 50 kHz)")
     if h < need:
         raise DDFFInputError(
             f"horizon={h} is too short: it must cover u_mff ({u_len} samples) and the "

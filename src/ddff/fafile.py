@@ -40,7 +40,8 @@ a reader that ignores the schedule uses F_a at the file's stroke;
 Validation (:func:`load_fa`, and :class:`FAFile` for a document built by hand): every
 field above is checked for its type and range, and every failure is one
 :class:`~ddff.errors.FAFileError` line naming the file and the field. ``dt_s`` is a
-finite number > 0; ``order`` an integer >= 0; ``rho``, ``fir_taps`` and ``rho0`` lists
+sample time of 1e-9 to 10 s (the range of a config's ``axis.dt_s``); ``order`` an
+integer >= 0; ``rho``, ``fir_taps`` and ``rho0`` lists
 of ``order + 1`` finite numbers (not strings, booleans, null or lists), ``fir_taps``
 the FIR taps of ``rho`` in its basis (to 1e-9); ``window`` two integers
 ``0 <= M_st <= M_ed``; ``predicted_error_rad`` ``M_ed + 1`` numbers; the scalar fields
@@ -77,6 +78,7 @@ from .basis import Basis, difference_basis, fir_basis
 from .data import read_input_file
 from .errors import DDFFInputError, FAFileError
 from .metrics import SETTLING_BAND_RAD, settling_time
+from .plant import DT_RANGE_S
 from .schedule import SCHEDULE_FUNCTIONS, StrokeSchedule
 
 if TYPE_CHECKING:
@@ -721,6 +723,12 @@ def _check_doc(doc: Any, label: str, error: type[DDFFInputError] = FAFileError) 
         if key not in d:
             raise error(f"{label}: required field {key!r} is missing")
     d["dt_s"] = _number(d["dt_s"], "dt_s", label, error, positive=True)
+    lo, hi = DT_RANGE_S
+    if not lo <= d["dt_s"] <= hi:  # the range a config's axis.dt_s may have: a DSP's Ts
+        raise error(
+            f"{label}: field 'dt_s': expected a sample time in {lo:g}..{hi:g} s (as a config's axis.dt_s), "
+            f"got {_show(d['dt_s'])}"
+        )
     if d["basis"] not in ("fir", "difference"):
         raise error(f'{label}: field \'basis\': expected "fir" or "difference", got {_show(d["basis"])}')
     n = _count(d["order"], "order", label, error) + 1

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +28,7 @@ from ._lazy import signal
 from .errors import DDFFInputError
 from .margins import LoopMargins, loop_margins
 from .paper import DEFAULT_NOTCHES, DEFAULT_PID, DEFAULT_PID_PREWARP_HZ, SAMPLE_TIME_S
+from .plant import check_dt
 from .systems import DiscreteTF, tustin_constant
 
 __all__ = [
@@ -57,8 +59,33 @@ def _tustin(
     prewarped at ``f0``, so that ``H_d(e^{j w0 dt}) = H(j w0)`` exactly).
     """
     fs = tustin_constant(prewarp_hz, dt, name=name) / 2.0  # bilinear with fs' = c / 2
-    bz, az = signal.bilinear(num_s, den_s, fs=fs)
+    # an extreme gain or corner overflows: no numpy warnings, the result is checked below
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        bz, az = signal.bilinear(num_s, den_s, fs=fs)
     return DiscreteTF(bz, az, dt)
+
+
+def _finite_block(what: str, dt: float, make: Any) -> DiscreteTF:
+    """``make()``, a discretized block, or a DDFFInputError naming the block's parameters
+    (``what``) when they give non-finite coefficients (an overflowing gain or corner)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"), warnings.catch_warnings():
+        # scipy's "badly conditioned filter coefficients": a leading coefficient lost to
+        # rounding against the others, from a corner frequency far below the sample rate
+        warnings.simplefilter("error", signal.BadCoefficients)
+        try:
+            g = make()
+        except DDFFInputError as exc:
+            if "must be finite" not in str(exc):  # DiscreteTF refusing an inf or NaN coefficient
+                raise
+            g = None
+        except (signal.BadCoefficients, ArithmeticError, AttributeError, ValueError):
+            g = None  # a polynomial that underflowed to zero (scipy fails on it), or lost to rounding
+    if g is None or not (np.all(np.isfinite(g.num)) and np.all(np.isfinite(g.den))):
+        raise DDFFInputError(
+            f"{what} gives a controller with non-finite or degenerate coefficients at dt = {dt!r} s: a gain or a "
+            "corner frequency far out of range (check the units: V per position unit, Hz)"
+        )
+    return g
 
 
 @dataclass(frozen=True)
@@ -115,7 +142,8 @@ class PID:
         wd = 2 * math.pi * self.derivative_hz
         wf = 2 * math.pi * self.derivative_filter_hz
         # kp [ s(1+s/wf) + wi(1+s/wf) + s^2/wd ] / [ s (1+s/wf) ]
-        num = self.kp * np.array([1 / wf + 1 / wd, 1 + wi / wf, wi])
+        with np.errstate(over="ignore", invalid="ignore"):  # extremes: pid_tf refuses the result
+            num = self.kp * np.array([1 / wf + 1 / wd, 1 + wi / wf, wi])
         den = np.array([1 / wf, 1.0, 0.0])
         if wi == 0.0:
             num, den = num[:-1], den[:-1]
@@ -281,8 +309,12 @@ def pid_tf(pid: PID, dt: float, *, prewarp_hz: float | None = None) -> DiscreteT
     """
     if not isinstance(pid, PID):
         raise DDFFInputError(f"pid must be a PID, got {type(pid).__name__}")
-    num, den = pid.continuous()
-    return _tustin(num, den, positive_float("dt", dt), prewarp_hz)
+    dt = check_dt(dt)
+    what = (
+        f"PID kp = {pid.kp!r}, integral_hz = {pid.integral_hz!r}, derivative_hz = {pid.derivative_hz!r}, "
+        f"derivative_filter_hz = {pid.derivative_filter_hz!r}"
+    )
+    return _finite_block(what, dt, lambda: _tustin(*pid.continuous(), dt, prewarp_hz))
 
 
 @checked_call  # before notch_filter (below) wraps it
@@ -308,8 +340,9 @@ def notch_tf(notch: Notch, dt: float) -> DiscreteTF:
     """
     if not isinstance(notch, Notch):
         raise DDFFInputError(f"notch must be a Notch, got {type(notch).__name__}")
-    num, den = notch.continuous()
-    return _tustin(num, den, positive_float("dt", dt), notch.freq_hz, name="notch freq_hz")
+    dt = check_dt(dt)
+    what = f"notch freq_hz = {notch.freq_hz!r}, depth_db = {notch.depth_db!r}, width_hz = {notch.width_hz!r}"
+    return _finite_block(what, dt, lambda: _tustin(*notch.continuous(), dt, notch.freq_hz, name="notch freq_hz"))
 
 
 def lowpass_tf(lowpass: LowPass, dt: float) -> DiscreteTF:
@@ -337,10 +370,14 @@ def lowpass_tf(lowpass: LowPass, dt: float) -> DiscreteTF:
     """
     if not isinstance(lowpass, LowPass):
         raise DDFFInputError(f"lowpass must be a LowPass, got {type(lowpass).__name__}")
-    num, den = lowpass.continuous()
-    dt = positive_float("dt", dt)
-    h = _tustin(num, den, dt, lowpass.freq_hz, name="lowpass freq_hz")
-    return DiscreteTF(h.num * (np.sum(h.den) / np.sum(h.num)), h.den, dt)
+    dt = check_dt(dt)
+    what = f"low-pass freq_hz = {lowpass.freq_hz!r}, order = {lowpass.order}, damping = {lowpass.damping!r}"
+
+    def make() -> DiscreteTF:
+        h = _tustin(*lowpass.continuous(), dt, lowpass.freq_hz, name="lowpass freq_hz")
+        return DiscreteTF(h.num * (np.sum(h.den) / np.sum(h.num)), h.den, dt)
+
+    return _finite_block(what, dt, make)
 
 
 pid_filter = renamed_function("ddff.feedback.pid_filter", pid_tf, "ddff.feedback.pid_tf")
@@ -465,7 +502,7 @@ class FeedbackDesign:
             Shared between calls with equal arguments (it is immutable): a design is
             discretized once per process, not once per use.
         """
-        return _discretize_cached(self, positive_float("dt", dt))
+        return _discretize_cached(self, check_dt(dt))
 
 
 @functools.lru_cache(maxsize=64)

@@ -133,10 +133,35 @@ def known_factors(freq_hz: object, *, zoh_dt_s: float | None, known_lag_hz: floa
     f = as_frequencies("freq_hz", freq_hz)
     g = np.ones(f.shape, complex)
     if zoh_dt_s is not None:
-        g = g * np.sinc(f * positive_float("zoh_dt_s", zoh_dt_s))
+        dt = positive_float("zoh_dt_s", zoh_dt_s)
+        with np.errstate(over="ignore", invalid="ignore"):
+            g = g * np.sinc(f * dt)
+        _check_factor(g, f, "zoh_dt_s", dt, "s")
     if known_lag_hz is not None:
-        g = g / (1.0 + 1j * f / positive_float("known_lag_hz", known_lag_hz))
+        fa = positive_float("known_lag_hz", known_lag_hz)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            lag = 1.0 / (1.0 + 1j * f / fa)
+        _check_factor(lag, f, "known_lag_hz", fa, "Hz")
+        g = g * lag
     return g
+
+
+#: Smallest ``|factor|`` :func:`known_factors` divides a response by: 1e-6 (-120 dB). A
+#: response attenuated by more than that by a known factor was not measured through it: the
+#: divided data would be noise amplified a million times (or, at the limit, infinite).
+_MIN_KNOWN_FACTOR = 1e-6
+
+
+def _check_factor(g: np.ndarray, f: np.ndarray, name: str, value: float, unit: str) -> None:
+    """Refuse a known factor that is not finite or below :data:`_MIN_KNOWN_FACTOR` at some line."""
+    mag = np.where(np.isfinite(g), np.abs(g), 0.0).ravel()
+    i = int(np.argmin(mag)) if mag.size else 0
+    if mag.size and not mag[i] >= _MIN_KNOWN_FACTOR:
+        raise DDFFInputError(
+            f"{name} = {value!r} {unit} makes the known factor {mag[i]:.3g} at {float(f.ravel()[i]):.6g} Hz, below "
+            f"{_MIN_KNOWN_FACTOR:g} (-120 dB): dividing the response by it would amplify the data a million times "
+            "or more (check the units)"
+        )
 
 
 #: Lag grid of :func:`estimate_dead_time`: ``1 / (40 f_max)`` steps, 20 points per
@@ -682,6 +707,29 @@ def _linalg_errors_are_input_errors(func: Any) -> Any:
     return wrapper
 
 
+#: Longest dead time :func:`fit_modal` takes as given, s: a servo loop's latency is
+#: microseconds to milliseconds; a second is a unit mistake (us typed as s).
+MAX_GIVEN_DEAD_TIME_S = 1.0
+
+
+def _given_dead_time(value: object, freq_hz: np.ndarray) -> float:
+    """A given dead time: 0 to :data:`MAX_GIVEN_DEAD_TIME_S`, and at most
+    :data:`_MAX_PHASE_WRAPS` phase wraps at the highest line (``e^{j w L}`` beyond is rounding)."""
+    lag = nonnegative_float("dead_time_s", value)
+    if lag > MAX_GIVEN_DEAD_TIME_S:
+        raise DDFFInputError(
+            f"dead_time_s must be at most {MAX_GIVEN_DEAD_TIME_S:g} s (a servo loop's latency; check the units: "
+            f"seconds), got {value!r}"
+        )
+    fmax = float(np.max(np.abs(freq_hz))) if freq_hz.size else 0.0
+    if fmax * lag > _MAX_PHASE_WRAPS:
+        raise DDFFInputError(
+            f"dead_time_s = {lag!r} s wraps the phase {fmax * lag:.3g} times at {fmax:.6g} Hz (at most "
+            f"{_MAX_PHASE_WRAPS:.0e}): e^(j w L) is lost to rounding; check the units (seconds)"
+        )
+    return lag
+
+
 @_linalg_errors_are_input_errors
 @checked_call  # inside: the binding error is raised in its frame
 def fit_modal(
@@ -719,10 +767,13 @@ def fit_modal(
     band_hz : (float, float), optional
         Fitted band; default the FRF's whole band.
     dead_time_s : float, optional
-        Known dead time (equivalent, with the ZOH's half sample) in s; default:
-        estimated from the motor's phase slope and refined by the fit.
+        Known dead time (equivalent, with the ZOH's half sample) in s, 0 to
+        :data:`MAX_GIVEN_DEAD_TIME_S` (1 s); default: estimated from the motor's phase
+        slope and refined by the fit.
     known_lag_hz : float, optional
-        Bandwidth of a known first-order lag in series (amplifier), divided out.
+        Bandwidth of a known first-order lag in series (amplifier), divided out; it must
+        not attenuate any line below 1e-6 (-120 dB, so ``known_lag_hz`` at least 1e-6 of
+        the highest line).
     zoh : bool or None
         Divide out the ZOH droop ``sinc(f dt)``; default: when ``frf.dt_s`` is set.
     inertia_kgm2 : float, optional
@@ -828,7 +879,7 @@ def fit_modal(
         s_part=s_part,
     )
     if dead_time_s is not None:
-        lag, lag0, source = nonnegative_float("dead_time_s", dead_time_s), math.nan, "given"
+        lag, lag0, source = _given_dead_time(dead_time_s, f), math.nan, "given"
     else:
         lag0 = estimate_dead_time(f, h[0], weights=(w[0] * np.abs(h[0])) ** 2, max_dead_time_s=max_dead_time_s)
         lag, source = lag0, "phase slope"
@@ -1014,15 +1065,20 @@ def _to_plant(
             "look like eq. (1) (wrong sign or unit?)"
         )
     j = ModalPlant().inertia_kgm2 if inertia_kgm2 is None else positive_float("inertia_kgm2", inertia_kgm2)
-    ms = tuple(
-        Mode(
-            float(modes[i, 0] / (2 * math.pi)),
-            float(modes[i, 1]),
-            float(coefs[1 + i] / gain),
-            None if mirror is None else float(mirror[i]),
+    try:
+        ms = tuple(
+            Mode(
+                float(modes[i, 0] / (2 * math.pi)),
+                float(modes[i, 1]),
+                float(coefs[1 + i] / gain),
+                None if mirror is None else float(mirror[i]),
+            )
+            for i in range(modes.shape[0])
         )
-        for i in range(modes.shape[0])
-    )
+    except DDFFInputError as exc:  # a fitted value beyond the bounds of a Mode (a 10 GHz mode ...)
+        raise DDFFInputError(
+            f"a fitted mode is not a mode of eq. (1): {exc}; the response does not look like eq. (1) (wrong unit?)"
+        ) from exc
     return ModalPlant(ksa_nm_per_v=gain * j, inertia_kgm2=j, dead_time_s=max(float(lag), 0.0), modes=ms)
 
 

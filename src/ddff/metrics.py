@@ -61,7 +61,11 @@ def window_rms(error: object, window: tuple[int, int]) -> float:
     e = as_signal("error", error)
     start, end = check_window(window, e.size, data="error")
     seg = e[start : end + 1]
-    return float(math.sqrt(float(np.mean(seg**2))))
+    peak = float(np.max(np.abs(seg)))
+    if 1e-150 < peak < 1e150 or peak == 0.0:
+        return float(math.sqrt(float(np.mean(seg**2))))
+    # squares beyond the double range (or below it): scaled by the peak, never "inf" or 0
+    return peak * float(math.sqrt(float(np.mean((seg / peak) ** 2))))
 
 
 def _settling_index(e: np.ndarray, band_rad: float) -> float:
@@ -256,6 +260,11 @@ def evaluate(
     )
 
 
+#: Most points of the FFT of :func:`error_spectrum`: 2**24 (16 M points; a record longer
+#: than that is transformed at its own length).
+_MAX_FFT = 2**24
+
+
 def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: float = 100.0) -> tuple[float, float]:
     """Peak frequency of ``|E(f)|^2`` above ``fmin_hz`` and the share of energy in 0.5-1.2 kHz.
 
@@ -270,8 +279,15 @@ def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: floa
         Fraction of the energy above ``fmin_hz`` that lies in 500-1200 Hz.
     """
     e = as_signal("error", error)
-    spec = np.abs(np.fft.rfft(e - e[-1], max(n_fft, e.size))) ** 2
-    f = np.fft.rfftfreq(max(n_fft, e.size), positive_float("dt", dt))
+    n_fft = integer("n_fft", n_fft, minimum=1)
+    if n_fft > _MAX_FFT:
+        raise DDFFInputError(f"n_fft must be at most {_MAX_FFT:,} points (128 MB of spectrum), got {n_fft:,}")
+    fmin_hz = finite_float("fmin_hz", fmin_hz)
+    n = max(n_fft, e.size)
+    peak = float(np.max(np.abs(e)))
+    scale = peak if peak > 1e150 else 1.0  # |E|^2 of a huge error would overflow: shares do not change
+    spec = np.abs(np.fft.rfft((e - e[-1]) / scale, n)) ** 2
+    f = np.fft.rfftfreq(n, positive_float("dt", dt))
     keep = f >= fmin_hz
     total = float(spec[keep].sum())
     if total == 0.0:

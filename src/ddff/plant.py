@@ -50,6 +50,41 @@ __all__ = [
 DeadTimeMethod = Literal["thiran", "integer+thiran", "pade", "integer"]
 DiscretizationMethod = Literal["tustin", "zoh"]
 
+#: Sample times a plant is discretized at, s: 1 ns (1 GHz) to 10 s, the range a config's
+#: ``[axis] dt_s`` may have. A shorter one is a unit mistake (``2e-5`` typed as ``2e-50``)
+#: and overflows the Tustin constant ``(2 / dt)^2``.
+DT_RANGE_S = (1e-9, 10.0)
+#: Highest modal frequency, Hz: 1 GHz, above any mechanical resonance (MEMS resonators
+#: reach tens of MHz); ``w^2`` of a frequency beyond 1e153 Hz overflows.
+MAX_MODE_FREQ_HZ = 1e9
+#: Largest modal damping ratio: a mode damped a thousand times past critical is a pair of
+#: real poles six decades apart, no resonance left to model.
+MAX_MODE_DAMPING = 1e3
+#: Largest coefficient of a discretized plant (``num``, ``den`` of ``P~'``): 1e150, so that
+#: their squares and products in the designs stay in the double range. A plant's are of order
+#: 1 (``K_sa / J dt^2`` and the modal ``k_i`` times that); a gain or a mode coefficient of
+#: 1e300 gives 1e293, which the deadbeat design turns into NaN.
+MAX_DISCRETE_COEFFICIENT = 1e150
+
+
+def check_dt(dt: object, name: str = "dt") -> float:
+    """A sample time in :data:`DT_RANGE_S` (1 ns to 10 s), or a DDFFInputError naming ``name``."""
+    v = positive_float(name, dt)
+    if not DT_RANGE_S[0] <= v <= DT_RANGE_S[1]:
+        raise DDFFInputError(
+            f"{name} must be a sample time in {DT_RANGE_S[0]:g}..{DT_RANGE_S[1]:g} s (check the units: seconds), "
+            f"got {dt!r}"
+        )
+    return v
+
+
+def _at_most(name: str, value: float, bound: float, why: str) -> float:
+    """``value`` if ``|value| <= bound``, else a DDFFInputError naming ``name`` and saying ``why``."""
+    if abs(value) > bound:
+        what = name if value > 0 else f"|{name}|"
+        raise DDFFInputError(f"{what} must be at most {bound:g} ({why}), got {value!r}")
+    return value
+
 
 @dataclass(frozen=True)
 class Mode:
@@ -58,9 +93,9 @@ class Mode:
     Parameters
     ----------
     freq_hz : float
-        Natural frequency ``w / 2 pi`` in Hz.
+        Natural frequency ``w / 2 pi`` in Hz (> 0, at most :data:`MAX_MODE_FREQ_HZ`, 1 GHz).
     damping : float
-        Modal damping ratio ``zeta`` (dimensionless, >= 0).
+        Modal damping ratio ``zeta`` (dimensionless, 0 to :data:`MAX_MODE_DAMPING`, 1000).
     coefficient : float
         Mode influence coefficient ``k`` (dimensionless, may be negative).
     mirror_coefficient : float or None
@@ -76,13 +111,13 @@ class Mode:
     mirror_coefficient: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "freq_hz", positive_float("freq_hz", self.freq_hz))
-        object.__setattr__(self, "damping", nonnegative_float("damping", self.damping))
+        f = _at_most("freq_hz", positive_float("freq_hz", self.freq_hz), MAX_MODE_FREQ_HZ, "Hz: 1 GHz")
+        object.__setattr__(self, "freq_hz", f)
+        zeta = nonnegative_float("damping", self.damping)
+        object.__setattr__(self, "damping", _at_most("damping", zeta, MAX_MODE_DAMPING, "a damping ratio"))
         object.__setattr__(self, "coefficient", finite_float("coefficient", self.coefficient))
         if self.mirror_coefficient is not None:
-            object.__setattr__(
-                self, "mirror_coefficient", finite_float("mirror_coefficient", self.mirror_coefficient)
-            )
+            object.__setattr__(self, "mirror_coefficient", finite_float("mirror_coefficient", self.mirror_coefficient))
 
     @property
     def omega_rad_s(self) -> float:
@@ -209,7 +244,7 @@ class ModalPlant:
         Parameters
         ----------
         dt : float
-            Sample time in seconds.
+            Sample time in seconds, 1e-9 to 10 (:data:`DT_RANGE_S`).
         prewarp : "modes", float or None
             ``"modes"`` (default): each modal term is transformed with Tustin
             prewarped at its own natural frequency, so every resonance lands exactly
@@ -261,7 +296,7 @@ class ModalPlant:
         >>> zoh.delay_free.delay_samples, zoh.delay_free.order
         (1, 6)
         """
-        dt = positive_float("dt", dt)
+        dt = check_dt(dt)
         return _cached(_discretize_cached, self, dt, prewarp, dead_time, thiran_order, pade_order, method)
 
 
@@ -281,9 +316,9 @@ def _discretize(
                 f"prewarp applies to method='tustin' only; with method='zoh' leave it 'modes' or None, got {prewarp!r}"
             )
         total = DiscreteTF([0.0, 0.5 * dt**2, 0.5 * dt**2], [1.0, -2.0, 1.0], dt)  # exact ZOH of 1/s^2
-        for m in plant.modes:
-            total = total + _zoh_mode(m, dt)
-        delay_free = total * plant.gain
+        for i, m in enumerate(plant.modes):
+            total = total + _finite_mode(i, m, dt, lambda m=m: _zoh_mode(m, dt))
+        delay_free = _finite_gain(plant, total, dt)
         dead = dead_time_tf(plant.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order)
         return DelayedSystem(delay_free, dead, plant.dead_time_s)
     if not (isinstance(method, str) and method == "tustin"):
@@ -293,10 +328,10 @@ def _discretize(
         c_plain = tustin_constant(positive_float("prewarp", prewarp), dt)
     # rigid body 1/s^2 with s = c (1 - z^-1)/(1 + z^-1)
     total = DiscreteTF(np.array([1.0, 2.0, 1.0]) / c_plain**2, [1.0, -2.0, 1.0], dt)
-    for m in plant.modes:
+    for i, m in enumerate(plant.modes):
         c = tustin_constant(m.freq_hz, dt, name=f"mode at {m.freq_hz:.6g} Hz") if prewarp == "modes" else c_plain
-        total = total + _tustin_mode(m, c, dt)
-    delay_free = total * plant.gain
+        total = total + _finite_mode(i, m, dt, lambda m=m, c=c: _tustin_mode(m, c, dt))
+    delay_free = _finite_gain(plant, total, dt)
     dead = dead_time_tf(plant.dead_time_s, dt, method=dead_time, thiran_order=thiran_order, pade_order=pade_order)
     return DelayedSystem(delay_free, dead, plant.dead_time_s)
 
@@ -315,6 +350,46 @@ def _cached(cached: Any, *args: Any) -> DelayedSystem:
     except TypeError:
         return cached.__wrapped__(*args)
     return cached(*args)
+
+
+def _finite_mode(i: int, m: Mode, dt: float, make: Any) -> DiscreteTF:
+    """``make()``, the discrete mode ``i``, or a DDFFInputError naming the mode's parameters.
+
+    The numpy warnings of an overflow are suppressed: the result is checked here.
+    """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        try:
+            g = make()
+        except (DDFFInputError, OverflowError, ZeroDivisionError, ValueError) as exc:
+            if isinstance(exc, DDFFInputError) and "must be finite" not in str(exc):
+                raise
+            g = None
+    if g is None or not (_usable(g.num) and _usable(g.den)):
+        raise DDFFInputError(
+            f"plant mode {i + 1} (freq_hz = {m.freq_hz!r}, damping = {m.damping!r}, coefficient = "
+            f"{m.coefficient!r}) gives discrete coefficients that are not finite or beyond "
+            f"{MAX_DISCRETE_COEFFICIENT:g} at dt = {dt!r} s"
+        )
+    return g
+
+
+def _usable(c: np.ndarray) -> bool:
+    """Finite coefficients, none beyond :data:`MAX_DISCRETE_COEFFICIENT` in size."""
+    c = np.asarray(c)
+    return bool(np.all(np.isfinite(c)) and (c.size == 0 or float(np.max(np.abs(c))) <= MAX_DISCRETE_COEFFICIENT))
+
+
+def _finite_gain(plant: ModalPlant, total: DiscreteTF, dt: float) -> DiscreteTF:
+    """``total * plant.gain``, or a DDFFInputError naming ``ksa_nm_per_v`` and ``inertia_kgm2``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        num = np.asarray(total.num) * plant.gain
+    if not _usable(num):
+        raise DDFFInputError(
+            f"plant gain K_sa / J (ksa_nm_per_v = {plant.ksa_nm_per_v!r}, inertia_kgm2 = {plant.inertia_kgm2!r}) "
+            f"times its modes gives discrete coefficients that are not finite or beyond "
+            f"{MAX_DISCRETE_COEFFICIENT:g} at dt = {dt!r} s (check the units)"
+        )
+    return total * plant.gain
 
 
 def _zoh_mode(m: Mode, dt: float) -> DiscreteTF:
@@ -502,7 +577,7 @@ class TFPlant:
         Parameters
         ----------
         dt : float
-            Sample time in seconds. For ``domain="z"`` it must equal ``self.dt``
+            Sample time in seconds, 1e-9 to 10 (:data:`DT_RANGE_S`). For ``domain="z"`` it must equal ``self.dt``
             (to 1e-9 relative).
         method : {"tustin", "zoh"} or None
             ``domain="s"`` only. ``None`` or ``"tustin"``: the bilinear map
@@ -547,7 +622,7 @@ class TFPlant:
         >>> g.num.round(6).tolist(), g.den.round(6).tolist()
         ([0.0, 0.095163], [1.0, -0.904837])
         """
-        dt = positive_float("dt", dt)
+        dt = check_dt(dt)
         return _cached(_tf_discretize_cached, self, dt, method, prewarp, dead_time, thiran_order, pade_order)
 
 

@@ -24,6 +24,10 @@ median second difference)                         is a model output, a measureme
 ``r`` still moving at the end of the      warning the move was not recorded to its end; a
 record                                            user tracking a continuous trajectory may
                                                   want exactly that
+``y_mot`` still moving at the end of the  warning the record was cut while the axis still
+record (by more than 1 % of the stroke            rang, or it drifts after the move: what
+and its noise)                                    follows is not in the data; but a user
+                                                  may record a short tail on purpose
 ========================================  ======  ==========================================
 
 The thresholds are module constants, documented below.
@@ -43,6 +47,7 @@ __all__ = [
     "FOLLOW_RANGE",
     "ROUGHNESS_RATIO",
     "END_MOTION_TOL",
+    "END_SETTLE_TOL",
 ]
 
 #: ``|r(0)|`` and ``|y_mot(0)|`` above this fraction of ``max |r|``: not at rest at t = 0.
@@ -53,6 +58,14 @@ FOLLOW_RANGE = (0.5, 2.0)
 ROUGHNESS_RATIO = 10.0
 #: ``r`` changing by more than this fraction of ``max |r|`` over the last samples: still moving.
 END_MOTION_TOL = 1e-3
+#: ``y_mot`` moving by more than this fraction of ``max |r|`` at the end of the record
+#: (and more than its noise and quantization): not settled. 1 % of the stroke is 5-20 urad
+#: for the paper's 0.5-2 mrad, about its 13.2 urad band; the twin's runs, whose friction
+#: still moves ``y_mot`` by 2-3 urad at the end of the window, stay below 0.6 %.
+END_SETTLE_TOL = 1e-2
+#: Noise allowance of the settling check: this many noise RMS (estimated from the mean
+#: ``|second difference|`` of the record's end, ``sqrt(6) sqrt(2/pi)`` RMS for white noise).
+_NOISE_SIGMAS = 4.0
 
 
 def _runs_word(rows: np.ndarray, n_runs: int) -> str:
@@ -101,8 +114,10 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
     Warns
     -----
     DataWarning
-        ``r`` looks rougher than ``y_mot`` (swapped columns?), or ``r`` still moves at the
-        end of the record.
+        ``r`` looks rougher than ``y_mot`` (swapped columns?), ``r`` still moves at the
+        end of the record, or ``y_mot`` still moves at the end of the record (by more
+        than :data:`END_SETTLE_TOL` of the stroke and its noise: a record cut while the
+        axis rings, or a drift).
     """
     n_runs, m = y_mot.shape
     m_st, m_ed = window
@@ -157,6 +172,58 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
         warn(
             f"{_runs_word(moving_end, n_runs)}r still moves at the end of the record (by {drift[i]:.3g} rad over "
             f"its last {k} samples): was the move recorded to its end?",
+            DataWarning,
+        )
+    _check_settled(r, y_mot, peak, m_ed, skip=moving_end)
+
+
+def _check_settled(r: np.ndarray, y: np.ndarray, peak: np.ndarray, m_ed: int, *, skip: np.ndarray) -> None:
+    """Warn about runs whose ``y`` still moves at the end of the record (not ``skip``: runs
+    whose ``r`` still moves, already warned about).
+
+    Two measures of motion, each against :data:`END_SETTLE_TOL` of the stroke or the
+    noise, whichever is larger: the range (max - min) of the last ``2k`` samples (``k`` =
+    1/8 of the record, 2 to 20), which a record cut while the axis approaches or rings
+    has; and, when the record goes on for at least ``4k`` samples after the window's end
+    ``M_ed``, the change of the mean of ``k`` samples from the middle of that tail to its
+    end (a drift or a creep after the move). A steady offset from ``r`` is no motion (that
+    is :func:`check_follows`' business). The noise is the RMS ``sigma`` from the mean
+    ``|second difference|`` of the last ``2k`` samples (which a drift does not raise) and
+    the smallest step ``q`` of those samples (an encoder's quantization): ``8 sigma + 2 q``
+    for the range, ``4 sigma + q`` for the change of a mean.
+    """
+    n_runs, m = y.shape
+    k = max(2, min(20, m // 8))
+    if m < 2 * k:
+        return
+    tail = y[:, -2 * k :]
+    spread = np.max(tail, axis=1) - np.min(tail, axis=1)
+    drift = np.zeros(n_runs)
+    if m - 1 - m_ed >= 4 * k:
+        mid = (m_ed + 1 + m) // 2 - k // 2
+        drift = np.abs(np.mean(tail[:, k:], axis=1) - np.mean(y[:, mid : mid + k], axis=1))
+    steps = np.abs(np.diff(tail, axis=1))
+    noise = np.mean(np.abs(np.diff(tail, 2, axis=1)), axis=1) / (np.sqrt(6.0) * np.sqrt(2.0 / np.pi))
+    quantum = np.min(np.where(steps > 0.0, steps, np.inf), axis=1)
+    quantum = np.where(np.isfinite(quantum), quantum, 0.0)
+    floor = END_SETTLE_TOL * peak
+    tol_spread = np.maximum(floor, 2.0 * (_NOISE_SIGMAS * noise + quantum))
+    tol_drift = np.maximum(floor, _NOISE_SIGMAS * noise + quantum)
+    ringing, drifting = spread > tol_spread, drift > tol_drift
+    bad = np.flatnonzero((ringing | drifting) & ~np.isin(np.arange(n_runs), skip))
+    if bad.size:
+        i = int(bad[0])
+        if drifting[i]:
+            how = (
+                f"the mean of {k} samples moved by {drift[i]:.3g} rad from the middle of the record's tail "
+                f"after M_ed to its end (tolerance {tol_drift[i]:.3g} rad)"
+            )
+        else:
+            how = f"its last {2 * k} samples span {spread[i]:.3g} rad (tolerance {tol_spread[i]:.3g} rad)"
+        warn(
+            f"{_runs_word(bad, n_runs)}y_mot has not settled at the end of the record: {how}, against a stroke "
+            f"of {peak[i]:.4g} rad; was the record cut while the axis still rang, or does it drift? The design "
+            "sees only the record",
             DataWarning,
         )
 

@@ -22,10 +22,45 @@ from ._checks import checked_api, integer, positive_float
 from .errors import DDFFInputError
 from .metrics import SETTLING_BAND_RAD, PositioningMetrics, evaluate
 from .paper import CONDITIONS_TABLE1, SAMPLE_TIME_S, TABLE4, WINDOW_LENGTH_SAMPLES
+from .plant import check_dt
 from .systems import DelayedSystem, check_same_dt
 
 if TYPE_CHECKING:
     from .deadbeat import DeadbeatFF
+
+#: Largest stroke a condition may have, in the axis' position unit. Signals are in SI
+#: base units (rad, m): 1e6 rad is 160,000 turns and 1e6 m a thousand kilometres, so no
+#: axis moves that far; a larger number is a unit mistake (urad typed as rad...), and
+#: squaring it (RMS, costs) would leave the double range (1e154 and up) and print
+#: "RMS inf" instead of an error.
+MAX_STROKE = 1e6
+#: Longest target settling time of a condition, in samples: 2 s at 50 kHz, 100 s at 1 kHz.
+#: (The deadbeat FF of the paper's structure has its own, lower bound,
+#: :data:`ddff.deadbeat.MAX_DEADBEAT_SETTLING_SAMPLES`.)
+MAX_SETTLING_SAMPLES = 100_000
+#: Longest evaluation window of a condition, in samples: 20 s at 50 kHz. ``ddff simulate``
+#: needs about 0.5 GB and 10 s per million samples of a run (measured with the galvano
+#: twin), so a longer window would run out of memory rather than produce a record.
+MAX_WINDOW_LENGTH = 1_000_000
+
+
+def _check_stroke(name: str, value: object) -> float:
+    """A stroke: a finite number, 0 < value <= :data:`MAX_STROKE`, or a DDFFInputError naming ``name``."""
+    v = positive_float(name, value)
+    if v > MAX_STROKE:
+        raise DDFFInputError(
+            f"{name} must be at most {MAX_STROKE:g} (in the axis' unit, rad or m: no axis moves that far; "
+            f"check the unit), got {value!r}"
+        )
+    return v
+
+
+def _bounded_int(name: str, value: object, minimum: int, maximum: int, why: str) -> int:
+    v = integer(name, value, minimum=minimum)
+    if v > maximum:
+        raise DDFFInputError(f"{name} must be at most {maximum:,} samples ({why}), got {v:,}")
+    return v
+
 
 __all__ = [
     "Condition",
@@ -49,13 +84,17 @@ class Condition:
     name : str
         Label, e.g. ``"C1"``.
     stroke_rad : float
-        Stroke ``Y_r`` in rad (> 0).
+        Stroke ``Y_r`` in rad (> 0, at most :data:`MAX_STROKE` = 1e6: a larger
+        number is a unit mistake).
     settling_samples : int
-        Target settling time ``N_s`` in samples (>= 1); also ``M_st``.
+        Target settling time ``N_s`` in samples (1 to :data:`MAX_SETTLING_SAMPLES` =
+        100,000); also ``M_st``.
     window_length : int
-        ``M_ed - M_st`` in samples (>= 0); 100 (2.00 ms at 50 kHz) in the paper.
+        ``M_ed - M_st`` in samples (0 to :data:`MAX_WINDOW_LENGTH` = 1,000,000: a
+        record of a million samples is about 0.5 GB to simulate); 100 (2.00 ms at
+        50 kHz) in the paper.
     dt : float
-        Sample time ``T_s`` in seconds.
+        Sample time ``T_s`` in seconds (1e-9 to 10, as a config's ``dt_s``).
 
     Examples
     --------
@@ -74,12 +113,20 @@ class Condition:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise DDFFInputError(f"name must be a non-empty string, got {self.name!r}")
-        object.__setattr__(self, "stroke_rad", positive_float("stroke_rad", self.stroke_rad))
+        object.__setattr__(self, "stroke_rad", _check_stroke("stroke_rad", self.stroke_rad))
         object.__setattr__(
-            self, "settling_samples", integer("settling_samples", self.settling_samples, minimum=1)
+            self,
+            "settling_samples",
+            _bounded_int("settling_samples", self.settling_samples, 1, MAX_SETTLING_SAMPLES, "2 s at 50 kHz"),
         )
-        object.__setattr__(self, "window_length", integer("window_length", self.window_length, minimum=0))
-        object.__setattr__(self, "dt", positive_float("dt", self.dt))
+        object.__setattr__(
+            self,
+            "window_length",
+            _bounded_int(
+                "window_length", self.window_length, 0, MAX_WINDOW_LENGTH, "20 s at 50 kHz; about 0.5 GB to simulate"
+            ),
+        )
+        object.__setattr__(self, "dt", check_dt(self.dt))
 
     @property
     def target_settling_s(self) -> float:
@@ -225,7 +272,7 @@ def trend_settling_samples(stroke_rad: float) -> int:
     >>> [trend_settling_samples(s) for s in (0.5e-3, 0.75e-3, 1.5e-3, 2e-3, 3e-3)]
     [24, 29, 34, 36, 38]
     """
-    s = positive_float("stroke_rad", stroke_rad)
+    s = _check_stroke("stroke_rad", stroke_rad)
     pts = sorted(CONDITIONS_TABLE1.values())
     x = [math.log2(p[0]) for p in pts]
     y = [float(p[1]) for p in pts]
@@ -250,7 +297,7 @@ def condition_for_stroke(stroke_rad: float, name: str | None = None) -> Conditio
     Condition
         The window of Table III's length from the target.
     """
-    s = positive_float("stroke_rad", stroke_rad)
+    s = _check_stroke("stroke_rad", stroke_rad)
     return Condition(name or f"S{s * 1e3:g}", s, trend_settling_samples(s))
 
 

@@ -50,7 +50,7 @@ from ._twin_step import (
 )
 from .errors import DDFFInputError
 from .paper import SAMPLE_TIME_S, TABLE2_MODES, TABLE2_PLANT
-from .plant import ModalPlant, Mode
+from .plant import ModalPlant, Mode, check_dt
 from .systems import DiscreteTF
 
 __all__ = [
@@ -81,6 +81,25 @@ TWIN_MIRROR_COEFFICIENTS: tuple[float, ...] = (-0.5, 0.5)
 #: the square of the number).
 MAX_FRICTION_SUBSTEPS = 100
 
+#: Bounds of the twin's physical parameters, none of which a real machine comes near.
+#: They keep the twin's continuous matrices within what the matrix exponential samples
+#: at any dt of 1 ns to 10 s (checked with every bound at its extreme at once); beyond
+#: them the sampling overflows ("e^(A dt) overflows") or a run prints infinities.
+#: The rates ``|K_sa| / J`` (rad/s^2 per V), ``coulomb_friction_nm / J`` (rad/s^2) and
+#: ``viscous_friction_nms_per_rad / J`` (1/s): at most 1e20. A galvo's ``K_sa / J`` is 2e3,
+#: a MEMS mirror's about 1e12; a viscous time constant ``J / b`` of 1e-20 s is none.
+MAX_RATE = 1e20
+#: ``|k|`` of a mode at either output (motor ``modes[i].coefficient``, mirror
+#: ``mirror_coefficients[i]``; relative to the rigid body, the paper's are 0.4 and -1.54):
+#: 1e12, a mode 240 dB above the rigid body. The outputs ``theta + sum k_i q_i`` of a larger
+#: one lose the rigid body to rounding, and 1e300 overflows them.
+MAX_TWIN_COEFFICIENT = 1e12
+#: Amplifier (current-loop) bandwidth, Hz: 1 GHz, beyond any amplifier; a wider one is no lag.
+MAX_AMP_BANDWIDTH_HZ = 1e9
+#: Encoder resolution and noise RMS, in the position unit (rad or m): 1e3, beyond any
+#: real stroke (a noise of 1e300 would print "RMS inf").
+MAX_SENSOR = 1e3
+
 #: The twin's two outputs: the motor encoder and the mirror (PSD).
 Output = Literal["y_mot", "y_mir"]
 _OUTPUT_ROWS = {"y_mot": 0, "y_mir": 1}
@@ -90,6 +109,16 @@ def _optional_positive(name: str, value: object) -> float | None:
     if value is None:
         return None
     return positive_float(name, value)
+
+
+def _at_most(name: str, value: float, bound: float) -> float:
+    """``value`` if ``|value| <= bound``, else a DDFFInputError naming ``name`` (the bounds above)."""
+    if abs(value) > bound:
+        what = name if value > 0 else f"|{name}|"
+        raise DDFFInputError(
+            f"{what} must be at most {bound:g} (beyond any real machine; check the units), got {value!r}"
+        )
+    return value
 
 
 def _as_tuple(name: str, value: object) -> tuple[Any, ...]:
@@ -163,8 +192,12 @@ class TwinParams:
     Raises
     ------
     DDFFInputError
-        For any invalid field (the message names it), and for an unknown or repeated
-        argument (``TwinParams(**overrides)`` with a misspelt key).
+        For any invalid field (the message names it), including one beyond the bounds
+        no real machine needs (:data:`MAX_RATE`: ``|K_sa| / J``, Coulomb and viscous
+        friction over ``J`` at most 1e20; :data:`MAX_AMP_BANDWIDTH_HZ` 1 GHz;
+        :data:`MAX_SENSOR` 1e3; mode and mirror coefficients :data:`MAX_TWIN_COEFFICIENT`
+        1e12), and for an unknown or repeated argument (``TwinParams(**overrides)`` with a
+        misspelt key).
 
     Examples
     --------
@@ -201,23 +234,36 @@ class TwinParams:
             if not isinstance(m, Mode):
                 raise DDFFInputError(f"modes[{i}] must be a ddff.Mode, got {type(m).__name__}")
         s(self, "modes", modes)
+        for i, m in enumerate(modes):
+            _at_most(f"modes[{i}].coefficient", m.coefficient, MAX_TWIN_COEFFICIENT)
         mir = tuple(
-            finite_float(f"mirror_coefficients[{i}]", c)
+            _at_most(f"mirror_coefficients[{i}]", finite_float(f"mirror_coefficients[{i}]", c), MAX_TWIN_COEFFICIENT)
             for i, c in enumerate(_as_tuple("mirror_coefficients", self.mirror_coefficients))
         )
         if len(mir) != len(modes):
             raise DDFFInputError(f"mirror_coefficients must have one value per mode ({len(modes)}), got {len(mir)}")
         s(self, "mirror_coefficients", mir)
         s(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
-        s(self, "amp_bandwidth_hz", _optional_positive("amp_bandwidth_hz", self.amp_bandwidth_hz))
-        s(self, "coulomb_friction_nm", nonnegative_float("coulomb_friction_nm", self.coulomb_friction_nm))
-        s(
-            self,
-            "viscous_friction_nms_per_rad",
-            nonnegative_float("viscous_friction_nms_per_rad", self.viscous_friction_nms_per_rad),
-        )
-        for name in ("encoder_resolution_rad", "encoder_noise_rms_rad", "mirror_noise_rms_rad"):
+        amp = _optional_positive("amp_bandwidth_hz", self.amp_bandwidth_hz)
+        s(self, "amp_bandwidth_hz", None if amp is None else _at_most("amp_bandwidth_hz", amp, MAX_AMP_BANDWIDTH_HZ))
+        for name in ("coulomb_friction_nm", "viscous_friction_nms_per_rad"):
             s(self, name, nonnegative_float(name, getattr(self, name)))
+        for name, unit in (
+            ("ksa_nm_per_v", "rad/s^2 per V"),
+            ("coulomb_friction_nm", "rad/s^2"),
+            ("viscous_friction_nms_per_rad", "1/s"),
+        ):
+            value = getattr(self, name)
+            with np.errstate(over="ignore"):
+                rate = abs(value) / self.inertia_kgm2
+            if not rate <= MAX_RATE:
+                raise DDFFInputError(
+                    f"{name} = {value!r} over inertia_kgm2 = {self.inertia_kgm2!r} is {rate:.3g} {unit}, "
+                    f"beyond {MAX_RATE:g}: no machine comes near (a MEMS mirror's K_sa / J is about 1e12); check "
+                    "the units"
+                )
+        for name in ("encoder_resolution_rad", "encoder_noise_rms_rad", "mirror_noise_rms_rad"):
+            s(self, name, _at_most(name, nonnegative_float(name, getattr(self, name)), MAX_SENSOR))
         s(self, "u_limit_v", _optional_positive("u_limit_v", self.u_limit_v))
         s(self, "friction_substeps", integer("friction_substeps", self.friction_substeps, minimum=1))
         if self.friction_substeps > MAX_FRICTION_SUBSTEPS:
@@ -513,7 +559,7 @@ class GalvoTwin:
     def __post_init__(self) -> None:
         if not isinstance(self.params, TwinParams):
             raise DDFFInputError(f"params must be a TwinParams, got {type(self.params).__name__}")
-        dt = positive_float("dt", self.dt)
+        dt = check_dt(self.dt)
         object.__setattr__(self, "dt", dt)
         # the saturation and the noise are not in the matrices: twins that differ only in
         # those share them (a sweep's validation twin is its draw's twin with u_limit_v)
