@@ -32,11 +32,6 @@ pools and Dask, tested in tests/test_sweep.py), and accepted values that only as
 a long computation (``--draws`` in the thousands, ``--resolution-hz`` below ~0.05 Hz,
 thousands of ``--periods``).
 
-Known bugs outside the files this campaign may change (reported, not fixed here) do not
-fail a case that meets them: the test runs every example and ends as xfail, naming the
-bug and the number of cases (:data:`PID_BUG`: feedback.py overflows on extreme PID
-values). Once fixed, the tests pass.
-
 Cases at the default ``DDFF_FUZZ_EXAMPLES`` (400), per test: sweep damaged config 25,
 spread and values 80, resumed damaged directory 25, resumed hostile records 20, real
 figures 2, ``--out`` 80, random flags 50; measure-frf values 100, config 100, ``--out``
@@ -48,7 +43,6 @@ about 15 s. ``DDFF_FUZZ_EXAMPLES=2000 DDFF_FUZZ_RANDOM=1`` is the long random pr
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import io
 import json
@@ -116,13 +110,10 @@ def _tree(root: Path) -> dict[str, str]:
     return out
 
 
-def _check(argv: list[str], root: Path, inputs: list[Path], known_bug: str | None = None, quiet: bool = False) -> int:
+def _check(argv: list[str], root: Path, inputs: list[Path], quiet: bool = False) -> int:
     """Run ``ddff argv`` in-process in ``root`` and check the property; the exit code.
 
-    ``known_bug``: the reason of a reported, not yet fixed bug that this case meets; a
-    failure is then recorded (the test ends as xfail, see
-    :func:`_xfail_on_known_bugs`) instead of failing the case. ``quiet``: no numerical
-    warning either (an overflow must be one clear error, not "overflow encountered in ...").
+    ``quiet``: no numerical warning either (an overflow must be one clear error, not "overflow encountered in ...").
     """
     before, digests = _tree(root), _digest(inputs)
     err = io.StringIO()
@@ -144,17 +135,11 @@ def _check(argv: list[str], root: Path, inputs: list[Path], known_bug: str | Non
     assert _digest(inputs) == digests, f"an input changed: {argv}"
     if quiet:
         noisy = [ln for ln in err.getvalue().splitlines() if ": warning: " in ln and "encountered in" in ln]
-        if noisy and known_bug:
-            _KNOWN.append((known_bug, argv, err.getvalue().strip()))
-            return code
         assert not noisy, (argv, noisy)
     left = [p for p in after if p.endswith(".tmp") or ".ddff-write-test." in p]
     assert not left, f"temporary file left: {left}: {argv}"
     if code == 0:
         return 0
-    if known_bug:  # exit 3, or 2 after the outputs of the previous run were rewritten
-        _KNOWN.append((known_bug, argv, err.getvalue().strip()))
-        return code
     assert code == 2, (argv, code, err.getvalue())
     lines = [
         ln for ln in err.getvalue().splitlines() if ln.strip() and ": warning: " not in ln and not ln.startswith("[")
@@ -166,25 +151,6 @@ def _check(argv: list[str], root: Path, inputs: list[Path], known_bug: str | Non
     changed = sorted(p for p in before if after[p] != before[p])
     assert not changed, f"the failed command changed {changed}: {argv}: {lines[0]}"
     return 2
-
-
-#: The cases of the running test that met a known bug (``_check(..., known_bug=...)``).
-_KNOWN: list[tuple[str, list[str], str]] = []
-
-
-def _xfail_on_known_bugs(test):  # noqa: ANN001, ANN201
-    """Run every example of ``test``; xfail at the end if some met a known, reported bug."""
-
-    @functools.wraps(test)
-    def wrapper(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        _KNOWN.clear()
-        test(*args, **kwargs)
-        if _KNOWN:
-            reason, argv, err = _KNOWN[0]
-            err = " | ".join(ln for ln in err.splitlines() if ln.strip())
-            pytest.xfail(f"{reason}: {len(_KNOWN)} case(s), e.g. {' '.join(argv[1:])}: {err}")
-
-    return wrapper
 
 
 def _fresh(tmp_path: Path) -> Path:
@@ -633,30 +599,12 @@ FEEDBACK_HOSTILE = [*TOML_HOSTILE, "1e200", "1e305", "1e308",
                     '"axis"', '"galvo"', "0.03", "-0.99", "-1.5", "1e-12", "12.0"]
 
 
-#: Known bug (reported, in src/ddff/feedback.py, not fixed here): ``PID.continuous`` overflows
-#: for an extreme value (``kp = 1e308``, ``integral_hz = 1e305``, ``derivative_filter_hz =
-#: 1e-320``): numpy's "... encountered in multiply" warnings, then "num must be finite, got
-#: inf", a line that names no key of the config.
-PID_BUG = "known bug: feedback.py PID.continuous overflows for an extreme [feedback.pid] value"
-
-
-def _extreme(value: str) -> bool:
-    """A TOML number beyond 1e300 or below 1e-300 in size (not 0)."""
-    try:
-        x = abs(float(value))
-    except ValueError:
-        return False
-    return x >= 1e300 or 0 < x <= 1e-300
-
-
-@_xfail_on_known_bugs
 @_fuzz(4)
 @given(data=st.data())
 def test_measure_frf_damaged_config(valid, tmp_path, data):
     """Damaged bytes, or feedback / twin values that break the loop: unstable, overflowing, unsampled."""
     tmp_path = _fresh(tmp_path)
     text = valid["full"]
-    bug = None
     how = data.draw(st.sampled_from(["bytes", "keys", "keys", "axis-twin", "galvo-twin"]))
     if how == "bytes":
         text = data.draw(damaged_text(text))
@@ -670,13 +618,11 @@ def test_measure_frf_damaged_config(valid, tmp_path, data):
                 section, key = "twin", data.draw(st.sampled_from(AXIS_TWIN if how == "axis-twin" else GALVO_TWIN))
             value = data.draw(st.sampled_from(FEEDBACK_HOSTILE))
             text = _toml_set(text, section, key, value)
-            if section == "feedback.pid" and _extreme(value):
-                bug = PID_BUG
     cfg = tmp_path / "axis.toml"
     cfg.write_bytes(text)
     argv = ["measure-frf", "--config", str(cfg), "--out", str(tmp_path / "frf"), "--periods", "2",
             "--resolution-hz", "200"]
-    if _check(argv, tmp_path, [cfg], known_bug=bug, quiet=True) == 0:
+    if _check(argv, tmp_path, [cfg], quiet=True) == 0:
         _frf_ok(tmp_path / "frf")
 
 

@@ -905,3 +905,15 @@ def test_csv_t_of_float32_values_printed_in_full(tmp_path):
     (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(DataFileError, match="not uniformly sampled"):
         load_run(tmp_path / "bad.csv")
+
+
+def test_fa_file_check_dt_and_tf_at_a_stroke(fa_doc):
+    """FAFile.check_dt refuses another sample time (1e-9 relative); tf(stroke) of a fixed F_a
+    is its one filter whatever the stroke."""
+    fa = FAFile(fa_doc, source="fa0.json")
+    fa.check_dt(DT * (1 + 1e-12))
+    with pytest.raises(DDFFInputError, match=r"fa0.json: designed for sample time 2e-05 s, not 5e-05 s"):
+        fa.check_dt(5e-5)
+    a, b = fa.tf(), fa.tf(3e-3)
+    assert np.array_equal(a.num, b.num) and np.array_equal(a.den, b.den)
+    assert np.array_equal(a.num, fa.basis.tf(fa.rho, DT).num)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import warnings
 from collections.abc import Callable
@@ -26,13 +25,14 @@ from ._cliutil import (
 from ._io import write_atomic
 from ._version import __version__
 from .config import TEMPLATE, AxisConfig, load_config
+from .data import RUN_FORMATS
 from .errors import DDFFInputError, DDFFWarning, RunDataError, UnstableLoopError
 from .units import format_si
 
 __all__ = ["add_parser", "twin_from_config"]
 
 #: Most samples ``ddff simulate --tail`` adds (a record of ~1e8 samples is 4 GB of signals).
-_MAX_TAIL = 50_000_000
+_MAX_TAIL = 1_000_000
 
 T = TypeVar("T")
 
@@ -66,6 +66,11 @@ def _simulate(args: argparse.Namespace) -> int:
         input_file(args.fa, flag="--fa")
     out = output_file(args.out)
     distinct_files([("--out", out)], [("--config", args.config), ("--fa", args.fa)])
+    if out.suffix.lower() not in RUN_FORMATS:  # before the simulation: the suffix chooses the format
+        raise CLIError(
+            f"--out {out}: unknown format {out.suffix or '(no extension)'!r}; use .csv, .npz or .mat (the suffix "
+            "chooses)"
+        )
     if not 0 <= args.tail <= _MAX_TAIL:
         raise CLIError(
             f"--tail must be an integer in 0..{_MAX_TAIL} (samples simulated after M_ed), got {args.tail}"
@@ -77,14 +82,11 @@ def _simulate(args: argparse.Namespace) -> int:
     label = "model-based FF only"
     if args.fa:
         fa_file = from_flag("--fa", load_fa, args.fa)
-        if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
-            raise CLIError(f"--fa {args.fa}: sample time {fa_file.dt} s differs from the config's {cfg.dt} s")
-        if fa_file.schedule is None:
-            fa = fa_file.tf()
-            label = f"with F_a from {args.fa}"
-        else:  # scheduled on the stroke: the taps of this condition's move
-            fa = fa_file.basis.tf(from_flag("--fa", fa_file.rho_at, cond.stroke_rad), fa_file.dt)
-            label = f"with F_a from {args.fa} at stroke {cond.stroke_rad:g} {cfg.unit} (scheduled)"
+        from_flag("--fa", fa_file.check_dt, cfg.dt)
+        fa = from_flag("--fa", fa_file.tf, cond.stroke_rad)  # a scheduled F_a: this move's taps
+        label = f"with F_a from {args.fa}" + (
+            "" if fa_file.schedule is None else f" at stroke {cond.stroke_rad:g} {cfg.unit} (scheduled)"
+        )
     signals, how = from_flag("--config", cfg.move_commands, cond, n_samples)
     ff_name, fa_name = ("u_mff", "r_prime") if cfg.paper_structure else ("u_ff", "fa_input")
     commands = {"u_mff": signals[ff_name], "r": signals["r"], "r_prime": signals[fa_name]}
@@ -438,8 +440,7 @@ def _validate(args: argparse.Namespace) -> int:
         distinct_files([("--png", png)], [("--config", args.config), ("--fa", args.fa), ("--data", args.data)])
     cfg = from_flag("--config", load_config, args.config)
     fa_file = from_flag("--fa", load_fa, args.fa)
-    if not math.isclose(fa_file.dt, cfg.dt, rel_tol=1e-9):
-        raise CLIError(f"--fa {args.fa}: designed for sample time {fa_file.dt} s; the config's axis.dt_s is {cfg.dt} s")
+    from_flag("--fa", fa_file.check_dt, cfg.dt)
     run = from_flag("--data", load_run, args.data, dt=cfg.dt)
     if not fa_file.has_prediction:
         raise CLIError(f"--fa {args.fa}: holds no prediction (predicted_error_rad, window, stroke_rad) to validate")
@@ -471,7 +472,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--config", required=True)
     p.add_argument("--condition", required=True, help="condition name from the config, e.g. C1")
     p.add_argument("--fa", help="FA.json: run with this additive FF active")
-    p.add_argument("--out", required=True, help="CSV file to write")
+    p.add_argument("--out", required=True, help="run file to write (.csv, .npz or .mat: the suffix chooses)")
     p.add_argument("--seed", type=seed_flag, help="noise seed (default: the config's [twin] seed)")
     p.add_argument(
         "--tail", type=int, default=2000, help="samples simulated after M_ed (default 2000: 40 ms at 50 kHz)"

@@ -24,6 +24,7 @@ try:
 except ImportError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 from .feedback import PID, FeedbackDesign, LowPass, Notch
+from .plant import DT_RANGE_S as PLANT_DT_RANGE_S
 from .plant import ModalPlant, Mode, TFPlant, dead_time_tf
 from .scenarios import Condition
 from .systems import DelayedSystem, DiscreteTF
@@ -54,8 +55,8 @@ def _readable(x: float) -> str:
     return repr(float(x))
 
 
-#: Sample times a config may declare, s: 1 ns (1 GHz) to 10 s.
-DT_RANGE_S = (1e-9, 10.0)
+#: Sample times a config may declare, s: 1 ns (1 GHz) to 10 s (:data:`ddff.plant.DT_RANGE_S`).
+DT_RANGE_S = PLANT_DT_RANGE_S
 
 _MODES_COMMENT = "              # one table per vibration mode: k / (s^2 + 2 zeta w s + w^2)"
 _CONDITIONS_COMMENT = "              # stroke and target settling time; window = settling .. settling + window_length"
@@ -682,6 +683,10 @@ def _pid_notch(fb: _Table, dt: float, nyquist: str, source: str) -> FeedbackDesi
         prewarp_hz=prewarp_hz,
         lowpasses=tuple(lowpasses),
     )
+    try:  # values that each pass but give no controller together (an overflow): name the table
+        feedback.discretize(dt)
+    except DDFFInputError as exc:
+        raise fb.error(f"feedback: {exc}") from exc
     return feedback
 
 

@@ -85,7 +85,10 @@ from ._io import write_atomic
 from ._textparse import RUN_CELL, number_cell
 from .errors import DataFileError, DDFFInputError
 
-__all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS"]
+__all__ = ["MeasuredRun", "load_run", "save_run", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "RUN_FORMATS"]
+
+#: File suffixes of run files, each a format (:func:`load_run` reads them, :func:`save_run` writes them).
+RUN_FORMATS = (".csv", ".npz", ".mat")
 
 REQUIRED_COLUMNS = ("r", "y_mot")
 OPTIONAL_COLUMNS = ("r_prime", "u_mff", "u", "y_mir", "t", "x", "u_ff", "fa_input")
@@ -657,7 +660,7 @@ def load_run(path: str | Path, *, dt: float | None = None) -> MeasuredRun:
         dt = positive_float("dt", dt)
     label = f"data file {path}"
     ext = p.suffix.lower()
-    if ext not in (".csv", ".npz", ".mat"):
+    if ext not in RUN_FORMATS:
         _check_regular_file(p, label, DataFileError)
         raise DataFileError(f"{label}: unknown format {ext or '(no extension)'!r}; use .csv, .npz or .mat")
     raw = read_input_file(p, label, DataFileError, binary=ext != ".csv")
@@ -735,7 +738,7 @@ def save_run(path: str | Path, signals: dict[str, np.ndarray], *, dt: float, com
     """
     path = as_path("path", path)
     ext = path.suffix.lower()
-    if ext not in (".csv", ".npz", ".mat"):
+    if ext not in RUN_FORMATS:
         raise DataFileError(
             f"data file {path}: unknown format {ext or '(no extension)'!r}; save_run writes .csv, .npz or .mat "
             "(the suffix chooses the format, as for load_run)"

@@ -199,8 +199,7 @@ class FAFile:
                 f"{self.source}: designed with basis {own_basis!r}, N = {own_order}; "
                 f"this design uses basis {basis!r}, N = {order}"
             )
-        if not math.isclose(self.dt, dt, rel_tol=1e-9):
-            raise DDFFInputError(f"{self.source}: designed for sample time {self.dt} s, not {dt} s")
+        self.check_dt(dt)
         return order
 
     @property
@@ -305,14 +304,39 @@ class FAFile:
             return None
         return validate_run(self, y).miss_rms_rad
 
-    def tf(self) -> DiscreteTF:
+    def tf(self, stroke_rad: float | None = None) -> DiscreteTF:
         """``F_a(z, rho)`` as a transfer function at the file's sample time.
+
+        Parameters
+        ----------
+        stroke_rad : float, optional
+            The stroke of the move F_a is for: a scheduled F_a (the ``"schedule"`` field)
+            takes its parameters at that stroke (:meth:`rho_at`); a fixed one is the same
+            for every stroke. Default: the file's own ``rho`` (the design's stroke).
 
         Returns
         -------
         DiscreteTF
         """
-        return self.basis.tf(self.rho, self.dt)
+        rho = self.rho if stroke_rad is None or self.schedule is None else self.rho_at(stroke_rad)
+        return self.basis.tf(rho, self.dt)
+
+    def check_dt(self, dt: float) -> None:
+        """Refuse to use this F_a at another sample time than it was designed for.
+
+        Parameters
+        ----------
+        dt : float
+            The sample time it is to run at, s (relative tolerance 1e-9).
+
+        Raises
+        ------
+        DDFFInputError
+            ``dt`` differs: the taps mean another filter at another rate.
+        """
+        dt = positive_float("dt", dt)
+        if not math.isclose(self.dt, dt, rel_tol=1e-9):
+            raise DDFFInputError(f"{self.source}: designed for sample time {self.dt} s, not {dt} s")
 
 
 def _window_pair(window: object) -> tuple[int, int]:

@@ -22,7 +22,15 @@ from typing import Any
 import numpy as np
 
 from . import closedloop
-from ._checks import as_frequencies, checked_api, checked_call, integer, nonnegative_float, positive_float
+from ._checks import (
+    as_frequencies,
+    checked_api,
+    checked_call,
+    integer,
+    nonnegative_float,
+    positive_float,
+    sequence_of,
+)
 from ._compat import renamed_function, warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError
@@ -392,21 +400,6 @@ def _default_notches() -> tuple[Notch, ...]:
     return tuple(Notch(**n) for n in DEFAULT_NOTCHES)
 
 
-def _blocks_of(name: str, blocks: Any, kind: type) -> tuple[Any, ...]:
-    """``blocks`` as a tuple of ``kind`` instances, or raise naming ``name`` (and the index)."""
-    what = f"{name} must be a sequence of {kind.__name__}, got {type(blocks).__name__}"
-    if isinstance(blocks, (str, bytes)):
-        raise DDFFInputError(what)
-    try:
-        out = tuple(blocks)
-    except TypeError as exc:
-        raise DDFFInputError(what) from exc
-    for i, b in enumerate(out):
-        if not isinstance(b, kind):
-            raise DDFFInputError(f"{name}[{i}] must be a {kind.__name__}, got {type(b).__name__}")
-    return out
-
-
 @dataclass(frozen=True)
 class FeedbackDesign:
     """PID in series with second-order IIR filters, the paper's C(z) (Sect. II-C).
@@ -465,8 +458,8 @@ class FeedbackDesign:
     def __post_init__(self) -> None:
         if not isinstance(self.pid, PID):
             raise DDFFInputError(f"pid must be a PID, got {type(self.pid).__name__}")
-        object.__setattr__(self, "notches", _blocks_of("notches", self.notches, Notch))
-        object.__setattr__(self, "lowpasses", _blocks_of("lowpasses", self.lowpasses, LowPass))
+        object.__setattr__(self, "notches", sequence_of("notches", self.notches, Notch))
+        object.__setattr__(self, "lowpasses", sequence_of("lowpasses", self.lowpasses, LowPass))
         if self.prewarp_hz is not None:
             object.__setattr__(self, "prewarp_hz", positive_float("prewarp_hz", self.prewarp_hz))
 

@@ -65,6 +65,8 @@ def _range(name: str, value: object, *, positive: bool) -> tuple[float, float]:
         raise DDFFInputError(f"{name} must be a pair of finite numbers, got {value!r}")
     if lo > hi:
         raise DDFFInputError(f"{name} must have lo <= hi, got ({lo!r}, {hi!r})")
+    if name == "friction_scale" and hi > 1e3:  # the twin's friction rates overflow long before
+        raise DDFFInputError(f"friction_scale must be at most 1e3 (a factor on the twin's friction), got {hi!r}")
     if positive and lo <= 0.0:
         raise DDFFInputError(f"{name} is drawn log-uniformly: its lower end must be > 0, got {lo!r}")
     if not positive and lo < 0.0:
