@@ -473,32 +473,7 @@ LONG = {
 #: lacks the ``checked_api(globals())`` line the other modules end with. The xfail is
 #: strict: once fixed, the test XPASSes (fails) until the entry is removed.
 _BINDING = "TypeError for arguments that do not bind: {} needs checked_api(globals()) at its end"
-KNOWN_ESCAPES: dict[str, tuple[str, str]] = {
-    **{
-        name: (tests, _BINDING.format("frf.py"))
-        for name, tests in [
-            ("ddff.FRFData", "kw none bad"),
-            ("ddff.measure_frf", "kw none bad"),
-            ("ddff.multisine", "kw"),
-            ("ddff.read_frf", "kw none"),
-            ("ddff.write_frf", "kw none bad"),
-            ("ddff.frf.FRFMeasurement", "kw none bad"),
-            ("ddff.frf.Multisine", "kw none bad"),
-            ("ddff.frf.estimate_frf", "kw none bad"),
-            ("ddff.frf.format_frf", "kw none"),
-            ("ddff.frf.parse_frf", "kw none"),
-        ]
-    },
-    "ddff.reproduce": ("kw none", _BINDING.format("report.py")),
-    "ddff.Reproduction": ("kw none bad", _BINDING.format("report.py")),
-    "ddff.report.report_html": ("kw none bad", _BINDING.format("report.py")),
-    "ddff.report.results_dict": ("kw none bad", _BINDING.format("report.py")),
-    "ddff.report.table4_markdown": ("kw none bad", _BINDING.format("report.py") + "; AttributeError/TypeError for "
-                                    "results that are not ConditionResults"),
-    "ddff.report.write_atomic": ("kw none bad", _BINDING.format("_io.py") + " (or report.__all__ drops it)"),
-    "ddff.sweep_report.report_html": ("kw none bad", _BINDING.format("sweep_report.py")),
-    "ddff.spread.PlantSpread": ("kw", _BINDING.format("spread.py")),
-}
+KNOWN_ESCAPES: dict[str, tuple[str, str]] = {}
 
 
 def _outcome(call) -> str | None:

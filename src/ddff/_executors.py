@@ -126,7 +126,7 @@ def _in_process(fn: Callable[[T], R], items: Iterable[T]) -> Iterator[tuple[T, R
 
 #: Thread pools of the numerical libraries, one thread in each pool process: ``workers``
 #: processes already use the cores, and small matrices on oversubscribed BLAS threads are
-#: slower (``benchmarks/README.md``, section *Sweep*, has the measurement). A value the
+#: slower (``benchmarks/README.md``, section *Limits, constants and the test suite*). A value the
 #: user set is kept.
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 

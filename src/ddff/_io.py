@@ -37,6 +37,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from ._checks import checked_api
 from .errors import OutputPathError
 
 __all__ = ["OutputPathError", "all_or_none", "file_kind", "writable_target", "write_atomic", "write_atomic_with"]
@@ -312,3 +313,7 @@ def _fsync_dir(directory: Path) -> None:
         pass
     finally:
         os.close(dfd)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

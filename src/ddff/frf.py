@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_array, as_path, as_signal, integer, positive_float
+from ._checks import as_array, as_path, as_signal, checked_api, integer, positive_float
 from ._textparse import FRF_CELL, number_cell
 from .data import read_input_file
 from .errors import DDFFInputError, FRFFileError
@@ -687,3 +687,7 @@ def read_frf(path: str | Path) -> FRFData:
     p = as_path("path", path)
     text = read_input_file(p, f"cannot read FRF file {str(p)!r}", FRFFileError)
     return parse_frf(text, source=str(p))
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

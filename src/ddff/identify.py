@@ -171,7 +171,7 @@ _LAG_STEPS_PER_HZ = 40.0
 #: most 4e7 points, about 1 ns each): a phase slope over more is no estimate.
 _MAX_PHASE_WRAPS = 1e6
 #: Most cost terms (lag grid points x lines of positive weight) of the grid search: a
-#: fraction of a second at the limit (``benchmarks/README.md`` has the timing).
+#: fraction of a second at the limit (``benchmarks/README.md``, *Limits, constants and the test suite*).
 _MAX_COST_TERMS = 2e9
 #: Side of the square blocks of lags (baby steps x giant steps) of the grid search.
 _LAG_BLOCK = 1024

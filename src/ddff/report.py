@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import checked_api, sequence_of
 from ._io import write_atomic
+from .errors import DDFFInputError
 from .experiment import ConditionResult, ExperimentSettings
 from .metrics import SETTLING_BAND_RAD
 from .scenarios import PAPER_TABLE4
@@ -87,7 +89,7 @@ def table4_markdown(results: Sequence[ConditionResult]) -> str:
         "settling mirror [ms] | paper RMS motor / mirror [µrad] | paper settling motor / mirror [ms] |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for res in results:
+    for res in sequence_of("results", results, ConditionResult):
         name = res.condition.name
         rows = [
             ("w/o", res.without_motor, res.without_mirror, None, None, False),
@@ -264,7 +266,6 @@ def reproduce(
     Reproduction
     """
     from ._checks import as_path
-    from .errors import DDFFInputError
     from .plots import start_figure_workers
 
     out = as_path("out_dir", out_dir)
@@ -353,3 +354,7 @@ def _reproduce_with(
         out / "report.html", report_html(results, figures, settings.to_dict(), extra, __version__, joint=joint_md)
     )
     return Reproduction(results=results, document=doc, table=table, files=files)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import integer
+from ._checks import checked_api, integer
 from .errors import DDFFInputError
 from .plant import Mode
 from .twin import TwinParams
@@ -357,3 +357,7 @@ class PlantSpread:
         dict of str to float or list of float
         """
         return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v) for f in fields(self)}
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import checked_api
 from .sweep import RUNS, record_stage
 
 __all__ = ["report_html"]
@@ -245,3 +246,7 @@ def report_html(records: list[dict[str, Any]], summary: dict[str, Any], cfg: Any
         "</body></html>",
     ]
     return "\n".join(parts)
+
+
+# Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.
+checked_api(globals())
