@@ -609,6 +609,19 @@ def test_unstable_feedback_is_one_line_naming_the_config(unstable, capsys, argv)
 
 
 # ----------------------------------------------------------------------------- several files
+def _second_fsync_fails():
+    """os.fsync that fails the second file's flush (a disk full on the second write)."""
+    real, calls = os.fsync, []
+
+    def fsync(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd)
+
+    return fsync
+
+
 def test_all_or_none_renames_every_file_or_none(tmp_path, monkeypatch):
     """A write failing midway through a group (the second file's disk full) leaves both
     targets as they were and no temporary file; a complete group replaces both."""
@@ -616,15 +629,7 @@ def test_all_or_none_renames_every_file_or_none(tmp_path, monkeypatch):
     a.write_text("old a")
     b.write_text("old b")
     real = os.fsync
-    calls = []
-
-    def fsync_fails_second(fd):
-        calls.append(fd)
-        if len(calls) == 2:
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return real(fd)
-
-    monkeypatch.setattr(dio.os, "fsync", fsync_fails_second)
+    monkeypatch.setattr(dio.os, "fsync", _second_fsync_fails())
     with pytest.raises(OSError, match="No space"):
         with dio.all_or_none():
             write_atomic(a, "new a")
@@ -653,17 +658,9 @@ def test_identify_and_measure_frf_write_all_their_files_or_none(w, tmp_path, mon
     capsys.readouterr()
     before = _snapshot(tmp_path)
     real_fsync = os.fsync
-    n = []
-
-    def second_write_fails(fd):
-        n.append(fd)
-        if len(n) == 2:
-            raise OSError(errno.ENOSPC, "No space left on device")
-        return real_fsync(fd)
-
-    monkeypatch.setattr(dio.os, "fsync", second_write_fails)
+    monkeypatch.setattr(dio.os, "fsync", _second_fsync_fails())
     assert main([*argv[:-4], "--periods", "3", "--resolution-hz", "100"]) == 2  # other numbers: new content
-    n.clear()
+    monkeypatch.setattr(dio.os, "fsync", _second_fsync_fails())
     assert main(ident) == 2
     monkeypatch.setattr(dio.os, "fsync", real_fsync)
     after = _snapshot(tmp_path)  # kind and content of every file: nothing replaced, nothing left over

@@ -153,6 +153,36 @@ def _check(argv: list[str], root: Path, inputs: list[Path], quiet: bool = False)
     return 2
 
 
+#: --out values every directory-writing command must refuse or take alike (:func:`_colliding_out`).
+_COMMON_OUT = ("config", "file", "fifo", "under-file", "deep", "new", "nul", "dangling", "link-dir")
+
+
+def _colliding_out(kind: str, root: Path, cfg: Path, afile: Path, leaf: str) -> str:
+    """An --out of ``kind`` for a command writing the directory ``root / leaf``: the config,
+    another file, a FIFO, a path under a file, a deep or a relative new path, a NUL in the
+    name, a dangling symlink, a symlink to a directory."""
+    if kind == "config":
+        return str(cfg)
+    if kind == "file":
+        return str(afile)
+    if kind == "fifo":
+        return str(_fifo(root / "pipe"))
+    if kind == "under-file":
+        return str(afile / leaf)
+    if kind == "deep":
+        return str(root / "a" / "b" / leaf)
+    if kind == "new":
+        return leaf  # relative to the case's directory
+    if kind == "nul":
+        return str(root / (leaf[:2] + "\x00" + leaf[2:]))
+    if kind == "dangling":
+        (root / leaf).symlink_to(root / "missing")
+    else:  # link-dir
+        (root / "real").mkdir()
+        (root / leaf).symlink_to(root / "real")
+    return str(root / leaf)
+
+
 def _fresh(tmp_path: Path) -> Path:
     """An empty directory for one case (hypothesis runs every example in the same ``tmp_path``)."""
     root = tmp_path / "case"
@@ -468,27 +498,8 @@ def test_sweep_hostile_out(valid, cheap_png, tmp_path, data):
         out = str(tmp_path / "study")
         cfg = data.draw(st.sampled_from([tmp_path, _fifo(tmp_path / "cfg.fifo"), tmp_path / "none.toml",
                                          Path("ax\x00is.toml")]))
-    elif kind == "config":
-        out = str(cfg)
-    elif kind == "file":
-        out = str(afile)
-    elif kind == "fifo":
-        out = str(_fifo(tmp_path / "pipe"))
-    elif kind == "under-file":
-        out = str(afile / "study")
-    elif kind == "deep":
-        out = str(tmp_path / "a" / "b" / "study")
-    elif kind == "new":
-        out = "study"  # relative to the case's directory
-    elif kind == "nul":
-        out = str(tmp_path / "stu\x00dy")
-    elif kind == "dangling":
-        (tmp_path / "study").symlink_to(tmp_path / "missing")
-        out = str(tmp_path / "study")
-    elif kind == "link-dir":
-        (tmp_path / "real").mkdir()
-        (tmp_path / "study").symlink_to(tmp_path / "real")
-        out = str(tmp_path / "study")
+    elif kind in _COMMON_OUT:
+        out = _colliding_out(kind, tmp_path, cfg, afile, "study")
     else:  # a directory whose entries collide with the config or are not files
         d = tmp_path / "study"
         d.mkdir()
@@ -639,27 +650,8 @@ def test_measure_frf_output_collisions(valid, tmp_path, data):
                                       "link-dir", "entry", "entry", "entry", "cfg-in-dir", "config-flag"]))
     d = tmp_path / "frf"
     cfg_flag = str(cfg)
-    if kind == "config":
-        out = str(cfg)
-    elif kind == "file":
-        out = str(afile)
-    elif kind == "fifo":
-        out = str(_fifo(tmp_path / "pipe"))
-    elif kind == "under-file":
-        out = str(afile / "frf")
-    elif kind == "nul":
-        out = "fr\x00f"
-    elif kind == "dangling":
-        d.symlink_to(tmp_path / "missing")
-        out = str(d)
-    elif kind == "deep":
-        out = str(tmp_path / "a" / "b" / "frf")
-    elif kind == "new":
-        out = "frf"
-    elif kind == "link-dir":
-        (tmp_path / "real").mkdir()
-        d.symlink_to(tmp_path / "real")
-        out = str(d)
+    if kind in _COMMON_OUT:
+        out = _colliding_out(kind, tmp_path, cfg, afile, "frf")
     elif kind == "config-flag":  # the config itself is not a regular file
         out = str(d)
         cfg_flag = data.draw(st.sampled_from([str(tmp_path), str(_fifo(tmp_path / "cfg.fifo")), "/nonexistent.toml",
