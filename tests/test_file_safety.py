@@ -493,14 +493,9 @@ def test_output_that_cannot_be_created_names_the_flag(w, capsys, monkeypatch, ar
     assert _snapshot(w) == before
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into read-only directories and files")
-def test_read_only_file_and_directory_without_root(tmp_path):
-    f = tmp_path / "ro.txt"
-    f.write_text("old")
-    f.chmod(0o444)
-    with pytest.raises(OutputPathError, match="read-only"):
-        write_atomic(f, "new")
-    assert f.read_text() == "old"
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into read-only directories")
+def test_read_only_directory_without_root(tmp_path):
+    """(A read-only file: test_a_file_without_write_bits_is_refused_even_for_root.)"""
     d = tmp_path / "rodir"
     d.mkdir()
     d.chmod(0o555)
