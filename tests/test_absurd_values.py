@@ -377,3 +377,19 @@ def test_rms_of_huge_errors_is_finite():
 
     assert window_rms([3e300, -4e300], (0, 1)) == pytest.approx(math.sqrt(12.5) * 1e300)
     assert window_rms([3e-300, -4e-300], (0, 1)) == pytest.approx(math.sqrt(12.5) * 1e-300)
+
+
+def test_a_subnormal_quantization_step_is_refused():
+    """The long fuzz profile's finding: [twin] quantization = 1e-320 made y / step infinite
+    (an OverflowError in the per-sample quantizer, exit 3)."""
+    import ddff
+    from ddff.twin import quantize
+
+    for call in (
+        lambda: ddff.axis_twin(ddff.ModalPlant(), 20e-6, quantization=1e-320),
+        lambda: ddff.TwinParams(encoder_resolution_rad=1e-320),
+        lambda: quantize(1.0, 1e-320),
+    ):
+        with pytest.raises(ddff.DDFFInputError, match="must be 0 \\(off\\) or at least 1e-30"):
+            call()
+    assert quantize(0.3, 0.25) == 0.25 and quantize(0.3, 0.0) == 0.3

@@ -27,6 +27,8 @@ if TYPE_CHECKING:
     from .twin import TwinParams
 
 __all__ = [
+    "MIN_QUANTIZATION_STEP",
+    "check_step",
     "SampledTwin",
     "TwinStepper",
     "TwinBatchStepper",
@@ -417,6 +419,20 @@ def sample_twin(p: TwinParams, dt: float) -> SampledTwin:
 
 
 # --------------------------------------------------------------------------- measurement
+#: Smallest quantization step (other than 0, off), in any position unit: below it no sensor
+#: exists, and ``y / step`` overflows to infinity for steps below ~1e-305.
+MIN_QUANTIZATION_STEP = 1e-30
+
+
+def check_step(name: str, step: float) -> float:
+    """A quantization step: 0 (off) or at least :data:`MIN_QUANTIZATION_STEP`, else a DDFFInputError."""
+    if step != 0.0 and not step >= MIN_QUANTIZATION_STEP:
+        raise DDFFInputError(
+            f"{name} must be 0 (off) or at least {MIN_QUANTIZATION_STEP:g} (a quantization step), got {step!r}"
+        )
+    return step
+
+
 @overload
 def quantize(y: float, step_rad: float) -> float: ...
 @overload
@@ -448,9 +464,9 @@ def quantize(y: float | np.ndarray, step_rad: float) -> float | np.ndarray:
     >>> quantize(1.26, 0.5), quantize(1.26, 0.0)
     (1.5, 1.26)
     """
-    if type(y) is float and type(step_rad) is float and step_rad >= 0.0:  # the per-sample engine's call
-        return math.floor(y / step_rad + 0.5) * step_rad if step_rad else y
-    step = nonnegative_float("step_rad", step_rad)
+    if type(y) is float and type(step_rad) is float and (step_rad >= MIN_QUANTIZATION_STEP or step_rad == 0.0):
+        return math.floor(y / step_rad + 0.5) * step_rad if step_rad else y  # the per-sample engine's call
+    step = check_step("step_rad", nonnegative_float("step_rad", step_rad))
     if isinstance(y, float):
         return math.floor(y / step + 0.5) * step if step else y
     try:

@@ -30,7 +30,7 @@ import scipy.linalg
 
 from ._checks import as_frequencies, checked_api, finite_float, integer, nonnegative_float, positive_float
 from ._lazy import signal
-from ._twin_step import delay_line_ss, quantize, sample_delayed, two_output_control
+from ._twin_step import check_step, delay_line_ss, quantize, sample_delayed, two_output_control
 from .errors import DDFFInputError
 from .plant import ModalPlant, TFPlant, check_dt, dead_time_tf
 from .systems import DiscreteTF
@@ -159,7 +159,7 @@ class AxisTwin:
         if self.dead_time_s is not None:
             set_(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
         set_(self, "noise_rms", _sensor("noise_rms", self.noise_rms))
-        set_(self, "quantization", _sensor("quantization", self.quantization))
+        set_(self, "quantization", check_step("quantization", _sensor("quantization", self.quantization)))
         set_(self, "u_limit", _optional_positive("u_limit", self.u_limit))
         if self.lag_hz is not None and self.lag_hz >= 0.5 / self.dt and self.plant.domain == "z":
             raise DDFFInputError(

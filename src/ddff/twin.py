@@ -43,6 +43,7 @@ from ._twin_step import (
     SampledTwin,
     TwinBatchStepper,
     TwinStepper,
+    check_step,
     delay_line_ss,
     quantize,
     sample_twin,
@@ -264,6 +265,7 @@ class TwinParams:
                 )
         for name in ("encoder_resolution_rad", "encoder_noise_rms_rad", "mirror_noise_rms_rad"):
             s(self, name, _at_most(name, nonnegative_float(name, getattr(self, name)), MAX_SENSOR))
+        check_step("encoder_resolution_rad", self.encoder_resolution_rad)
         s(self, "u_limit_v", _optional_positive("u_limit_v", self.u_limit_v))
         s(self, "friction_substeps", integer("friction_substeps", self.friction_substeps, minimum=1))
         if self.friction_substeps > MAX_FRICTION_SUBSTEPS:
