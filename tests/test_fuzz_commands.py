@@ -183,6 +183,27 @@ def _colliding_out(kind: str, root: Path, cfg: Path, afile: Path, leaf: str) -> 
     return str(root / leaf)
 
 
+#: What an output directory's entry may be before a run (:func:`_colliding_entry`).
+_ENTRY_KINDS = ("dir", "fifo", "link-config", "hardlink-config", "dangling")
+
+
+def _colliding_entry(what: str, entry: Path, cfg: Path) -> None:
+    """Make ``entry`` (a file the command will write) a directory, a FIFO, a link to the
+    config, a hard link of it, a dangling link, or an old file of an earlier run."""
+    if what == "dir":
+        entry.mkdir()
+    elif what == "fifo":
+        _fifo(entry)
+    elif what == "link-config":
+        entry.symlink_to(cfg)
+    elif what == "hardlink-config":
+        os.link(cfg, entry)
+    elif what == "dangling":
+        entry.symlink_to(entry.parent / "nowhere" / "x")
+    else:
+        entry.write_bytes(b"an old measurement\n")  # replaced: an output of an earlier run
+
+
 def _fresh(tmp_path: Path) -> Path:
     """An empty directory for one case (hypothesis runs every example in the same ``tmp_path``)."""
     root = tmp_path / "case"
@@ -509,18 +530,7 @@ def test_sweep_hostile_out(valid, cheap_png, tmp_path, data):
             inputs = [cfg, afile]
         else:
             name = data.draw(st.sampled_from(["sweep.json", "draws.jsonl", "summary.json", "report.html"]))
-            what = data.draw(st.sampled_from(["dir", "fifo", "link-config", "hardlink-config", "dangling"]))
-            entry = d / name
-            if what == "dir":
-                entry.mkdir()
-            elif what == "fifo":
-                _fifo(entry)
-            elif what == "link-config":
-                entry.symlink_to(cfg)
-            elif what == "hardlink-config":
-                os.link(cfg, entry)
-            else:
-                entry.symlink_to(d / "nowhere" / "x")
+            _colliding_entry(data.draw(st.sampled_from(_ENTRY_KINDS)), d / name, cfg)
         out = str(d)
     argv = _sweep_argv(cfg, out)
     if data.draw(st.integers(0, 3)) == 0:  # refused by the executor, after the directory is made
@@ -665,20 +675,7 @@ def test_measure_frf_output_collisions(valid, tmp_path, data):
             cfg = cfg_flag = d / name
             inputs = [cfg, afile]
         else:
-            entry = d / name
-            what = data.draw(st.sampled_from(["dir", "fifo", "link-config", "hardlink-config", "dangling", "file"]))
-            if what == "dir":
-                entry.mkdir()
-            elif what == "fifo":
-                _fifo(entry)
-            elif what == "link-config":
-                entry.symlink_to(cfg)
-            elif what == "hardlink-config":
-                os.link(cfg, entry)
-            elif what == "dangling":
-                entry.symlink_to(d / "nowhere" / "x")
-            else:
-                entry.write_bytes(b"an old measurement\n")  # replaced: an output of an earlier run
+            _colliding_entry(data.draw(st.sampled_from([*_ENTRY_KINDS, "file"])), d / name, cfg)
     argv = ["measure-frf", "--out", out, "--periods", "2", "--resolution-hz", "200", "--config", str(cfg_flag)]
     if _check(argv, tmp_path, inputs, quiet=True) == 0:
         _frf_ok(tmp_path / out)
