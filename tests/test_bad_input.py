@@ -25,6 +25,7 @@ import functools
 import importlib
 import inspect
 import pkgutil
+import re
 import typing
 import warnings
 
@@ -667,3 +668,16 @@ def test_vector_fit_warns_with_a_ddff_warning_at_the_callers_line():
         warnings.simplefilter("always")
         ddff.vector_fit(f, noisy, n_pairs=6, n_iter=1)
     assert [w.category for w in caught] == [ddff.IdentificationWarning] and caught[0].filename == __file__
+
+
+def test_public_methods_bind_their_arguments_as_functions_do():
+    """A public method (plain, static or class) called with an unknown keyword or a missing
+    argument is a DDFFInputError naming it, as a function is (checked_api wraps them too)."""
+    c = ddff.default_feedback()
+    for call, says in (
+        (lambda: c.filter([1.0], bogus=1), "DiscreteTF.filter() got an unexpected keyword argument 'bogus'"),
+        (lambda: ddff.DiscreteTF.from_control(bogus=1), "DiscreteTF.from_control() got an unexpected keyword"),
+        (lambda: ddff.ModalPlant().discretize(), "ModalPlant.discretize() missing 1 required positional argument"),
+    ):
+        with pytest.raises(ddff.DDFFInputError, match=re.escape(says)):
+            call()

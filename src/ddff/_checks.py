@@ -338,7 +338,9 @@ def checked_api(namespace: dict[str, Any]) -> None:
     """Apply :func:`checked_call` / :func:`checked_init` to the public names of a module.
 
     Called at the end of a module with ``globals()``: every function and class in
-    ``__all__`` that the module defines itself (not one it re-exports) gets the check;
+    ``__all__`` that the module defines itself (not one it re-exports) gets the check, a
+    class on its ``__init__`` and its public methods (unless it sets
+    ``_ddff_unchecked_methods``: the per-sample steppers, where a call costs);
     ``tests/test_bad_input.py`` verifies that every public callable has it.
     """
     module = namespace["__name__"]
@@ -352,10 +354,24 @@ def checked_api(namespace: dict[str, Any]) -> None:
             inspect.isclass(obj)
             and not issubclass(obj, BaseException)
             and not getattr(obj, "_is_protocol", False)  # typing.Protocol: not instantiated
-            and "__init__" in obj.__dict__
-            and not getattr(obj.__dict__["__init__"], "_ddff_checked", False)
         ):
-            checked_init(obj)
+            if "__init__" in obj.__dict__ and not getattr(obj.__dict__["__init__"], "_ddff_checked", False):
+                checked_init(obj)
+            if not getattr(obj, "_ddff_unchecked_methods", False):  # (per-sample steppers opt out)
+                _check_methods(obj)
+
+
+def _check_methods(cls: type) -> None:
+    """:func:`checked_call` on the public methods ``cls`` defines (static and class methods too)."""
+    for name, member in list(vars(cls).items()):
+        if name.startswith("_"):
+            continue
+        if isinstance(member, (staticmethod, classmethod)):
+            func = member.__func__
+            if inspect.isfunction(func) and not getattr(func, "_ddff_checked", False):
+                setattr(cls, name, type(member)(checked_call(func)))
+        elif inspect.isfunction(member) and not getattr(member, "_ddff_checked", False):
+            setattr(cls, name, checked_call(member))
 
 
 def warn(message: str, category: type[Warning]) -> None:

@@ -509,6 +509,8 @@ class TwinStepper:
         Samples so far with a friction event (stop, reversal or break-away).
     """
 
+    _ddff_unchecked_methods = True  # called once a sample: no argument-binding wrapper
+
     __slots__ = (
         "_mm",
         "_n",
@@ -711,6 +713,8 @@ class TwinBatchStepper:
     events : ndarray of int, shape (L,)
         Samples so far with a friction event, per lane.
     """
+
+    _ddff_unchecked_methods = True  # called once a sample: no argument-binding wrapper
 
     def __init__(self, sampled: Sequence[SampledTwin]) -> None:
         lanes = [TwinStepper(s) for s in sampled]
