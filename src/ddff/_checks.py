@@ -148,6 +148,19 @@ def finite_float(name: str, value: object) -> float:
 _INT_MAX = 2**53
 
 
+def optional_positive(name: str, value: object) -> float | None:
+    """None, or a finite float > 0 (:func:`positive_float`): an optional effect's parameter."""
+    return None if value is None else positive_float(name, value)
+
+
+def at_most(name: str, value: float, bound: float, why: str = "beyond any real machine; check the units") -> float:
+    """``value`` if ``|value| <= bound``, else a DDFFInputError naming ``name`` and saying ``why``."""
+    if abs(value) > bound:
+        what = name if value > 0 else f"|{name}|"
+        raise DDFFInputError(f"{what} must be at most {bound:g} ({why}), got {value!r}")
+    return value
+
+
 def integer(name: str, value: object, *, minimum: int | None = None) -> int:
     """Return ``value`` as an int (no silent rounding) or raise naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):

@@ -27,6 +27,8 @@ if TYPE_CHECKING:
     from .twin import TwinParams
 
 __all__ = [
+    "MAX_LAG_HZ",
+    "MAX_SENSOR",
     "MIN_QUANTIZATION_STEP",
     "check_step",
     "SampledTwin",
@@ -419,6 +421,12 @@ def sample_twin(p: TwinParams, dt: float) -> SampledTwin:
 
 
 # --------------------------------------------------------------------------- measurement
+#: Largest measurement noise RMS, encoder resolution and quantization step, in the position
+#: unit (rad or m): 1e3, beyond any real stroke (a noise of 1e300 would print "RMS inf").
+MAX_SENSOR = 1e3
+#: Largest bandwidth of a first-order lag (the amplifier's, an axis twin's ``lag_hz``), Hz:
+#: 1 GHz; a wider lag is no lag at all, and ``e^(-w dt)`` of a far larger one overflows.
+MAX_LAG_HZ = 1e9
 #: Smallest quantization step (other than 0, off), in any position unit: below it no sensor
 #: exists, and ``y / step`` overflows to infinity for steps below ~1e-305.
 MIN_QUANTIZATION_STEP = 1e-30

@@ -28,9 +28,25 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from ._checks import as_frequencies, checked_api, finite_float, integer, nonnegative_float, positive_float
+from ._checks import (
+    as_frequencies,
+    at_most,
+    checked_api,
+    finite_float,
+    integer,
+    nonnegative_float,
+    optional_positive,
+)
 from ._lazy import signal
-from ._twin_step import check_step, delay_line_ss, quantize, sample_delayed, two_output_control
+from ._twin_step import (
+    MAX_LAG_HZ,
+    MAX_SENSOR,
+    check_step,
+    delay_line_ss,
+    quantize,
+    sample_delayed,
+    two_output_control,
+)
 from .errors import DDFFInputError
 from .plant import ModalPlant, TFPlant, check_dt, dead_time_tf
 from .systems import DiscreteTF
@@ -44,19 +60,10 @@ StateSpace = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 #: any identification error). The smallest is just above -1: a -100 % error leaves no
 #: gain, no frequency, no damping. A value beyond is a unit mistake (per cent as a fraction).
 MAX_RELATIVE_ERROR = 10.0
-#: Largest lag bandwidth, Hz: 1 GHz (:data:`ddff.twin.MAX_AMP_BANDWIDTH_HZ`); a wider lag is
-#: no lag at all (leave ``lag_hz`` unset), and ``e^(-w dt)`` of a far larger one overflows.
-MAX_LAG_HZ = 1e9
-#: Largest measurement noise RMS and quantization step, in the axis' unit (rad or m): 1e3,
-#: beyond any real stroke (a noise of 1e300 would print "RMS inf").
-MAX_SENSOR = 1e3
 #: Largest Coulomb friction, as the command that balances it (V, A or N): 1e3, more than
 #: any servo amplifier delivers.
 MAX_COULOMB_COMMAND = 1e3
 
-
-def _optional_positive(name: str, value: object) -> float | None:
-    return None if value is None else positive_float(name, value)
 
 
 def _relative_error(name: str, value: object) -> float:
@@ -70,19 +77,14 @@ def _relative_error(name: str, value: object) -> float:
     return v
 
 
-def _bounded(name: str, value: float, bound: float, why: str) -> float:
-    if value > bound:
-        raise DDFFInputError(f"{name} must be at most {bound:g} ({why}), got {value!r}")
-    return value
-
 
 def _lag(value: object) -> float | None:
-    lag = _optional_positive("lag_hz", value)
-    return None if lag is None else _bounded("lag_hz", lag, MAX_LAG_HZ, "Hz: a wider lag is none; leave it unset")
+    lag = optional_positive("lag_hz", value)
+    return None if lag is None else at_most("lag_hz", lag, MAX_LAG_HZ, "Hz: a wider lag is none; leave it unset")
 
 
 def _sensor(name: str, value: object) -> float:
-    return _bounded(name, nonnegative_float(name, value), MAX_SENSOR, "in the axis' unit, beyond any stroke")
+    return at_most(name, nonnegative_float(name, value), MAX_SENSOR, "in the axis' unit, beyond any stroke")
 
 
 @dataclass(frozen=True)
@@ -160,7 +162,7 @@ class AxisTwin:
             set_(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
         set_(self, "noise_rms", _sensor("noise_rms", self.noise_rms))
         set_(self, "quantization", check_step("quantization", _sensor("quantization", self.quantization)))
-        set_(self, "u_limit", _optional_positive("u_limit", self.u_limit))
+        set_(self, "u_limit", optional_positive("u_limit", self.u_limit))
         if self.lag_hz is not None and self.lag_hz >= 0.5 / self.dt and self.plant.domain == "z":
             raise DDFFInputError(
                 f"lag_hz must be below the Nyquist frequency {0.5 / self.dt:g} Hz, got {self.lag_hz!r}"
@@ -423,7 +425,7 @@ def axis_twin(
     )
     lag = _lag(lag_hz)
     noise, step = _sensor("noise_rms", noise_rms), _sensor("quantization", quantization)
-    friction = _bounded(
+    friction = at_most(
         "coulomb_friction",
         nonnegative_float("coulomb_friction", coulomb_friction),
         MAX_COULOMB_COMMAND,

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ._checks import checked_api, integer, nonnegative_float, positive_float
+from ._checks import checked_api, integer, nonnegative_float, positive_float, sequence_of
 from ._compat import warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError, RankDeficientError
@@ -517,13 +517,8 @@ def _check_model(model: object) -> None:
 
 
 def _check_bands(bands: object, dt: float) -> tuple[Band, ...]:
-    try:
-        out = tuple(bands)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise DDFFInputError(f"shaping_bands must be a sequence of Band, got {type(bands).__name__}") from exc
+    out = sequence_of("shaping_bands", bands, Band)
     for i, b in enumerate(out):
-        if not isinstance(b, Band):
-            raise DDFFInputError(f"shaping_bands[{i}] must be a Band, got {type(b).__name__}")
         b.check_nyquist(dt, f"shaping_bands[{i}]")
     return out
 

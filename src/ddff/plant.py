@@ -22,12 +22,14 @@ from . import paper
 from ._checks import (
     as_coefficients,
     as_frequencies,
+    at_most,
     checked_api,
     checked_call,
     finite_float,
     integer,
     nonnegative_float,
     positive_float,
+    sequence_of,
 )
 from ._compat import renamed_function
 from ._lazy import signal
@@ -78,13 +80,6 @@ def check_dt(dt: object, name: str = "dt") -> float:
     return v
 
 
-def _at_most(name: str, value: float, bound: float, why: str) -> float:
-    """``value`` if ``|value| <= bound``, else a DDFFInputError naming ``name`` and saying ``why``."""
-    if abs(value) > bound:
-        what = name if value > 0 else f"|{name}|"
-        raise DDFFInputError(f"{what} must be at most {bound:g} ({why}), got {value!r}")
-    return value
-
 
 @dataclass(frozen=True)
 class Mode:
@@ -111,10 +106,10 @@ class Mode:
     mirror_coefficient: float | None = None
 
     def __post_init__(self) -> None:
-        f = _at_most("freq_hz", positive_float("freq_hz", self.freq_hz), MAX_MODE_FREQ_HZ, "Hz: 1 GHz")
+        f = at_most("freq_hz", positive_float("freq_hz", self.freq_hz), MAX_MODE_FREQ_HZ, "Hz: 1 GHz")
         object.__setattr__(self, "freq_hz", f)
         zeta = nonnegative_float("damping", self.damping)
-        object.__setattr__(self, "damping", _at_most("damping", zeta, MAX_MODE_DAMPING, "a damping ratio"))
+        object.__setattr__(self, "damping", at_most("damping", zeta, MAX_MODE_DAMPING, "a damping ratio"))
         object.__setattr__(self, "coefficient", finite_float("coefficient", self.coefficient))
         if self.mirror_coefficient is not None:
             object.__setattr__(self, "mirror_coefficient", finite_float("mirror_coefficient", self.mirror_coefficient))
@@ -166,13 +161,7 @@ class ModalPlant:
         object.__setattr__(self, "ksa_nm_per_v", finite_float("ksa_nm_per_v", self.ksa_nm_per_v))
         object.__setattr__(self, "inertia_kgm2", positive_float("inertia_kgm2", self.inertia_kgm2))
         object.__setattr__(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
-        if isinstance(self.modes, (str, bytes)) or not hasattr(self.modes, "__iter__"):
-            raise DDFFInputError(f"modes must be a sequence of Mode, got {type(self.modes).__name__}")
-        modes = tuple(self.modes)
-        for i, m in enumerate(modes):
-            if not isinstance(m, Mode):
-                raise DDFFInputError(f"modes[{i}] must be a Mode, got {type(m).__name__}")
-        object.__setattr__(self, "modes", modes)
+        object.__setattr__(self, "modes", sequence_of("modes", self.modes, Mode))
         if self.ksa_nm_per_v == 0.0:
             raise DDFFInputError("ksa_nm_per_v must be nonzero, got 0.0")
 

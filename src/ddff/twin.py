@@ -36,10 +36,21 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._checks import as_frequencies, checked_api, finite_float, integer, nonnegative_float, positive_float
+from ._checks import (
+    as_frequencies,
+    at_most,
+    checked_api,
+    finite_float,
+    integer,
+    nonnegative_float,
+    optional_positive,
+    positive_float,
+)
 from ._compat import warn_renamed
 from ._lazy import signal
 from ._twin_step import (
+    MAX_LAG_HZ,
+    MAX_SENSOR,
     SampledTwin,
     TwinBatchStepper,
     TwinStepper,
@@ -96,30 +107,13 @@ MAX_RATE = 1e20
 #: one lose the rigid body to rounding, and 1e300 overflows them.
 MAX_TWIN_COEFFICIENT = 1e12
 #: Amplifier (current-loop) bandwidth, Hz: 1 GHz, beyond any amplifier; a wider one is no lag.
-MAX_AMP_BANDWIDTH_HZ = 1e9
-#: Encoder resolution and noise RMS, in the position unit (rad or m): 1e3, beyond any
-#: real stroke (a noise of 1e300 would print "RMS inf").
-MAX_SENSOR = 1e3
+MAX_AMP_BANDWIDTH_HZ = MAX_LAG_HZ
 
 #: The twin's two outputs: the motor encoder and the mirror (PSD).
 Output = Literal["y_mot", "y_mir"]
 _OUTPUT_ROWS = {"y_mot": 0, "y_mir": 1}
 
 
-def _optional_positive(name: str, value: object) -> float | None:
-    if value is None:
-        return None
-    return positive_float(name, value)
-
-
-def _at_most(name: str, value: float, bound: float) -> float:
-    """``value`` if ``|value| <= bound``, else a DDFFInputError naming ``name`` (the bounds above)."""
-    if abs(value) > bound:
-        what = name if value > 0 else f"|{name}|"
-        raise DDFFInputError(
-            f"{what} must be at most {bound:g} (beyond any real machine; check the units), got {value!r}"
-        )
-    return value
 
 
 def _as_tuple(name: str, value: object) -> tuple[Any, ...]:
@@ -236,17 +230,17 @@ class TwinParams:
                 raise DDFFInputError(f"modes[{i}] must be a ddff.Mode, got {type(m).__name__}")
         s(self, "modes", modes)
         for i, m in enumerate(modes):
-            _at_most(f"modes[{i}].coefficient", m.coefficient, MAX_TWIN_COEFFICIENT)
+            at_most(f"modes[{i}].coefficient", m.coefficient, MAX_TWIN_COEFFICIENT)
         mir = tuple(
-            _at_most(f"mirror_coefficients[{i}]", finite_float(f"mirror_coefficients[{i}]", c), MAX_TWIN_COEFFICIENT)
+            at_most(f"mirror_coefficients[{i}]", finite_float(f"mirror_coefficients[{i}]", c), MAX_TWIN_COEFFICIENT)
             for i, c in enumerate(_as_tuple("mirror_coefficients", self.mirror_coefficients))
         )
         if len(mir) != len(modes):
             raise DDFFInputError(f"mirror_coefficients must have one value per mode ({len(modes)}), got {len(mir)}")
         s(self, "mirror_coefficients", mir)
         s(self, "dead_time_s", nonnegative_float("dead_time_s", self.dead_time_s))
-        amp = _optional_positive("amp_bandwidth_hz", self.amp_bandwidth_hz)
-        s(self, "amp_bandwidth_hz", None if amp is None else _at_most("amp_bandwidth_hz", amp, MAX_AMP_BANDWIDTH_HZ))
+        amp = optional_positive("amp_bandwidth_hz", self.amp_bandwidth_hz)
+        s(self, "amp_bandwidth_hz", None if amp is None else at_most("amp_bandwidth_hz", amp, MAX_AMP_BANDWIDTH_HZ))
         for name in ("coulomb_friction_nm", "viscous_friction_nms_per_rad"):
             s(self, name, nonnegative_float(name, getattr(self, name)))
         for name, unit in (
@@ -264,9 +258,9 @@ class TwinParams:
                     "the units"
                 )
         for name in ("encoder_resolution_rad", "encoder_noise_rms_rad", "mirror_noise_rms_rad"):
-            s(self, name, _at_most(name, nonnegative_float(name, getattr(self, name)), MAX_SENSOR))
+            s(self, name, at_most(name, nonnegative_float(name, getattr(self, name)), MAX_SENSOR))
         check_step("encoder_resolution_rad", self.encoder_resolution_rad)
-        s(self, "u_limit_v", _optional_positive("u_limit_v", self.u_limit_v))
+        s(self, "u_limit_v", optional_positive("u_limit_v", self.u_limit_v))
         s(self, "friction_substeps", integer("friction_substeps", self.friction_substeps, minimum=1))
         if self.friction_substeps > MAX_FRICTION_SUBSTEPS:
             raise DDFFInputError(
