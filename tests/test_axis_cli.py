@@ -465,6 +465,12 @@ def test_validate_run_is_exact_on_a_linear_plant():
     v = validate_run(fa, run1.y_mot)
     assert v.holds and v.max_gap_rad < 1e-9 * 0.5e-3  # measured ~1e-14 of the stroke: rounding
     assert v.measured_rms_rad == pytest.approx(v.predicted_rms_rad, rel=1e-6)
+    # a gap of round-off prints as the bound, whatever its last digits; a real gap as its figure
+    gap_line = "  max |y_hat - y_mot| < 1e-9 x stroke (500 frad, round-off: the prediction is exact) over t = 0..M_ed"
+    assert v.exact_to_roundoff and gap_line in v.summary().splitlines()
+    noisy = validate_run(fa, run1.y_mot + 2e-9 * np.sin(np.arange(run1.y_mot.size)))
+    assert not noisy.exact_to_roundoff
+    assert "max |y_hat - y_mot| 2.00 nrad over" in noisy.summary()
 
 
 def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):

@@ -21,11 +21,20 @@ from .fafile import FAFile
 from .metrics import SETTLING_BAND_RAD, settling_time, window_rms
 from .units import format_si
 
-__all__ = ["Validation", "validate_run", "AGREEMENT_RTOL"]
+__all__ = ["Validation", "validate_run", "AGREEMENT_RTOL", "ROUNDOFF_GAP_REL"]
 
 #: The prediction "holds" when the measured window RMS is within this fraction of the
 #: predicted one (and the gap stays inside the settling band).
 AGREEMENT_RTOL = 0.25
+
+#: A gap ``max |y_hat - y_mot|`` below this fraction of the stroke is round-off: the
+#: prediction is exact (a linear plant) and the figure itself is noise of the arithmetic.
+#: The largest prediction error measured against a 60-digit simulation is 1.3e-10 of the
+#: stroke (docs/design.md, *Any two-degree-of-freedom structure*); the linear-motor
+#: stage of docs/walkthrough-stage.md gives 2-3e-11 depending on the BLAS kernel; a real
+#: machine's noise gives 1e-6 and more. Printed as this bound, not
+#: as the figure, so that a pasted output does not change with the BLAS kernel.
+ROUNDOFF_GAP_REL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,6 +62,8 @@ class Validation:
     holds : bool
         The measured window RMS within :data:`AGREEMENT_RTOL` of the predicted one and
         the gap inside the band.
+    stroke_rad : float
+        The design's stroke, rad: the scale of :data:`ROUNDOFF_GAP_REL`.
     """
 
     window: tuple[int, int]
@@ -67,6 +78,12 @@ class Validation:
     max_gap_rad: float
     miss_rms_rad: float
     holds: bool
+    stroke_rad: float
+
+    @property
+    def exact_to_roundoff(self) -> bool:
+        """The gap is below :data:`ROUNDOFF_GAP_REL` of the stroke: exact but for round-off."""
+        return self.max_gap_rad <= ROUNDOFF_GAP_REL * abs(self.stroke_rad)
 
     def summary(self, unit: str = "rad") -> str:
         """The comparison as a few readable lines (SI prefixes of ``unit``, ms).
@@ -84,6 +101,12 @@ class Validation:
         def ms(v: float) -> str:
             return f"{v * 1e3:.3f} ms" if math.isfinite(v) else "not settled by M_ed"
 
+        if self.exact_to_roundoff:
+            floor = format_si(ROUNDOFF_GAP_REL * abs(self.stroke_rad), unit)
+            rel = f"{ROUNDOFF_GAP_REL:.0e}".replace("e-0", "e-")
+            gap = f"< {rel} x stroke ({floor}, round-off: the prediction is exact)"
+        else:
+            gap = format_si(self.max_gap_rad, unit)
         verdict = (
             "the prediction holds"
             if self.holds
@@ -97,7 +120,7 @@ class Validation:
                 f"  window RMS   predicted {format_si(self.predicted_rms_rad, unit)}, measured "
                 f"{format_si(self.measured_rms_rad, unit)}",
                 f"  settling     predicted {ms(self.predicted_settling_s)}, measured {ms(self.measured_settling_s)}",
-                f"  max |y_hat - y_mot| {format_si(self.max_gap_rad, unit)} over t = 0..M_ed",
+                f"  max |y_hat - y_mot| {gap} over t = 0..M_ed",
                 f"  verdict      {verdict}",
             ]
         )
@@ -160,6 +183,7 @@ def validate_run(fa: FAFile, y_mot: object, *, band_rad: float = SETTLING_BAND_R
         max_gap_rad=gap,
         miss_rms_rad=window_rms(meas - pred, (m_st, m_ed)),
         holds=bool(holds),
+        stroke_rad=float(stroke),
     )
 
 
