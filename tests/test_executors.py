@@ -5,6 +5,12 @@ that is put on ``sys.path`` (and on ``PYTHONPATH`` for the ``dask worker`` proce
 pool and cluster workers import it by name, as they import ``ddff.sweep`` in real use.
 The Dask tests start their clusters on 127.0.0.1 only and are skipped without
 ``distributed``.
+
+Nothing here measures speed. A test waits for the event it checks (the processes gone,
+the scheduler's tasks forgotten, the client closed) up to :data:`DEADLINE_S`, which only
+bounds a hang: on a loaded 2-core machine a pool's processes take seconds to start and
+to end. Where a test must tell "terminated" from "waited for", the calls that must not
+be waited for sleep :data:`SLOW_CALL_S`, twice the deadline.
 """
 
 from __future__ import annotations
@@ -24,6 +30,11 @@ import pytest
 
 import ddff._executors as ex
 from ddff.errors import DDFFInputError
+
+#: Seconds a test waits for the event it checks before it fails (a hang, not a slow machine).
+DEADLINE_S = 60.0
+#: Seconds the calls sleep that a test must see terminated, not waited for.
+SLOW_CALL_S = 2 * DEADLINE_S
 
 HELPERS = "ddff_executor_test_helpers"
 HELPERS_SOURCE = textwrap.dedent(
@@ -56,7 +67,7 @@ HELPERS_SOURCE = textwrap.dedent(
 
 
     def first_fast(x):
-        time.sleep(0 if x == 0 else 30)
+        time.sleep(0 if x == 0 else SLOW_CALL_S)
         return x
 
 
@@ -75,7 +86,7 @@ HELPERS_SOURCE = textwrap.dedent(
     def interrupt_parent(x):
         if x == 0:
             os.kill(os.getppid(), signal.SIGINT)
-        time.sleep(30)
+        time.sleep(SLOW_CALL_S)
         return x
     '''
 )
@@ -87,7 +98,7 @@ EXPECTED = {(i, i * i) for i in range(50)}
 def helpers(tmp_path_factory):
     """The helper module, importable here and in every worker started after this."""
     d = tmp_path_factory.mktemp("executor_helpers")
-    (d / f"{HELPERS}.py").write_text(HELPERS_SOURCE, encoding="utf-8")
+    (d / f"{HELPERS}.py").write_text(HELPERS_SOURCE.replace("SLOW_CALL_S", repr(SLOW_CALL_S)), encoding="utf-8")
     sys.path.insert(0, str(d))
     try:
         mod = importlib.import_module(HELPERS)
@@ -108,7 +119,7 @@ def cluster(helpers):
         yield c
 
 
-def _wait_until(cond, timeout: float = 5.0) -> bool:
+def _wait_until(cond, timeout: float = DEADLINE_S) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if cond():
@@ -175,13 +186,13 @@ def test_dask_cli_cluster_gives_the_same_results(helpers, tmp_path):
     try:
         start("scheduler", ["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                             "--scheduler-file", str(sched_file)])  # fmt: skip
-        assert _wait_until(lambda: _scheduler_address(sched_file) is not None, 30), "no scheduler file"
+        assert _wait_until(lambda: _scheduler_address(sched_file) is not None), "no scheduler file"
         address = _scheduler_address(sched_file)
         for i in range(2):
             start(f"worker{i}", ["worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
                                  "--no-dashboard", "--host", "127.0.0.1"])  # fmt: skip
-        with distributed.Client(address, timeout=30, set_as_default=False) as client:
-            client.wait_for_workers(2, timeout=30)
+        with distributed.Client(address, timeout=DEADLINE_S, set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=DEADLINE_S)
         got = list(ex.map_unordered(helpers.square_slowly, range(50), scheduler=address))
         assert len(got) == 50 and set(got) == EXPECTED
     finally:
@@ -246,7 +257,7 @@ def test_exception_propagates_from_cluster(helpers, cluster):
 
 @pytest.mark.parametrize("how", ["close", "break"])
 def test_stopping_early_ends_the_pool_processes(helpers, how):
-    """The other calls sleep 30 s: the processes are terminated, not waited for."""
+    """The other calls sleep SLOW_CALL_S: the processes are terminated, not waited for."""
     before = {p.pid for p in multiprocessing.active_children()}
     t0 = time.monotonic()
     gen = ex.map_unordered(helpers.first_fast, range(10), workers=2)
@@ -260,7 +271,7 @@ def test_stopping_early_ends_the_pool_processes(helpers, how):
             break
         del gen  # a for loop's generator is closed when collected
     assert _wait_until(lambda: not _new_children(before)), "pool processes left running"
-    assert time.monotonic() - t0 < 15
+    assert time.monotonic() - t0 < DEADLINE_S, "the pool waited for the calls instead of ending them"
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to the parent process")
@@ -323,19 +334,21 @@ def test_unreachable_scheduler_names_the_address(monkeypatch):
     t0 = time.monotonic()
     with pytest.raises(DDFFInputError, match=r"scheduler: cannot connect .*" + address.replace(".", r"\.")) as info:
         list(ex.map_unordered(abs, [1], scheduler=address))
-    assert "\n" not in str(info.value)
-    assert time.monotonic() - t0 < 8
+    assert "\n" not in str(info.value) and "within 1 s" in str(info.value)
+    assert time.monotonic() - t0 < DEADLINE_S
 
 
 @pytest.mark.parametrize("address", ["bogus", "tcp://host-without-port"])
 def test_a_malformed_address_is_one_line_and_nothing_after_it(tmp_path, address):
-    """Audit of issue 11: `ddff sweep --scheduler bogus` printed its error, then (20 s later,
-    when the half-made Client was collected) an "Exception ignored ... TimeoutError"
-    traceback. The address is now parsed before any Client exists."""
+    """`ddff sweep --scheduler bogus` once printed its error, then (20 s later, when the
+    half-made Client was collected) an "Exception ignored ... TimeoutError" traceback.
+    The address is parsed before any Client exists."""
     pytest.importorskip("distributed")
+    from ddff.cli import main
+
     cfg = tmp_path / "axis.toml"
+    assert main(["init", str(cfg)]) == 0  # in this process: only the sweep's own process is the point
     ddff_script = str(Path(sys.executable).with_name("ddff"))
-    subprocess.run([ddff_script, "init", str(cfg)], check=True, capture_output=True)
     argv = [ddff_script, "sweep", "--config", str(cfg), "--draws", "2", "--out", str(tmp_path / "s"),
             "--scheduler", address]
     done = subprocess.run(argv, capture_output=True, text=True, timeout=60)
