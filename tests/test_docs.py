@@ -15,6 +15,11 @@
 * ```text blocks and blocks without a language are not code (output samples, file
   formats, diagrams) and are not run. Any other language is an error: say what the
   block is.
+* README.md is run as a new user runs it: its blocks in order, as one script in a fresh
+  ``bash`` whose environment has no venv on ``PATH``, after the part of the README's
+  set-up lines that makes the shell they leave (``. .venv/bin/activate``), with ``.venv``
+  the venv running these tests. Its ``ddff`` is the installed console script, started
+  once per command.
 * A block is skipped only when an explicit marker precedes it (blank lines between
   are allowed)::
 
@@ -45,7 +50,11 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC_FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+README = ROOT / "README.md"
+DOC_FILES = [README, *sorted((ROOT / "docs").glob("*.md"))]
+#: What each of the README's two set-up lines runs before its own work: the shell they
+#: leave has the venv active, the shell every later block of the README and docs runs in.
+ACTIVATE = ". .venv/bin/activate"
 
 PYTHON = {"python", "py", "python3"}
 PYCON = {"pycon"}
@@ -136,6 +145,8 @@ def parse_blocks(path: Path) -> list[Block]:
 ALL_BLOCKS = [b for p in DOC_FILES for b in parse_blocks(p)]
 KNOWN = PYTHON | PYCON | SHELL | CONSOLE | NOT_CODE
 RUNNABLE = [b for b in ALL_BLOCKS if b.lang in KNOWN - NOT_CODE or b.skip is not None]
+#: The blocks run one by one (the README's run as one script: test_readme_in_a_fresh_shell).
+PER_BLOCK = [b for b in RUNNABLE if b.path != README]
 
 
 def shell_commands(block: Block) -> list[str]:
@@ -343,7 +354,7 @@ def file_run(tmp_path_factory: pytest.TempPathFactory):
     return get
 
 
-@pytest.mark.parametrize("block", RUNNABLE, ids=[b.id for b in RUNNABLE])
+@pytest.mark.parametrize("block", PER_BLOCK, ids=[b.id for b in PER_BLOCK])
 def test_block_runs(block: Block, file_run) -> None:
     """The block runs as written (earlier blocks of its file run first, once)."""
     if block.skip is not None:
@@ -356,6 +367,69 @@ def test_block_runs(block: Block, file_run) -> None:
             except BaseException:  # noqa: BLE001 - reported by that block's own test
                 pass
     run.run(block)
+
+
+def _readme_setup_lines() -> list[str]:
+    """The README's first block: its two set-up commands."""
+    first = parse_blocks(README)[0]
+    assert first.skip is not None and first.line < 10, "the README opens with its set-up block"
+    return shell_commands(first)
+
+
+def test_readme_setup_leaves_the_venv_active_and_ci_runs_its_test_line() -> None:
+    """Both set-up lines make a venv and activate it before their work, so the shell they
+    leave runs the later blocks as written; CI runs the second line itself."""
+    lines = _readme_setup_lines()
+    assert len(lines) == 2, lines
+    for line in lines:
+        assert line.startswith(f"python3 -m venv .venv && {ACTIVATE} && "), line
+    assert lines[0].endswith("ddff reproduce --out out") and lines[1].endswith("python -m pytest"), lines
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert lines[1] in ci, ".ci/run must run the README's test line as written"
+
+
+def _fresh_shell_environment() -> dict[str, str]:
+    """The environment of a new shell: no venv active, none on ``PATH``."""
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME")}
+    venv_bin = os.path.realpath(os.path.join(sys.prefix, "bin"))
+    path = [d for d in env.get("PATH", "").split(os.pathsep) if d and os.path.realpath(d) != venv_bin]
+    env["PATH"] = os.pathsep.join(path)
+    return env
+
+
+def _readme_script() -> str:
+    """Every block of the README after the set-up, in order, as one bash script."""
+    parts = ["set -euo pipefail", "trap 'echo \"exit $? at: $BASH_COMMAND\" >&2' ERR", ACTIVATE]
+    for block in parse_blocks(README)[1:]:
+        if block.lang in NOT_CODE:
+            continue
+        assert block.skip is None, f"{block.id}: a skipped block after the set-up"
+        assert block.lang in SHELL | PYTHON, f"{block.id}: the README's fresh-shell run takes bash and python blocks"
+        parts.append(f"echo '### {block.id}' >&2")
+        if block.lang in SHELL:
+            parts.append(block.code)
+        else:
+            assert "DDFF_README_PYTHON" not in block.code
+            parts.append(f"python - <<'DDFF_README_PYTHON'\n{block.code}DDFF_README_PYTHON")
+    return "\n".join(parts) + "\n"
+
+
+def test_readme_in_a_fresh_shell(tmp_path: Path) -> None:
+    """The README as a new user runs it: after the set-up lines (their venv is the one
+    running these tests), every later block in order, in one fresh bash, as written."""
+    venv = Path(sys.prefix)
+    if not (venv / "bin" / "activate").is_file():
+        pytest.skip("the tests do not run from a venv: there is no .venv/bin/activate to source")
+    (tmp_path / ".venv").symlink_to(venv, target_is_directory=True)
+    env = _fresh_shell_environment()
+    before = subprocess.run(["bash", "-c", "command -v ddff"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert before.returncode != 0, f"ddff is on PATH before the venv is active ({before.stdout.strip()})"
+    proc = subprocess.run(["bash", "-c", _readme_script()], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=3 * COMMAND_TIMEOUT_S, check=False)  # fmt: skip
+    assert proc.returncode == 0, (
+        f"README.md in a fresh shell exited with {proc.returncode}\n--- stderr (tail) ---\n{proc.stderr[-4000:]}\n"
+        f"--- stdout (tail) ---\n{proc.stdout[-2000:]}"
+    )
 
 
 def test_every_block_has_a_known_language() -> None:
