@@ -1,5 +1,7 @@
 """Closed-loop multisine FRF measurement and the FRF file format."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -97,6 +99,18 @@ def test_estimate_frf_errors():
         estimate_frf(ms, x, x, n_transient_periods=2)
     with pytest.raises(DDFFInputError, match="excitation must be a Multisine"):
         estimate_frf("ms", x, x)
+
+
+def test_estimate_frf_subnormal_u_is_one_clear_error():
+    """A u of subnormal size (a u_limit of 1e-320): Y/U is not finite, even for y = 0 (0 * inf inside
+    the complex division); one error, no "invalid value encountered" warning on the way."""
+    ms = multisine(DT, resolution_hz=200.0)
+    d = ms.signal(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for y in (np.zeros_like(d), 1e-6 * d):
+            with pytest.raises(DDFFInputError, match="not finite on .* lines [(]u too small against y"):
+                estimate_frf(ms, 1e-320 * np.sign(d), y)
 
 
 def test_file_round_trip(tmp_path, noisy):

@@ -356,10 +356,14 @@ def estimate_frf(
         )
     if np.any(u_mean == 0):
         raise DDFFInputError("u has no content on some excited line; was the excitation added to u?")
-    with np.errstate(over="ignore"):
+    # a subnormal U overflows inside the complex division: inf, or nan (0 * inf) even for Y = 0
+    with np.errstate(over="ignore", invalid="ignore"):
         h = y_mean / u_mean
     if not np.all(np.isfinite(h)):
-        raise DDFFInputError(f"the FRF estimate Y/U overflows on {int(np.sum(~np.isfinite(h)))} lines (y far above u)")
+        raise DDFFInputError(
+            f"the FRF estimate Y/U is not finite on {int(np.sum(~np.isfinite(h)))} lines (u too small against y: "
+            f"|u| up to {np.max(np.abs(uu)):.3g}, |y| up to {np.max(np.abs(yy)):.3g})"
+        )
     coh = _coherence(ys) * _coherence(us)
     return FRFData(
         freq_hz=excitation.freq_hz,
