@@ -38,18 +38,36 @@ def control_poles(plant_control, c: DiscreteTF) -> np.ndarray:
         return control.feedback(plant_control * c.to_control(), 1).poles()
 
 
+def root_condition(products, roots: np.ndarray) -> np.ndarray:
+    """``kappa_i = sum_k abar_k |z_i|^(n-k) / |chi'(z_i)|`` for each root of the loop polynomial
+    ``chi = sum prod`` (``abar``: the same products of the factors' |coefficients|): a
+    perturbation of each coefficient by at most ``e`` times its ``abar_k`` (the rounding error
+    of expanding the products in floating point) moves the simple root ``z_i`` by at most
+    ``e kappa_i``, to first order. ``chi'(z_i) = a_0 prod_(j != i) (z_i - z_j)``, from the roots."""
+    a0 = abs(to_float(exact_poly(products))[0])
+    abar = to_float(exact_poly([[np.abs(f) for f in prod] for prod in products]))
+    gaps = np.abs(roots[:, None] - roots[None, :]) + np.eye(roots.size)
+    return np.polyval(abar, np.abs(roots)) / (a0 * np.prod(gaps, axis=1))
+
+
 # ----------------------------------------------------------------------------- poles
-@pytest.mark.parametrize(
-    ("gain", "tol"),
-    # python-control's poles are numpy.roots of the rounded, expanded polynomial; for
-    # the poles clustered near z = 1 they are off by (measured, largest over the poles)
-    # 4.4e-8 (default loop), 9.3e-9 (x4) and 1.1e-6 (x0.02: a real pole at 0.992 next
-    # to the integrator's). Ours are the exact polynomial's roots (next test).
-    [(1.0, 1e-7), (4.0, 2e-8), (0.02, 2e-6)],
-)
-def test_closed_loop_poles_match_python_control(gain, tol):
+@pytest.mark.parametrize("gain", [1.0, 4.0, 0.02])
+def test_closed_loop_poles_match_python_control(gain):
     c = C * gain
     ref = control_poles(MODEL.full.to_control(), c)
+    # python-control's poles are numpy.roots of the rounded, expanded polynomial, which
+    # misplaces the poles clustered near z = 1: kappa (root_condition) up to 6.3e8 for the
+    # default loop, 1.2e8 for x4, 6.3e9 for x0.02 (a real pole at 0.992 next to the
+    # integrator's). Its coefficients are off by at most 0.63 eps abar_k (measured, both
+    # dependency sets) and numpy.roots adds a backward error of the same order, so
+    # tol = 2 eps max(kappa): 2.8e-7, 5.3e-8 and 2.8e-6. Measured, largest over the poles
+    # (always the worst-conditioned one): 0.77, 0.83, 0.64 eps max(kappa) with numpy 1.24 /
+    # python-control 0.10.0, and 0.48, 0.16, 0.88 with numpy 2.4 / python-control 0.10.2;
+    # the error is the arithmetic's, its size varies with the numpy and LAPACK builds.
+    # Ours are the exact polynomial's roots (next test).
+    exact = closed_loop_poles(MODEL, c)
+    kappa = root_condition(loop_denominator([MODEL.delay_free, MODEL.dead_time], c), exact)
+    tol = 2 * np.finfo(float).eps * np.max(kappa)
     for plant in (MODEL, MODEL.full, MODEL.full.to_control()):
         ours = closed_loop_poles(plant, c)
         assert ours.dtype == complex and ours.size == 14
