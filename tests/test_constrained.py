@@ -106,7 +106,16 @@ def test_without_active_limit_the_design_is_the_least_squares_optimum(run0, free
     assert d.feasible and d.active == {} and d.violations == {} and d.step == 1.0
     # no limit active: no QP, the LS optimum itself (up to the final re-projection on sum = 0)
     np.testing.assert_allclose(d.rho, d.rho_ls, rtol=0, atol=1e-14 * scale)
-    np.testing.assert_allclose(d.cost, plain.cost, rtol=1e-9)  # cost: the motor's, recomputed
+    # cost: the motor's, recomputed as |res|^2, res = e0 - W (rho - rho0), which cancels:
+    # |(|e0| + |W| |rho - rho0|)| / |res| = 1.4e7, so rounding leaves each of the two costs a
+    # relative error of up to 2 eps times that ratio, 6.3e-9 (a backward-stable LS solve moves
+    # its residual by the same order): rtol = 2 eps ratio. Measured 1.4e-9 with numpy 1.24 /
+    # scipy 1.10 and 3.5e-10 with numpy 2.4 / scipy 1.17.
+    m_st, m_ed = d.window
+    w, x = d.basis.apply_rows(d.y_s, m_st), d.rho - d.rho0
+    e0 = d.r[m_st : m_ed + 1] - d.y0[m_st : m_ed + 1]
+    ratio = np.linalg.norm(np.abs(e0) + np.abs(w) @ np.abs(x)) / np.linalg.norm(e0 - w @ x)
+    np.testing.assert_allclose(d.cost, plain.cost, rtol=2 * np.finfo(float).eps * ratio)
     # motor + mirror with generous limits: identical to the same design without limits
     d2 = _design(run0, limits=generous)
     np.testing.assert_allclose(d2.rho, free.rho, rtol=0, atol=1e-12 * scale)
