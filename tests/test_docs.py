@@ -389,10 +389,9 @@ def test_readme_setup_leaves_the_venv_active_and_ci_runs_its_test_line() -> None
 
 
 def _fresh_shell_environment() -> dict[str, str]:
-    """The environment of a new shell: no venv active, none on ``PATH``."""
+    """The environment of a new shell: no venv active, none on ``PATH`` (this one or another)."""
     env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH", "PYTHONHOME")}
-    venv_bin = os.path.realpath(os.path.join(sys.prefix, "bin"))
-    path = [d for d in env.get("PATH", "").split(os.pathsep) if d and os.path.realpath(d) != venv_bin]
+    path = [d for d in env.get("PATH", "").split(os.pathsep) if d and not os.path.isfile(os.path.join(d, "activate"))]
     env["PATH"] = os.pathsep.join(path)
     return env
 
