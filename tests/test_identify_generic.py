@@ -137,10 +137,20 @@ def _grounded(f, noise=0.0, seed=0):
     return h * (1 + noise * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / math.sqrt(2))
 
 
+def _weak_rigid(f, share=0.1):
+    """The grounded structure plus a rigid body whose ``1/s^2`` term is ``share`` of ``|H|``
+    at ``f[0]``: below MIN_RIGID_SHARE (a finding), but a rigid body eq. (1) can carry."""
+    s = 2j * np.pi * f
+    h = _grounded(f)
+    return h + share * abs(h[0]) * (2 * np.pi * f[0]) ** 2 / s**2
+
+
 @pytest.mark.parametrize("noise", [0.0, 0.01])
 def test_grounded_structure_no_rigid_body(noise):
     """No rigid body where eq. (1) requires one: one line naming the figure, not "wrong
-    sign or unit"; with force, a warning and a note, and the plant as fitted."""
+    sign or unit". Forced, the finding is warned, but eq. (1) cannot carry the fitted gain:
+    noise-free it is 0 to round-off (+-1e-16, its sign the BLAS kernel's), with noise
+    negative (-2.1e-6, measured): refused in one line that says why not even force helps."""
     f = np.arange(100.0, 8000.0, 10.0)
     data = FRFData(f, _grounded(f, noise))
     with pytest.raises(DDFFInputError, match="no rigid body found") as err:
@@ -148,13 +158,69 @@ def test_grounded_structure_no_rigid_body(noise):
     assert "\n" not in str(err.value) and "--force" in str(err.value)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        try:
-            res = fit_modal(data, dead_time_s=0.0, force=True)
-        except DDFFInputError as exc:  # a rigid-body gain <= 0 cannot be forced into eq. (1)
-            assert "expected > 0" in str(exc)
-            return
-    assert any("no rigid body found" in str(w.message) for w in caught)
-    assert any("no rigid body found" in n for n in res.notes)
+        with pytest.raises(DDFFInputError, match="no rigid body found") as err:
+            fit_modal(data, dead_time_s=0.0, force=True)
+    text = str(err.value)
+    assert "\n" not in text and "not even force=True (ddff identify: --force)" in text
+    if noise == 0.0:
+        assert text.startswith("no rigid body found: the fitted rigid-body gain K_sa/J is ")
+        assert "zero to round-off" in text and "plant.form = 'tf'" in text
+    else:
+        assert text.startswith("the fitted rigid-body gain K_sa/J is -") and "(expected > 0)" in text
+    assert [w.category for w in caught] == [IdentificationWarning]
+    assert "no rigid body found" in str(caught[0].message)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 0.0, 1e-15])
+def test_grounded_gain_zero_to_round_off_on_both_sides(rel):
+    """The grounded structure's fitted gain is 0 to round-off: -1.1e-16 with
+    OPENBLAS_CORETYPE=Haswell, +1.2e-17 with the default kernel here (measured; its
+    round-off bound from the least squares, 1.9e-12). The data perturbed by 1e-15 on
+    either side get the boundary's verdict: the share shown as 0, and forced, the gain
+    refused as zero (never "wrong sign", never a plant with k_i = K k_i / 1e-16)."""
+    f = np.arange(100.0, 8000.0, 10.0)
+    data = FRFData(f, _grounded(f) * (1.0 + rel))
+    with pytest.raises(DDFFInputError) as err:
+        fit_modal(data, dead_time_s=0.0)
+    assert str(err.value).startswith("no rigid body found: at 100 Hz the fitted 1/s^2 term is 0 (to round-off) of |H|")
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        with pytest.raises(DDFFInputError) as err:
+            fit_modal(data, dead_time_s=0.0, force=True)
+    assert str(err.value).startswith("no rigid body found: the fitted rigid-body gain K_sa/J is ")
+    assert "zero to round-off" in str(err.value)
+
+
+def test_weak_rigid_body_is_forced_into_eq1():
+    """A rigid body below MIN_RIGID_SHARE is a finding, but not zero: forced, eq. (1)
+    carries it (the gain and k_i = 1 / K of the grounded modes, to 1e-9) with the note."""
+    f = np.arange(100.0, 8000.0, 10.0)
+    h = _weak_rigid(f)
+    with pytest.raises(DDFFInputError, match="no rigid body found: at 100 Hz the fitted 1/s\\^2 term is 0.111"):
+        fit_modal(FRFData(f, h), dead_time_s=0.0)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        res = fit_modal(FRFData(f, h), dead_time_s=0.0, force=True)
+    gain = 0.1 * abs(_grounded(f)[0]) * (2 * np.pi * 100.0) ** 2
+    assert res.plant.gain == pytest.approx(gain, rel=1e-9)
+    assert [m.coefficient for m in res.plant.modes] == pytest.approx([1.0 / gain, 0.3 / gain], rel=1e-9)
+    assert len(res.notes) == 1 and res.notes[0].startswith("no rigid body found")
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_mirror_without_rigid_body_on_both_sides(rel):
+    """A further response with no rigid body (the motor's modes, no 1/s^2 term): its gain
+    is 0 to round-off and its coefficients k_i = K k_i / K undefined, refused naming it on
+    both sides of 0."""
+    f = np.arange(100.0, 8000.0, 10.0)
+    motor = ModalPlant(dead_time_s=0.0)
+    s = 2j * np.pi * f
+    grounded = sum(
+        1.0 / (s**2 + 2 * m.damping * (2 * np.pi * m.freq_hz) * s + (2 * np.pi * m.freq_hz) ** 2) for m in motor.modes
+    )
+    data = [FRFData(f, motor.freqresp(f)), FRFData(f, grounded * (1.0 + rel), output_name="y_mir")]
+    with pytest.raises(DDFFInputError, match=r"frf\[1\] \(y_mir\): no rigid-body gain fitted: .*zero to round-off"):
+        fit_modal(data, dead_time_s=0.0)
 
 
 def test_non_galvo_response_misfit_verdict():
@@ -181,6 +247,57 @@ def test_mode_outside_the_band_is_a_finding():
     # and the rigid-body share at the band's start: 1 for a pure rigid body
     assert not _structure_findings(f, (100.0, 990.0), h, 1e3, modes[:1], (1.0, 1.0, 0.0), "complex")
     assert MIN_RIGID_SHARE < 1.0
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_structure_verdicts_at_their_thresholds(rel):
+    """Each figure within round-off of its threshold gets the boundary's verdict, on both
+    sides: a rigid-body share of exactly MIN_RIGID_SHARE is a rigid body, one of exactly
+    -MIN_RIGID_SHARE is upside down, a mode at the band's edge is inside it, a misfit of
+    exactly 100 times the vector fit's (or of exactly 1 % relative) is no finding. Beyond
+    round-off (1e-9) each verdict turns."""
+    f = np.arange(100.0, 1000.0, 10.0)
+    h = 1e3 / (2j * np.pi * f) ** 2
+    band, fit, one = (100.0, 990.0), (1.0, 1.0, 0.0), np.array([[2 * np.pi * 500.0, 0.01]])
+    edge = MIN_RIGID_SHARE * (2 * np.pi * 100.0) ** 2 * abs(h[0])  # the gain of share 0.3
+    assert not _structure_findings(f, band, h, edge * (1 + rel), one, fit, "complex")
+    assert _structure_findings(f, band, h, edge * (1 - 1e-9), one, fit, "complex")[0].startswith("no rigid body")
+    with pytest.raises(DDFFInputError, match=r"is -\S+ rad/s\^2/V \(expected > 0\)"):
+        _structure_findings(f, band, h, -edge * (1 + rel), one, fit, "complex")
+    assert _structure_findings(f, band, h, -edge * (1 - 1e-9), one, fit, "complex")[0].startswith("no rigid body")
+    at_edges = np.array([[2 * np.pi * 100.0 * (1 + rel), 0.01], [2 * np.pi * 990.0 * (1 - rel), 0.01]])
+    assert not _structure_findings(f, band, h, 1e3, at_edges, fit, "complex")
+    assert len(_structure_findings(f, band, h, 1e3, at_edges * [[1 - 1e-9], [1 + 1e-9]], fit, "complex")) == 2
+    assert not _structure_findings(f, band, h, 1e3, one, (100.0 * (1 + rel), 1.0, 0.5), "complex")
+    assert not _structure_findings(f, band, h, 1e3, one, (1e3, 1.0, 0.01 * (1 + rel)), "complex")
+    assert (
+        "times more than the rational"
+        in _structure_findings(f, band, h, 1e3, one, (100.0 * (1 + 1e-9), 1.0, 0.01 * (1 + 1e-9)), "complex")[0]
+    )
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 0.0, 1e-15])
+def test_mode_subsets_judge_a_zero_gain_as_not_positive(rel):
+    """Of the candidate subsets, one with a motor gain positive beyond its round-off wins
+    (``_keep_modes``). On the negated grounded structure the exact pair (900, 4200 Hz)
+    fits with a gain 0 to round-off, whose sign the rounding picks; the pairs with the
+    2 kHz candidate fit worse, with positive gains (measured 4.5e-4, 3.3e-2). The zero
+    gain is not positive on either side: the better of those wins, every time."""
+    from ddff.identify import _keep_modes
+    from ddff.vectfit import PoleVerdict
+
+    f = np.arange(100.0, 8000.0, 10.0)
+    s = 2j * np.pi * f
+
+    def mode(fn, z):
+        w = 2 * np.pi * fn
+        return PoleVerdict(complex(-z * w, w * math.sqrt(1 - z * z)), fn, z, 1.0, True, "")
+
+    h = np.atleast_2d(-_grounded(f) * (1.0 + rel))
+    mask, out = _keep_modes(
+        (mode(900.0, 0.02), mode(2000.0, 0.05), mode(4200.0, 0.01)), 2, s, h, np.ones(h.shape), True
+    )
+    assert mask.tolist() == [True, True, False] and out[2].reason == "not among the best n_modes=2"
 
 
 def test_unit_weights_and_settings_reach_the_fit():
@@ -240,7 +357,8 @@ def test_cli_identify_motor_and_mirror(tmp_path, capsys):
     assert "--pairs must be" in err and err.count("\n") == 1
     with pytest.raises(SystemExit):
         _cli(argv + ["--weights", "equal"])
-    # a grounded structure: refused in one line, nothing written; --force writes it with a note
+    # a grounded structure: refused in one line, nothing written; with --force too, as its
+    # gain is 0 to round-off (whatever sign the BLAS kernel gives it) and eq. (1) divides by it
     f = np.arange(100.0, 8000.0, 10.0)
     write_frf(tmp_path / "grounded.csv", FRFData(f, _grounded(f)))
     out2 = tmp_path / "grounded.toml"
@@ -253,7 +371,19 @@ def test_cli_identify_motor_and_mirror(tmp_path, capsys):
     assert not out2.exists()
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
-        code = _cli(bad + ["--force"])
+        assert _cli(bad + ["--force"]) == 2
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert "no rigid body found: the fitted rigid-body gain" in err and "zero to round-off" in err
+    assert "not even force=True (ddff identify: --force)" in err and not out2.exists()
+    # a weak rigid body (1/s^2 at 0.11 of |H|): a finding, written with --force and a note
+    write_frf(tmp_path / "weak.csv", FRFData(f, _weak_rigid(f)))
+    weak = ["identify", "--config", str(cfg_path), "--frf", str(tmp_path / "weak.csv"), "--out", str(out2)]
+    weak += ["--dead-time", "0"]
+    assert _cli(weak) == 2 and not out2.exists()
+    capsys.readouterr()
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        code = _cli(weak + ["--force"])
     assert code == 0 and out2.exists() and "note: no rigid body found" in capsys.readouterr().out
 
 

@@ -232,6 +232,56 @@ def check_window(
     return start, end
 
 
+# -- Decisions on computed numbers --------------------------------------------------------
+#
+# A computed number carries round-off: one that equals its threshold in exact arithmetic
+# comes out a few ulps to either side, and a plain ``x > 0`` then gives a verdict chosen by
+# the rounding (a BLAS kernel's order of summation), not by the data. Every such decision
+# in ddff compares with :func:`side` and a tolerance derived where the number is computed;
+# a value within it of the threshold gets the boundary case's verdict and message.
+
+#: Machine epsilon of a double, the spacing of the doubles at 1: 2.2e-16 (a rounding errs
+#: by at most half of it, relative).
+EPS = float(np.finfo(float).eps)
+#: Relative round-off of a value computed in a few operations from inputs each good to
+#: half an ulp, where nothing sharper is known (a difference, a ratio, a modulus, a sum of
+#: a few terms): 8 eps = 1.8e-15 of the magnitudes it is computed from. Each operation
+#: rounds by eps/2 and each input carries eps/2, so it covers 16 of them; it also covers
+#: inputs perturbed by 1e-15 relative (what the tests put on both sides of a threshold).
+ROUNDOFF = 8.0 * EPS
+
+
+def side(value: Any, threshold: Any = 0.0, tol: Any = 0.0) -> Any:
+    """Where a computed ``value`` lies against ``threshold``, known to within ``tol`` (>= 0).
+
+    ``-1.0`` below, ``0.0`` at it (``|value - threshold| <= tol``: the boundary case),
+    ``+1.0`` above; NaN for a NaN (no comparison with it holds, so ``not side(x) > 0``
+    refuses a NaN as ``not x > 0`` does). Elementwise on arrays (an array of float).
+
+    Examples
+    --------
+    >>> side(-1.1e-16, 0.0, 1e-15), side(0.3, 0.3 * (1 + 1e-15), 0.3 * ROUNDOFF), side(2.0, 1.0, 0.5)
+    (0.0, 0.0, 1.0)
+    """
+    with np.errstate(invalid="ignore"):
+        d = np.subtract(value, threshold, dtype=float)
+        out = np.where(np.abs(d) <= tol, 0.0, np.sign(d))
+    return float(out) if out.ndim == 0 else out
+
+
+def sum_roundoff(x: Any, axis: int | None = None) -> Any:
+    """Bound of the round-off of ``np.sum(x, axis)``, inputs each good to half an ulp: ``n eps sum |x|``.
+
+    Recursive summation of ``n`` terms errs by at most ``(n - 1) u sum |x|`` (``u =
+    eps / 2``; Higham, *Accuracy and Stability of Numerical Algorithms*, eq. (4.4)), numpy's
+    pairwise summation by less; the inputs' own half ulps add ``n u sum |x|``. A sum
+    within this of 0 is zero to round-off (``[0.3, -0.1, -0.2]`` sums to 5.6e-17).
+    """
+    a = np.abs(np.asarray(x, dtype=float))
+    n = a.size if axis is None else a.shape[axis]
+    return n * EPS * np.sum(a, axis=axis)
+
+
 def text_number(text: str) -> tuple[float | None, str]:
     """A number written in a text file: ``(value, "")`` or ``(None, why not)``.
 

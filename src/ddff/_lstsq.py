@@ -40,6 +40,38 @@ BLOCK_ROWS = 16384
 _CHUNK_ROWS = 1024
 
 
+def solution_roundoff(sv: np.ndarray, y: np.ndarray, r: np.ndarray, m: int) -> float:
+    """Bound of the round-off in the solution ``y`` of an equilibrated least-squares problem.
+
+    The problem is ``min |A_s y - b|`` with ``A_s`` of shape ``(m, p)`` and unit columns
+    (the column scaling ``D`` applied: ``x = y / D``), ``sv`` its singular values
+    (descending, as ``numpy.linalg.lstsq`` returns them), ``y`` the computed solution and
+    ``r = A_s y - b`` its residual. Returns ``e`` with ``|dy|_2 <= e``, so that each
+    coefficient ``x_j`` is good to ``e / D_j``; a coefficient within that of 0 is zero to
+    round-off.
+
+    Derivation. The SVD solver (LAPACK ``gelsd``; Householder QR alike) is backward
+    stable: the computed ``y`` solves exactly a problem ``A_s + dA``, ``b + db`` with
+    ``|dA| <= c |A_s|``, ``|db| <= c |b|``, ``c = m p u`` (``u = eps / 2``; the worst-case
+    constant of the theorems, realised errors are ~sqrt of it: a generous bound). To first
+    order (Higham, *Accuracy and Stability of Numerical Algorithms*, Thm. 20.1, written
+    for the absolute error), with ``k = s_max / s_min``::
+
+        |dy| <= k c / (1 - k c) (2 |y| + (k + 1) |r| / s_max)
+
+    -- about ``2 eps k m p |y|`` for data the model fits, with one more factor ``k`` on
+    the residual's share. ``inf`` when ``k c >= 1``: the data do not determine ``y``.
+    """
+    if sv.size == 0 or not sv[-1] > 0.0:
+        return math.inf
+    k = float(sv[0] / sv[-1])
+    c = m * y.size * 0.5 * float(np.finfo(float).eps)
+    if not k * c < 1.0:
+        return math.inf
+    y_norm, r_norm = float(np.linalg.norm(y)), float(np.linalg.norm(r))
+    return k * c / (1.0 - k * c) * (2.0 * y_norm + (k + 1.0) * r_norm / float(sv[0]))
+
+
 def reflector(g: np.ndarray) -> tuple[np.ndarray, int]:
     """``(H_p, k)``: orthogonal ``H_p`` whose first ``k`` columns span ``{rho : g rho = 0}``.
 

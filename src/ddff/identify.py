@@ -40,9 +40,20 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_frequencies, checked_api, checked_call, integer, nonnegative_float, positive_float, warn
+from ._checks import (
+    ROUNDOFF,
+    as_frequencies,
+    checked_api,
+    checked_call,
+    integer,
+    nonnegative_float,
+    positive_float,
+    side,
+    warn,
+)
 from ._compat import warn_renamed
 from ._lazy import optimize
+from ._lstsq import solution_roundoff
 from .errors import DDFFInputError, IdentificationWarning
 from .frf import FRFData
 from .plant import ModalPlant, Mode, modal_columns
@@ -356,26 +367,32 @@ def _columns(s: np.ndarray, modes: np.ndarray, s_part: bool) -> np.ndarray:
 
 def _project(
     s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray, s_part: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Real LS of the modal form on fixed modes, response by response.
 
     ``h`` and ``wt`` of shape (R, K) (or (K,)); returns the coefficients, shape (R, p):
-    ``[K, K k_1.., K c_1..]`` (the ``c`` only with ``s_part``), and the weighted
-    residuals of every response, concatenated (real and imaginary parts).
+    ``[K, K k_1.., K c_1..]`` (the ``c`` only with ``s_part``), the weighted residuals of
+    every response, concatenated (real and imaginary parts), and the round-off of each
+    coefficient, shape (R, p) (:func:`ddff._lstsq.solution_roundoff` of the equilibrated
+    problem over each column's scale): a gain within it of 0 is zero to round-off (a
+    grounded structure's fitted ``K`` is +-1e-16 as the BLAS kernel rounds).
     """
     h2, w2 = np.atleast_2d(h), np.atleast_2d(wt)
     cols = _columns(s, modes, s_part)
-    coefs, resid = [], []
+    coefs, resid, tols = [], [], []
     for hr, wr in zip(h2, np.broadcast_to(w2, h2.shape), strict=True):
         a = cols * wr[:, None]
         ar = np.vstack([a.real, a.imag])
         br = np.concatenate([(wr * hr).real, (wr * hr).imag])
         scale = np.linalg.norm(ar, axis=0)
         scale[scale == 0.0] = 1.0
-        x = np.linalg.lstsq(ar / scale, br, rcond=None)[0] / scale
+        y, _, _, sv = np.linalg.lstsq(ar / scale, br, rcond=None)
+        x = y / scale
+        res = ar @ x - br
         coefs.append(x)
-        resid.append(ar @ x - br)
-    return np.array(coefs), np.concatenate(resid)
+        resid.append(res)
+        tols.append(solution_roundoff(sv, y, res, ar.shape[0]) / scale)
+    return np.array(coefs), np.concatenate(resid), np.array(tols)
 
 
 def _eq1_residual(s: np.ndarray, h: np.ndarray, wt: np.ndarray, modes: np.ndarray, coefs: np.ndarray) -> np.ndarray:
@@ -603,7 +620,7 @@ def _keep_modes(
 
     With more candidates than ``n_modes``, every subset of ``n_modes`` is projected onto
     the modal form (every response) and the one with the smallest weighted residual (and
-    a positive motor gain) wins: a pole that only patches a distorted band loses to a
+    a motor gain positive beyond its round-off) wins: a pole that only patches a distorted band loses to a
     real resonance.
     """
     out = list(verdicts)
@@ -614,8 +631,9 @@ def _keep_modes(
         else:
             scored = []
             for sub in itertools.combinations(idx, n_modes):
-                coefs, resid = _project(s, h, w, _pole_modes(out, sub), s_part)
-                scored.append((coefs[0, 0] <= 0, float(np.sum(resid**2)), sub))
+                coefs, resid, tols = _project(s, h, w, _pole_modes(out, sub), s_part)
+                positive = side(coefs[0, 0], 0.0, tols[0, 0]) > 0  # a gain zero to round-off is not
+                scored.append((not positive, float(np.sum(resid**2)), sub))
             best = min(scored)[2]
         for i in set(idx) - set(best):
             v = out[i]
@@ -813,7 +831,8 @@ def fit_modal(
     ------
     DDFFInputError
         Bad arguments; no mode found; a model-structure finding (unless ``force``);
-        a rigid-body gain <= 0.
+        a rigid-body gain not above its round-off (0 to round-off: "no rigid body
+        found", which not even ``force`` can make a plant of eq. (1); or negative).
 
     Warns
     -----
@@ -915,27 +934,43 @@ def fit_modal(
     hd = h * np.exp(s * lag)
     n = modes.shape[0]
     # the modal form fitted (poles, K, k_i, s-parts); the plant, eq. (1), drops the c_i s terms
-    coefs_m, resid_m = _project(s, hd, w, modes, s_part)
-    coefs = coefs_m[:, : 1 + n]
+    coefs_m, resid_m, tols_m = _project(s, hd, w, modes, s_part)
+    coefs, gain_tols = coefs_m[:, : 1 + n], tols_m[:, 0]
     k2 = 2 * f.size
     resid = np.concatenate([_eq1_residual(s, hd[i], w[i], modes, coefs[i]) for i in range(h.shape[0])])
     rms_modal, rms_vf = _rms(resid_m[:k2]), float(vf.rms_errors[0])
     rel = _relative_rms(_columns(s, modes, s_part) @ coefs_m[0], hd[0])
     rel_vf = _relative_rms(np.atleast_2d(vf.evaluate(f))[0], h[0] * np.exp(s * lag_vf))
-    findings = _structure_findings(f, band, hd[0], float(coefs[0, 0]), modes, (rms_modal, rms_vf, rel), residues)
+    # a weighted residual is good to the round-off of the weighted data it is a difference of
+    misfit_tol = ROUNDOFF * _rms(np.concatenate([(w[0] * hd[0]).real, (w[0] * hd[0]).imag]))
+    findings = _structure_findings(
+        f,
+        band,
+        hd[0],
+        float(coefs[0, 0]),
+        modes,
+        (rms_modal, rms_vf, rel),
+        residues,
+        gain_tol=float(gain_tols[0]),
+        misfit_tol=misfit_tol,
+    )
     notes = []
     for text in findings:
         if not force:
             raise DDFFInputError(f"{text} (force=True accepts the fit anyway; ddff identify: --force)")
         warn(text, IdentificationWarning)
         notes.append(text)
+    _check_rigid_gain(float(coefs[0, 0]), float(gain_tols[0]))  # before any division by it
     with np.errstate(divide="ignore", invalid="ignore"):
         s_parts = coefs_m[:, 1 + n :] * modes[:, 0] / coefs_m[:, 1 : 1 + n] if s_part else np.zeros((h.shape[0], n))
     outputs = []
     for i in range(1, len(datas)):
         gain_i = float(coefs[i, 0])
-        if not gain_i != 0.0:
-            raise DDFFInputError(f"frf[{i}] ({datas[i].output_name}): no rigid-body gain fitted (0)")
+        if side(gain_i, 0.0, gain_tols[i]) == 0:  # its coefficients are divided by it
+            raise DDFFInputError(
+                f"frf[{i}] ({datas[i].output_name}): no rigid-body gain fitted: {gain_i:.3g}, zero to round-off "
+                f"(|K| <= {gain_tols[i]:.2g}); the response's coefficients k_i = K k_i / K are undefined"
+            )
         outputs.append(
             OutputFit(
                 name=datas[i].output_name,
@@ -948,7 +983,7 @@ def fit_modal(
             )
         )
     mirror = outputs[0].coefficients if outputs else None
-    plant = _to_plant(coefs[0], modes, lag, inertia_kgm2, mirror=mirror)
+    plant = _to_plant(coefs[0], modes, lag, inertia_kgm2, mirror=mirror, gain_tol=float(gain_tols[0]))
     return IdentificationResult(
         plant=plant,
         frf=data,
@@ -981,17 +1016,28 @@ def _structure_findings(
     modes: np.ndarray,
     misfits: tuple[float, float, float],
     residues: str,
+    *,
+    gain_tol: float = 0.0,
+    misfit_tol: float = 0.0,
 ) -> list[str]:
     """What makes the fitted modal model unfit for eq. (1), each in one line (none: fine).
 
-    ``gain``: the modal fit's ``K``; ``misfits``: the weighted RMS misfit of the modal
-    form and of the vector fit, and the modal form's RMS relative misfit. A modal form
-    that misfits is reported as such, not by its consequences (a rigid-body gain that
-    absorbs what the form cannot fit).
+    ``gain``: the modal fit's ``K``, good to ``gain_tol`` (its round-off, from
+    :func:`_project`); ``misfits``: the weighted RMS misfit of the modal form and of the
+    vector fit, each good to ``misfit_tol`` (the round-off of the weighted data), and the
+    modal form's RMS relative misfit. A modal form that misfits is reported as such, not by
+    its consequences (a rigid-body gain that absorbs what the form cannot fit). Each
+    threshold is judged with :func:`ddff._checks.side`: a figure within its round-off of
+    the threshold gets the boundary's verdict (a share of exactly 0.3 is a rigid body, a
+    mode exactly at the band's edge is inside it).
     """
     out = []
     rms_modal, rms_vf, rel = misfits
-    if rms_modal > MAX_MISFIT_RATIO * rms_vf and rel > MAX_MISFIT_RELATIVE:
+    ratio_tol = misfit_tol * (1.0 + MAX_MISFIT_RATIO) + ROUNDOFF * MAX_MISFIT_RATIO * rms_vf
+    if (
+        side(rms_modal, MAX_MISFIT_RATIO * rms_vf, ratio_tol) > 0
+        and side(rel, MAX_MISFIT_RELATIVE, ROUNDOFF * (1.0 + rel)) > 0
+    ):
         hint = (
             "complex residues (non-proportional damping)? fit with residues='complex' (--residues complex)"
             if residues == "real"
@@ -1004,21 +1050,24 @@ def _structure_findings(
         )
     w_lo = 2 * math.pi * float(f[0])
     share = gain / w_lo**2 / float(np.abs(h[0]))
-    if not out and share <= -MIN_RIGID_SHARE:  # a rigid body, upside down: a sign error, not a finding
+    # the share's round-off: the gain's, carried through the two divisions, and their own
+    share_tol = gain_tol / w_lo**2 / float(np.abs(h[0])) + ROUNDOFF * abs(share)
+    if not out and side(share, -MIN_RIGID_SHARE, share_tol) <= 0:  # a rigid body, upside down: a sign error
         raise DDFFInputError(
             f"the fitted rigid-body gain K_sa/J is {gain:.4g} rad/s^2/V (expected > 0): the response does not "
             "look like eq. (1) (wrong sign or unit?)"
         )
-    if not out and share < MIN_RIGID_SHARE:
+    if not out and side(share, MIN_RIGID_SHARE, share_tol) < 0:
+        shown = "0 (to round-off)" if side(gain, 0.0, gain_tol) == 0 else f"{share:.3g}"
         out.append(
-            f"no rigid body found: at {f[0]:g} Hz the fitted 1/s^2 term is {share:.3g} of |H| (eq. (1) needs a free "
+            f"no rigid body found: at {f[0]:g} Hz the fitted 1/s^2 term is {shown} of |H| (eq. (1) needs a free "
             f"rigid body dominating below the first mode, share >= {MIN_RIGID_SHARE:g}); a grounded structure "
             "needs a transfer-function plant (plant.form = 'tf'), or the band must start lower"
         )
     lo, hi = band
     for wn, _ in modes:
         fn = wn / (2 * math.pi)
-        if not lo <= fn <= hi:
+        if side(fn, lo, ROUNDOFF * fn) < 0 or side(fn, hi, ROUNDOFF * fn) > 0:
             out.append(
                 f"a mode at {fn:.6g} Hz is outside the measured band {lo:g}-{hi:g} Hz: the data do not support it"
             )
@@ -1049,6 +1098,31 @@ def _polish(s, h, w, modes, lag, *, fixed_lag: bool, lmax: float, s_part: bool) 
     return m, lg
 
 
+def _check_rigid_gain(gain: float, tol: float) -> None:
+    """Refuse a rigid-body gain eq. (1) cannot carry: zero to round-off (``|K| <= tol``) or negative.
+
+    Eq. (1) is ``K (1/s^2 + sum k_i / D_i)``: the modes' coefficients are the fitted ``K
+    k_i`` divided by ``K``, so a ``K`` that is 0 to round-off (a grounded structure's
+    fit gives +-1e-16, its sign set by the BLAS kernel's rounding) would give ``k_i`` of
+    1e16 or of either sign; even ``force=True`` cannot make a plant of it.
+    """
+    verdict = side(gain, 0.0, tol)
+    if verdict > 0:
+        return
+    if verdict == 0:
+        raise DDFFInputError(
+            f"no rigid body found: the fitted rigid-body gain K_sa/J is {gain:.3g} rad/s^2/V, zero to round-off "
+            f"(|K_sa/J| <= {tol:.2g}); eq. (1) divides the mode coefficients by it, so not even force=True "
+            "(ddff identify: --force) makes it a plant; a grounded structure needs a transfer-function plant "
+            "(plant.form = 'tf')"
+        )
+    raise DDFFInputError(
+        f"the fitted rigid-body gain K_sa/J is {gain:.4g} rad/s^2/V (expected > 0): no rigid body found, or one "
+        "upside down (wrong sign or unit?); eq. (1) needs K_sa/J > 0, so not even force=True (ddff identify: "
+        "--force) makes it a plant"
+    )
+
+
 def _to_plant(
     coefs: np.ndarray,
     modes: np.ndarray,
@@ -1056,14 +1130,14 @@ def _to_plant(
     inertia_kgm2: float | None,
     *,
     mirror: tuple[float, ...] | None = None,
+    gain_tol: float = 0.0,
 ) -> ModalPlant:
-    """Eq. (1) from the motor's coefficients ``[K, K k_1..]`` on ``modes`` (sorted by frequency)."""
+    """Eq. (1) from the motor's coefficients ``[K, K k_1..]`` on ``modes`` (sorted by frequency).
+
+    ``gain_tol``: the round-off of ``K`` (:func:`_check_rigid_gain`).
+    """
     gain = float(coefs[0])
-    if not gain > 0:
-        raise DDFFInputError(
-            f"the fitted rigid-body gain K_sa/J is {gain:.4g} (expected > 0): the response does not "
-            "look like eq. (1) (wrong sign or unit?)"
-        )
+    _check_rigid_gain(gain, gain_tol)
     j = ModalPlant().inertia_kgm2 if inertia_kgm2 is None else positive_float("inertia_kgm2", inertia_kgm2)
     try:
         ms = tuple(
