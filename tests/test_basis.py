@@ -53,3 +53,18 @@ def test_custom_basis_from_control_and_errors():
         custom_basis([control.tf([1.0], [1.0], 1e-3)], dt=DT)
     with pytest.raises(DDFFInputError, match="basis"):
         as_basis("chebyshev", 3, DT)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_custom_dc_gains_zero_to_round_off_are_zero(rel):
+    """A custom basis filter whose numerator sums to 0 to round-off (``0.3 - 0.1 - 0.2``
+    is 5.6e-17) has DC gain 0, so ``Psi(1)`` holds an exact 0 for it: the constraint
+    ``F_a(1) = 0`` is then exactly the one the filters define (a rounding residue made
+    it a constraint in a random direction) and a single such filter leaves its parameter
+    free, as a difference filter does."""
+    diff = DiscreteTF([0.3 * (1 + rel), -0.1, -0.2], [1.0], DT)
+    b = custom_basis([diff, DiscreteTF([0.0, 1.0], [1.0], DT)], dt=DT)
+    assert b.dc_gains().tolist() == [0.0, 1.0]
+    from ddff.additive import _resolve_basis
+
+    assert _resolve_basis([diff], None, DT).dc_gains().tolist() == [0.0]  # not "no free parameter"

@@ -49,9 +49,7 @@ def test_roundtrip_control_freqresp():
     # a StateSpace converts too
     ss = control.tf2ss(control.tf([0.5, 0.1], [1.0, -0.3], DT))
     g = as_discrete_tf(ss)
-    np.testing.assert_allclose(
-        g.freqresp(f), control.tf([0.5, 0.1], [1.0, -0.3], DT)(np.exp(2j * np.pi * f * DT))
-    )
+    np.testing.assert_allclose(g.freqresp(f), control.tf([0.5, 0.1], [1.0, -0.3], DT)(np.exp(2j * np.pi * f * DT)))
 
 
 def test_control_strictly_proper_alignment():
@@ -160,3 +158,33 @@ def test_sosfilt_inplace_is_scipys_sosfilt_bit_for_bit():
     y = filt.filter(x[0])
     expect = np.r_[0.0, 0.0, sg.sosfilt(filt._sos(), x[0, :-2])]
     assert np.array_equal(y, expect)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_a_pole_on_the_unit_circle_to_round_off_is_not_stable(rel):
+    """``is_stable`` asks ``|z| < 1 - margin``; a pole on that circle to round-off (the
+    coefficients perturbed by 1e-15 either way: a simple pole, a double one, one on the
+    margin's circle) is the boundary case, not inside, whatever side the root finder put
+    it on. A pole 1e-12 inside is well inside (the tolerance is round-off, not a margin)."""
+    dt = 1e-3
+    assert not DiscreteTF([1.0], [1.0, -(1.0 + rel)], dt).is_stable()
+    assert not DiscreteTF([1.0], [1.0, -2.0 * (1.0 + rel), 1.0 + 2.0 * rel], dt).is_stable()
+    assert not DiscreteTF([1.0], [1.0, -0.9 * (1.0 + rel)], dt).is_stable(margin=0.1)
+    pair = 0.7 * (1.0 + rel) * np.exp(1j * np.array([0.3, -0.3]))  # a complex pair on |z| = 0.7
+    assert not DiscreteTF([1.0], np.real(np.poly(pair)), dt).is_stable(margin=0.3)
+    assert DiscreteTF([1.0], [1.0, -(1.0 - 1e-12)], dt).is_stable()
+    assert DiscreteTF([1.0], np.real(np.poly(pair * (1 - 1e-12))), dt).is_stable(margin=0.3 - 1e-11)
+    assert DiscreteTF([1.0, 2.0], [1.0], dt).is_stable()  # no poles
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_dc_gain_of_coefficients_summing_to_zero_to_round_off(rel):
+    """``num(1)`` or ``den(1)`` within their round-off of 0 are a zero or a pole at z = 1:
+    the DC gain is 0, inf or nan, not the 5.6e-17 or 1e15 that the rounding leaves."""
+    dt = 1e-3
+    assert DiscreteTF([0.3 * (1 + rel), -0.1, -0.2], [1.0], dt).dcgain() == 0.0
+    assert DiscreteTF([1.0], [1.0, -1.9 * (1 + rel), 0.9], dt).dcgain() == np.inf
+    assert DiscreteTF([-1.0], [1.0, -(1.0 + rel)], dt).dcgain() == -np.inf
+    assert np.isnan(DiscreteTF([0.3, -0.1 * (1 + rel), -0.2], [1.0, -(1.0 + rel)], dt).dcgain())
+    assert DiscreteTF([1.0, -1.0 + 1e-12], [1.0], dt).dcgain() == pytest.approx(1e-12, rel=1e-3)
+    assert DiscreteTF([0.5], [1.0, -0.5], dt).dcgain() == 1.0

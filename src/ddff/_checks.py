@@ -270,16 +270,17 @@ def side(value: Any, threshold: Any = 0.0, tol: Any = 0.0) -> Any:
 
 
 def sum_roundoff(x: Any, axis: int | None = None) -> Any:
-    """Bound of the round-off of ``np.sum(x, axis)``, inputs each good to half an ulp: ``n eps sum |x|``.
+    """Bound of the round-off of ``np.sum(x, axis)``: ``(ROUNDOFF + (n - 1) eps / 2) sum |x|``.
 
-    Recursive summation of ``n`` terms errs by at most ``(n - 1) u sum |x|`` (``u =
-    eps / 2``; Higham, *Accuracy and Stability of Numerical Algorithms*, eq. (4.4)), numpy's
-    pairwise summation by less; the inputs' own half ulps add ``n u sum |x|``. A sum
-    within this of 0 is zero to round-off (``[0.3, -0.1, -0.2]`` sums to 5.6e-17).
+    Each term is taken as good to :data:`ROUNDOFF` (a computed coefficient, a value made
+    in a few operations); recursive summation of ``n`` terms adds at most ``(n - 1) u sum
+    |x|`` (``u = eps / 2``; Higham, *Accuracy and Stability of Numerical Algorithms*, eq.
+    (4.4)), numpy's pairwise summation less. A sum within this of 0 is zero to round-off
+    (``[0.3, -0.1, -0.2]`` sums to 5.6e-17).
     """
     a = np.abs(np.asarray(x, dtype=float))
     n = a.size if axis is None else a.shape[axis]
-    return n * EPS * np.sum(a, axis=axis)
+    return (ROUNDOFF + 0.5 * max(n - 1, 0) * EPS) * np.sum(a, axis=axis)
 
 
 def text_number(text: str) -> tuple[float | None, str]:

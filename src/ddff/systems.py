@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 
 from ._checks import (
+    EPS,
+    ROUNDOFF,
     as_coefficients,
     as_frequencies,
     as_signals,
@@ -34,6 +36,8 @@ from ._checks import (
     finite_float,
     integer,
     positive_float,
+    side,
+    sum_roundoff,
 )
 from ._exact import exact_poly, roots_z, to_float
 from ._lazy import signal
@@ -170,6 +174,10 @@ class DiscreteTF:
     def is_stable(self, *, margin: float = 0.0) -> bool:
         """True when every pole lies strictly inside ``|z| < 1 - margin``.
 
+        A pole on that circle to round-off is not inside it (:func:`poles_on_circle`:
+        the denominator with its coefficients perturbed by their round-off has a root
+        on the circle there), whichever side the computed pole fell on.
+
         Parameters
         ----------
         margin : float, default 0.0
@@ -183,14 +191,26 @@ class DiscreteTF:
         """
         margin = finite_float("margin", margin)
         p = self.poles()
-        return bool(np.all(np.abs(p) < 1.0 - margin)) if p.size else True
+        if not p.size:
+            return True
+        radius = 1.0 - margin
+        if not (radius > 0.0 and np.all(np.abs(p) < radius)):
+            return False
+        return not np.any(poles_on_circle(self.den, p, radius))
 
     def dcgain(self) -> float:
-        """``H(z=1)``; ``inf`` for a pole at z = 1 (and a nonzero numerator there)."""
+        """``H(z=1)``; ``inf`` for a pole at z = 1 (and a nonzero numerator there).
+
+        ``num(1)`` and ``den(1)`` are sums of the coefficients; a sum within its round-off
+        of 0 (:func:`ddff._checks.sum_roundoff`: ``[0.3, -0.1, -0.2]`` sums to 5.6e-17)
+        is a zero, or a pole, at ``z = 1``: the gain is then 0 (not 5.6e-17), or
+        ``inf`` (not 1e16), or nan for both.
+        """
         n, d = float(np.sum(self.num)), float(np.sum(self.den))
-        if d == 0.0:
-            return math.copysign(math.inf, n) if n != 0.0 else math.nan
-        return n / d
+        n_zero = side(n, 0.0, sum_roundoff(self.num)) == 0
+        if side(d, 0.0, sum_roundoff(self.den)) == 0:
+            return math.nan if n_zero else math.copysign(math.inf, n)
+        return 0.0 if n_zero else n / d
 
     # ----------------------------------------------------------------- algebra
     def _compatible(self, other: DiscreteTF, op: str) -> None:
@@ -364,6 +384,68 @@ class DiscreteTF:
 
     def __repr__(self) -> str:
         return f"DiscreteTF(num={self.num.tolist()}, den={self.den.tolist()}, dt={self.dt!r})"
+
+
+def poles_on_circle(den: np.ndarray, poles: np.ndarray, radius: float = 1.0) -> np.ndarray:
+    """Which of ``poles`` (roots of ``den(z^-1)``) lie on the circle ``|z| = radius`` to round-off.
+
+    A computed pole on the circle comes out a few ulps inside or outside it (a double pole
+    by ~sqrt(eps)); which side is the rounding's. The pole ``p`` is on the circle when the
+    circle's point nearest to it, ``w = radius p / |p|``, is a root of ``den`` with its
+    coefficients perturbed by their round-off, ``|dc_k| <= e |c_k|``. That holds exactly
+    when (the pseudozero criterion: Mosier, *Root neighborhoods of a polynomial*, Math.
+    Comp. 47, 1986)::
+
+        |den(w)| <= e sum_k |c_k| |w|^-k
+
+    whatever the pole's multiplicity. ``e`` is :data:`ddff._checks.ROUNDOFF` (the
+    coefficients' own rounding, inputs perturbed by 1e-15) plus ``4 n eps``, the rounding
+    of Horner's rule in complex arithmetic for degree ``n`` (Higham, *Accuracy and
+    Stability of Numerical Algorithms*, sect. 5.1: ``gamma_2n`` per real part, doubled).
+
+    Returns
+    -------
+    ndarray of bool, one per pole
+    """
+    c = np.trim_zeros(np.asarray(den, dtype=float), "b")
+    p = np.asarray(poles, dtype=complex)
+    n = c.size - 1
+    if n < 1 or not radius > 0.0:
+        return np.zeros(p.shape, dtype=bool)
+    mag = np.abs(p)
+    w = radius * np.where(mag > 0.0, p / np.where(mag > 0.0, mag, 1.0), 1.0)
+    # den(w) = w^-n sum_k c_k w^(n-k): the common factor |w|^-n cancels from both sides
+    value = np.abs(np.polyval(c.astype(complex), w))
+    bound = (ROUNDOFF + 4.0 * n * EPS) * float(np.polyval(np.abs(c), radius))
+    return value <= bound
+
+
+def eigenvalues_on_circle(a: np.ndarray, eigenvalues: np.ndarray, radius: float = 1.0) -> np.ndarray:
+    """Which ``eigenvalues`` of the matrix ``a`` lie on the circle ``|z| = radius`` to round-off.
+
+    The eigenvalue solver (LAPACK's QR algorithm) is backward stable: its eigenvalues are
+    exact for ``a + E``, ``|E| <= c n eps |a|``. An eigenvalue ``l`` is on the circle when
+    the circle's point nearest to it, ``w = radius l / |l|``, is an eigenvalue of some
+    such ``a + E``: when ``sigma_min(a - w I) <= e |a|_2`` (the pseudospectrum; Trefethen
+    and Embree, *Spectra and Pseudospectra*, Thm. 2.1), with ``e =``
+    :data:`ddff._checks.ROUNDOFF` ``+ 4 n eps``. A double eigenvalue at ``z = 1`` (a rigid
+    body left open) is found within ~sqrt(eps) of it and judged on the circle.
+
+    Returns
+    -------
+    ndarray of bool, one per eigenvalue
+    """
+    a = np.atleast_2d(np.asarray(a, dtype=float))
+    lam = np.asarray(eigenvalues, dtype=complex)
+    n = a.shape[0]
+    if n == 0 or not radius > 0.0:
+        return np.zeros(lam.shape, dtype=bool)
+    norm = float(np.linalg.norm(a, 2))
+    mag = np.abs(lam)
+    w = radius * np.where(mag > 0.0, lam / np.where(mag > 0.0, mag, 1.0), 1.0)
+    eye = np.eye(n)
+    smin = np.array([np.linalg.svd(a - wi * eye, compute_uv=False)[-1] for wi in w.ravel()]).reshape(w.shape)
+    return smin <= (ROUNDOFF + 4.0 * n * EPS) * max(norm, radius)
 
 
 def exact_rational(
