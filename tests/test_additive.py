@@ -381,3 +381,22 @@ def test_prediction_miss_rms_of_the_design_and_of_its_file(run0):
     assert fa.prediction_miss_rms(y1 + bump, WINDOW) == pytest.approx(miss, rel=1e-9, abs=1e-15)
     with pytest.raises(DDFFInputError, match="fewer than the window's end"):
         d.prediction_miss_rms(y1[: WINDOW[1]])
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_a_pole_on_the_unit_circle_to_round_off_is_causal_and_unstable(rel):
+    """A pole on the unit circle to round-off gets the boundary's verdict on both sides:
+    the bounded inverse keeps it causal (it was run backwards when computed at 1 + 1e-15,
+    causally at 1 - 1e-15, and dropped at exactly 1), and the stability check of the
+    nominal loop calls it unstable "(1 to round-off)" (a computed 1 - 1e-15 passed)."""
+    from ddff.additive import _check_stable, apply_prediction_filter
+
+    y0 = np.sin(np.linspace(0.0, 3.0, 400)) ** 2
+    out = {}
+    for r in (rel, 0.0):
+        filt = DiscreteTF([1.0], np.real(np.poly([1.0 + r, 2.0])), DT)  # a pole at 2: two-sided
+        out[r] = apply_prediction_filter(filt, y0, 299)
+        with pytest.raises(UnstableLoopError, match=r"pole radius 1\.0+ >= 1 \(1 to round-off\)"):
+            _check_stable(DiscreteTF([1.0], [1.0, -(1.0 + r)], DT), "the loop")
+    np.testing.assert_allclose(out[rel], out[0.0], rtol=1e-9, atol=0)
+    _check_stable(DiscreteTF([1.0], [1.0, -(1.0 - 1e-12)], DT), "the loop")  # 1e-12 inside: stable

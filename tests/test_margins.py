@@ -78,3 +78,39 @@ def test_errors_name_the_argument(kwargs, match):
     args = {"plant": MODEL, "controller": C, **kwargs}
     with pytest.raises(DDFFInputError, match=match):
         loop_margins(args.pop("plant"), args.pop("controller"), **args)
+
+
+class _FirstOrder:
+    """A SampledPlant ``x+ = a x + u``, ``y = x`` (its closed loop is the matrix path)."""
+
+    def __init__(self, a: float, dt: float) -> None:
+        self.a, self.dt, self.is_linear = a, dt, True
+
+    def linear_ss(self):
+        return np.array([[self.a]]), np.array([[1.0]]), np.array([[1.0], [1.0]]), np.zeros((2, 1))
+
+    def freqresp(self, freq_hz):
+        return 1.0 / (np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float) * self.dt) - self.a)
+
+    def measurement_noise(self, n, rng):
+        return np.zeros(n), np.zeros(n)
+
+    def stepper(self):
+        raise NotImplementedError
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_a_closed_loop_pole_on_the_unit_circle_to_round_off_is_not_stable(rel):
+    """``x+ = 0.5 x + u`` under ``u = -1.5 y`` closes at z = -1: with the gain perturbed by
+    1e-15 either way the computed pole is 1.5e-15 inside or outside; both are the boundary
+    case, on the circle, so not stable (the plain ``|z| < 1`` called one side stable). The
+    LTI plant (exact loop polynomial) and the sampled one (closed-loop matrix) agree; a
+    gain 1e-9 smaller is stable."""
+    from ddff import DiscreteTF
+
+    dt = 1e-3
+    lti = DiscreteTF([0.0, 1.0], [1.0, -0.5], dt)
+    for plant in (lti, _FirstOrder(0.5, dt)):
+        assert loop_margins(plant, DiscreteTF([1.5 * (1 + rel)], [1.0], dt)).stable is False
+        assert "UNSTABLE" in str(loop_margins(plant, DiscreteTF([1.5 * (1 + rel)], [1.0], dt)))
+        assert loop_margins(plant, DiscreteTF([1.5 * (1 - 1e-9)], [1.0], dt)).stable is True

@@ -49,7 +49,9 @@ def test_roundtrip_control_freqresp():
     # a StateSpace converts too
     ss = control.tf2ss(control.tf([0.5, 0.1], [1.0, -0.3], DT))
     g = as_discrete_tf(ss)
-    np.testing.assert_allclose(g.freqresp(f), control.tf([0.5, 0.1], [1.0, -0.3], DT)(np.exp(2j * np.pi * f * DT)))
+    np.testing.assert_allclose(
+        g.freqresp(f), control.tf([0.5, 0.1], [1.0, -0.3], DT)(np.exp(2j * np.pi * f * DT))
+    )
 
 
 def test_control_strictly_proper_alignment():

@@ -80,6 +80,7 @@ from .systems import (
     check_same_dt,
     exact_rational,
     is_control_system,
+    poles_on_circle,
     rational_from_exact,
     split_dead_time,
     zpk_sos,
@@ -888,13 +889,29 @@ def apply_prediction_filter(filt: DiscreteTF, y0: np.ndarray, m_ed: int, *, labe
     return _prediction_pass(filt, y0, m_ed)
 
 
+def _split_poles(filt: DiscreteTF) -> tuple[np.ndarray, np.ndarray]:
+    """``(outside, rest)``: the poles beyond the unit circle (run backwards) and all others.
+
+    A pole on the circle to round-off (:func:`ddff.systems.poles_on_circle`) is not
+    outside, whichever side it was computed on: it stays causal, as a filter with no pole
+    outside runs (a filter of :func:`prediction_filter` has none within 1e-6 of the circle).
+    """
+    poles = filt.poles()
+    out = (np.abs(poles) > 1.0) & ~poles_on_circle(filt.den, poles)
+    return poles[out], poles[~out]
+
+
+def _nonminimum_phase(filt: DiscreteTF) -> bool:
+    """True when ``filt`` has a pole beyond the unit circle (:func:`_split_poles`)."""
+    return bool(_split_poles(filt)[0].size)
+
+
 def _prediction_pass(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> np.ndarray:
     """:func:`apply_prediction_filter` on checked data (finite float rows, ``m_ed`` inside)."""
-    poles = filt.poles()
-    outside = poles[np.abs(poles) > 1.0]
+    outside, inside = _split_poles(filt)
     if outside.size == 0:
         return filt.filter(y0[..., : m_ed + 1], check=False)  # causal: later samples do not matter
-    return _two_sided(filt, y0, outside, poles[np.abs(poles) < 1.0])[..., : m_ed + 1]
+    return _two_sided(filt, y0, outside, inside)[..., : m_ed + 1]
 
 
 def end_effect_delta(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.ndarray, float] | None:
@@ -911,13 +928,11 @@ def end_effect_delta(filt: DiscreteTF, y0: np.ndarray, m_ed: int) -> tuple[np.nd
         ``delta`` over t = 0..M_ed (shape of ``y0`` but M_ed + 1 samples) and
         ``q / (1 - q)``.
     """
-    poles = filt.poles()
-    outside = poles[np.abs(poles) > 1.0]
+    outside, inside = _split_poles(filt)
     tail = y0.shape[-1] - 1 - m_ed
     half = tail // 2
     if outside.size == 0 or half < 1:
         return None
-    inside = poles[np.abs(poles) < 1.0]
     full = _two_sided(filt, y0, outside, inside)[..., : m_ed + 1]
     short = _two_sided(filt, y0[..., : y0.shape[-1] - half], outside, inside)[..., : m_ed + 1]
     q = float(np.min(np.abs(outside))) ** (-half)
@@ -950,8 +965,7 @@ def warn_end_effect(
     rel = float(np.max(effect / np.maximum(np.abs(np.atleast_1d(stroke)), 1e-300)))
     if not rel > _TAIL_TOL:
         return
-    poles = filt.poles()
-    radius = float(np.min(np.abs(poles[np.abs(poles) > 1.0])))
+    radius = float(np.min(np.abs(_split_poles(filt)[0])))
     tail = y0.shape[-1] - 1 - m_ed
     more = math.log(rel / _TAIL_TOL) / math.log(radius) if math.isfinite(rel) else math.inf
     need = f"at least {tail + math.ceil(more)}" if math.isfinite(more) else "more"
@@ -987,11 +1001,14 @@ def _two_sided(filt: DiscreteTF, y0: np.ndarray, outside: np.ndarray, inside: np
 
 
 def _check_stable(sys: DiscreteTF, what: str) -> None:
+    """UnstableLoopError for a pole of ``sys`` on or outside the unit circle; one on it to
+    round-off (:func:`ddff.systems.poles_on_circle`) is on it, whatever side it was computed on."""
     p = sys.poles()
     rad = float(np.max(np.abs(p))) if p.size else 0.0
-    if not rad < 1.0:
+    on = bool(np.any(poles_on_circle(sys.den, p)))
+    if not rad < 1.0 or on:
         raise UnstableLoopError(
-            f"{what} is unstable: largest closed-loop pole radius {rad:.6f} >= 1; "
+            f"{what} is unstable: largest closed-loop pole radius {rad:.6f} >= 1{' (1 to round-off)' if on else ''}; "
             "check controller, model and their sample time"
         )
 
@@ -1317,7 +1334,7 @@ def _design_safe(
         if better:
             sol, psi, p0 = sol_n, psi_n, p0_n
     warn_infeasible(sol)
-    if np.any(np.abs(filt.poles()) > 1.0):
+    if _nonminimum_phase(filt):
         warn_end_effect(filt, y_arr, psi, sol.rho - p0, win, np.array([r_arr[m_ed]]))
     ys = signals["y_mot"][1]
     wmot = psi.apply_rows(ys[: m_ed + 1], m_st)
@@ -1513,7 +1530,7 @@ def _design(
                 if y_s is None:
                     y_s = np.empty((n_runs, m_ed + 1))
                 y_s[sub] = ys
-            if np.any(np.abs(filt.poles()) > 1.0):
+            if _nonminimum_phase(filt):
                 nmp.append((filt, sub, label))
     r_win, y_win = r_arr[:, : m_ed + 1], y[:, : m_ed + 1]
     g = psi.dc_gains()
@@ -2237,7 +2254,7 @@ def design_joint(
     results = []
     for r_arr, _y, win, stroke, p0, wr, signals, _s, filt in prepared:
         rho_k = coef[0] if sched is None else sched.rho(stroke)
-        if np.any(np.abs(filt.poles()) > 1.0):
+        if _nonminimum_phase(filt):
             warn_end_effect(filt, signals["y_mot"][0], psi, rho_k - p0, win, np.array([r_arr[win[1]]]))
         results.append(JointRunResult(win, stroke, r_arr, p0, rho_k, signals, wr, _s))
     return JointDesign(

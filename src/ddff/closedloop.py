@@ -24,9 +24,17 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from ._checks import checked_api, sequence_of
-from ._exact import exact_poly, roots_z
+from ._exact import exact_poly, roots_z, to_float
 from .errors import DDFFInputError
-from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt, is_control_system
+from .systems import (
+    DelayedSystem,
+    DiscreteTF,
+    as_discrete_tf,
+    check_same_dt,
+    eigenvalues_on_circle,
+    is_control_system,
+    poles_on_circle,
+)
 
 __all__ = [
     "PlantStepper",
@@ -436,6 +444,25 @@ def closed_loop_poles(plant: object, controller: object) -> np.ndarray:
     degree = max(sum(f.size for f in prod) - len(prod) for prod in products)
     poles = roots_z(chi)
     return np.concatenate([poles, np.zeros(degree - poles.size, complex)])
+
+
+def closed_loop_is_stable(plant: object, controller: object) -> tuple[bool, np.ndarray]:
+    """``(stable, poles)``: every closed-loop pole strictly inside ``|z| < 1``, and the poles.
+
+    A pole on the unit circle to round-off is the boundary case, not inside, whichever side
+    of it the computed one fell on: judged on the exact loop polynomial for an LTI plant
+    (:func:`ddff.systems.poles_on_circle`), on the closed-loop matrix for a
+    :class:`SampledPlant` (:func:`ddff.systems.eigenvalues_on_circle`).
+    """
+    poles = closed_loop_poles(plant, controller)
+    if not np.all(np.abs(poles) < 1.0):
+        return False, poles
+    c = _controller(controller)
+    if is_sampled_plant(plant):
+        on = eigenvalues_on_circle(closed_loop_ss(plant.linear_ss(), c)[0], poles)
+    else:
+        on = poles_on_circle(to_float(exact_poly(loop_denominator(_plant_factors(plant), c))), poles)
+    return not bool(np.any(on)), poles
 
 
 # Arguments that do not bind (unknown keyword, missing or extra argument) are a DDFFInputError.

@@ -18,7 +18,7 @@ import numpy as np
 from ._checks import checked_api, integer
 from ._compat import warn_renamed
 from ._lazy import optimize
-from .closedloop import closed_loop_poles, is_sampled_plant
+from .closedloop import closed_loop_is_stable, is_sampled_plant
 from .errors import DDFFInputError
 from .systems import DiscreteTF, as_discrete_tf, check_same_dt
 
@@ -32,7 +32,8 @@ class LoopMargins:
     Attributes
     ----------
     stable : bool
-        Closed loop stable (all closed-loop poles in |z| < 1).
+        Closed loop stable: all closed-loop poles in ``|z| < 1``, none on the unit
+        circle to round-off (:func:`ddff.closedloop.closed_loop_is_stable`).
     crossover_hz : float
         Lowest gain-crossover frequency (``|L| = 1``): the feedback bandwidth. Modes
         that are phase-stabilised add further crossings; the margins cover them all.
@@ -124,8 +125,7 @@ def _bisect(g: Callable[[float], float], lo: float, hi: float) -> float:
 
 def _resolve_loop(plant: object, controller: object) -> tuple[DiscreteTF, Callable[[np.ndarray], np.ndarray], bool]:
     """``(C, P's frequency response, closed loop stable)`` of ``plant`` and ``controller``."""
-    poles = closed_loop_poles(plant, controller)  # validates both and their sample times
-    stable = bool(np.all(np.abs(poles) < 1.0))
+    stable = closed_loop_is_stable(plant, controller)[0]  # validates both and their sample times
     c = as_discrete_tf(controller, name="controller")
     if is_sampled_plant(plant):
         check_same_dt(("controller", c.dt), ("plant", float(plant.dt)))
@@ -140,7 +140,8 @@ def loop_margins(plant: object, controller: object, *, n_freq: int = 20000) -> L
     Crossings are located on a log grid from 1 Hz to Nyquist and refined by bisection
     on the exact frequency response; the sensitivity peak is refined by a bounded
     scalar search around the grid maximum. Stability is that of
-    :func:`ddff.closedloop.closed_loop_poles`.
+    :func:`ddff.closedloop.closed_loop_poles`: all inside the unit circle, none on it to
+    round-off (:func:`ddff.closedloop.closed_loop_is_stable`).
 
     ``L = C P`` is symmetric in its two factors for LTI systems, so the order of ddff
     0.1, ``loop_margins(controller, plant)``, gives the same result; a
