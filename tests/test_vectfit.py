@@ -334,3 +334,26 @@ def test_hostile_inputs_are_one_clear_error():
         vector_fit(f, np.r_[np.inf, h[1:]])
     with pytest.raises(DDFFInputError, match=r"response\[1, 3\]"):
         vector_fit(f, np.vstack([h, np.r_[h[:3], np.nan, h[4:]]]))
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_pole_verdicts_at_their_limits(rel):
+    """A pole's figure within round-off of a limit gets the limit's case on both sides: a
+    mode exactly at the band's edge is inside, at exactly max_damping or min_contribution
+    it is a mode, a second pole at exactly the half-power half-width is no duplicate."""
+    fit = vector_fit(F, _eq1(), n_pairs=2)
+    v = classify_poles(fit, band_hz=(100.0, 10e3))
+    f0, f1 = v[0].freq_hz, v[1].freq_hz
+    assert all(x.is_mode for x in classify_poles(fit, band_hz=(f0 * (1 + rel), f1 * (1 - rel))))
+    assert classify_poles(fit, band_hz=(f0 * (1 + 1e-9), 10e3))[0].reason.startswith("outside the band")
+    zeta = max(x.damping for x in v)
+    assert all(x.is_mode for x in classify_poles(fit, band_hz=(100.0, 10e3), max_damping=zeta * (1 + rel)))
+    weakest = min(x.contribution for x in v)
+    kept = classify_poles(fit, band_hz=(100.0, 10e3), min_contribution=weakest * (1 + rel))
+    assert all(x.is_mode for x in kept)
+    a = fit.poles[0]
+    b = a + abs(a.real) * (1 + rel) * 1j  # |b - a| = |Re a| to round-off
+    pair = type(fit)(
+        np.r_[fit.poles, b], np.r_[fit.residues, fit.residues[0] * 1e-2], fit.rigid, fit.direct, fit.rms_error, 1, True
+    )
+    assert [x.is_mode for x in classify_poles(pair, band_hz=(100.0, 10e3), min_contribution=1e-4)] == [True] * 3

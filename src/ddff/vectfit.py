@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_array, as_frequencies, checked_api, integer, positive_float, warn
+from ._checks import ROUNDOFF, as_array, as_frequencies, checked_api, integer, positive_float, side, warn
 from .errors import DDFFInputError, IdentificationWarning
 
 __all__ = [
@@ -754,16 +754,25 @@ def classify_poles(
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(total > 0, np.abs(residues[:, j]) / abs(a.real) / total, math.inf)
             contrib = float(np.max(ratio))
-            if not lo <= fn <= hi:
+            # each figure is good to its round-off (a few operations on the pole and the
+            # residues: ROUNDOFF): within it of a limit is the limit's case (inside, a mode)
+            tol_f, tol_z, tol_c = ROUNDOFF * fn, ROUNDOFF * zeta, ROUNDOFF * contrib
+            if side(fn, lo, tol_f) < 0 or side(fn, hi, tol_f) > 0:
                 reason = f"outside the band {lo:g}-{hi:g} Hz"
-            elif zeta > max_damping:
+            elif side(zeta, max_damping, tol_z) > 0:
                 reason = f"damping {zeta:.3g} > max_damping {max_damping:g}"
-            elif contrib < min_contribution:
+            elif side(contrib, min_contribution, tol_c) < 0:
                 reason = f"contribution {contrib:.3g} < min_contribution {min_contribution:g}"
             else:
                 reason = ""
         out.append(PoleVerdict(complex(a), fn, float(zeta), float(contrib), reason == "", reason))
     return _mark_duplicates(out)
+
+
+def _within_half_width(a: complex, b: complex) -> bool:
+    """``|a - b| < |Re b|`` beyond round-off (of the difference: ROUNDOFF of ``|a| + |b|``);
+    at the half-width to round-off, two poles are not duplicates (the boundary's case)."""
+    return side(abs(a - b), abs(b.real), ROUNDOFF * (abs(a) + abs(b))) < 0
 
 
 def _mark_duplicates(verdicts: list[PoleVerdict]) -> tuple[PoleVerdict, ...]:
@@ -772,7 +781,7 @@ def _mark_duplicates(verdicts: list[PoleVerdict]) -> tuple[PoleVerdict, ...]:
     kept: list[int] = []
     for i in order:
         a = verdicts[i].pole
-        twin = next((j for j in kept if abs(a - verdicts[j].pole) < abs(verdicts[j].pole.real)), None)
+        twin = next((j for j in kept if _within_half_width(a, verdicts[j].pole)), None)
         if twin is None:
             kept.append(i)
             continue
