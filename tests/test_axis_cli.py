@@ -467,6 +467,34 @@ def test_validate_run_is_exact_on_a_linear_plant():
     assert v.measured_rms_rad == pytest.approx(v.predicted_rms_rad, rel=1e-6)
 
 
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_validate_run_verdict_at_its_limits(rel):
+    """"The prediction holds" at its limits, on both sides to round-off (the run perturbed
+    by 1e-15): a measured RMS exactly 1.25 times the predicted one agrees, a gap exactly
+    the band is inside it; 1e-9 beyond, each fails."""
+    import ddff
+    from ddff.fafile import FAFile, fa_document
+    from ddff.validation import AGREEMENT_RTOL, validate_run
+
+    model, c = ddff.ModalPlant().discretize(20e-6), ddff.default_feedback()
+    twin = ddff.GalvoTwin(ddff.TwinParams().linear())
+    ff = ddff.CONDITIONS["C1"].design_ff(model, horizon=200)
+    run0 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r)
+    d = ddff.design_additive_ff(ff.r, run0.y_mot, model=model, controller=c, window=(24, 124))
+    fa = FAFile(fa_document(d, stroke_rad=0.5e-3, r_prime=ff.r_prime))
+    pred = np.asarray(fa.doc["predicted_error_rad"])
+    stroke = fa.doc["stroke_rad"]
+    for k, ok in ((1.0 + AGREEMENT_RTOL, True), ((1.0 + AGREEMENT_RTOL) * (1 + 1e-9), False)):
+        y = stroke - k * pred  # the measured error is k times the predicted
+        assert validate_run(fa, y * (1 + rel), band_rad=1.0).holds is ok
+    p_rms = float(np.sqrt(np.mean(pred[24:125] ** 2)))
+    band = 1e-3 * p_rms  # a spike of the band leaves the RMS within 1e-6 of the prediction
+    for size, ok in ((1.0, True), (1 + 1e-9, False)):
+        y = stroke - pred
+        y[60] -= band * size  # the gap is the band at one sample
+        assert validate_run(fa, y * (1 + rel), band_rad=band).holds is ok
+
+
 def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):
     """Issue 13, item 3 (part): [axis] unit and band: a stage in metres prints nm/µm, the
     band drives the settling verdict; both round-trip through config_to_toml."""

@@ -500,3 +500,21 @@ def test_max_order_raises_n_only_when_the_limits_need_it():
         warnings.simplefilter("ignore")
         again = ddff.design_additive_ff(ff.r, run.y_mot, max_order=15, rho0=d.rho, **kw)
     assert again.basis.order >= d.basis.order  # (never below the rho0 it starts from)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_guarded_step_at_a_miss_equal_to_the_gain_takes_no_step(rel):
+    """The guarded iteration steps only when the predicted gain exceeds the last miss: a
+    miss equal to the gain to round-off is the boundary (no step), on both sides; a miss
+    1e-9 smaller takes part of the step (about half: the gain's energy equals the miss's)."""
+    from ddff.constrained import _guarded_step
+
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((60, 3))
+    b = a @ np.array([1.0, -2.0, 0.5]) + 0.1 * rng.standard_normal(60)
+    z = np.eye(3)
+    rho0, rho = np.zeros(3), np.linalg.lstsq(a, b, rcond=None)[0]
+    outputs = {"y_mot": (1.0, None, None)}
+    gain = math.sqrt(float(np.sum(b**2)) / 60) - math.sqrt(float(np.sum((b - a @ rho) ** 2)) / 60)
+    assert _guarded_step(a, b, z, rho0, rho, gain * (1 + rel), outputs) == 0.0
+    assert 0.0 < _guarded_step(a, b, z, rho0, rho, gain * (1 - 1e-9), outputs) < 1.0

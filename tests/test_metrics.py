@@ -198,3 +198,22 @@ def test_error_spectrum_finds_a_known_tone():
     # FFT bin 6.1 Hz; damping widens the peak slightly: measured 793.5 Hz, one bin off
     assert abs(peak - 800.0) < 10.0
     assert share > 0.8  # measured 0.88
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_a_sample_on_the_band_edge_to_round_off_is_inside(rel):
+    """The band's edge is inside; a sample on it to round-off too, on both sides: the
+    error perturbed by 1e-15, and the output of evaluate perturbed by 1e-15 (its error is a
+    difference of positions of 1 mrad, good to their rounding, 1e-18 rad here)."""
+    band = SETTLING_BAND_RAD
+    e = np.array([1e-3, band * (1 + rel), 0.0, 0.0, 0.0])
+    assert settling_time(e, dt=DT) == pytest.approx(DT, rel=1e-12)  # the last sample outside is 0
+    assert settling_time(np.array([1e-3, band * (1 + 1e-9), 0.0, 0.0]), dt=DT) == pytest.approx(2 * DT)
+    stroke = 1e-3
+    y = np.full(40, stroke)
+    y[:5] = 0.0
+    y[20] = stroke - band  # exactly on the edge at the target settling sample
+    m = evaluate(y * (1 + rel), stroke, (10, 39), 20, DT)
+    assert m.meets_spec and m.settling_s == pytest.approx(5 * DT)
+    y[20] = stroke - band * (1 + 1e-9)
+    assert not evaluate(y, stroke, (10, 39), 20, DT).meets_spec

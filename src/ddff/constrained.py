@@ -33,10 +33,21 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, checked_api, finite_float, nonnegative_float, positive_float, warn
+from ._checks import (
+    EPS,
+    ROUNDOFF,
+    as_signal,
+    checked_api,
+    finite_float,
+    nonnegative_float,
+    positive_float,
+    side,
+    warn,
+)
 from ._lstsq import RANK_TOL, reflector
 from .basis import Basis
 from .errors import DDFFInputError, DDFFWarning, RankDeficientError
+from .metrics import outside_band
 
 __all__ = [
     "DesignLimits",
@@ -412,7 +423,7 @@ def design_constrained_runs(
             if not 0 <= first <= m_ed:
                 raise DDFFInputError(f"settle_from must be within 0..M_ed = {m_ed}, got {first}")
             band = limits.band - max(limits.margin * limits.band, NOISE_MARGIN_SIGMAS * (run.noise_rms or 0.0))
-            if not band > 0.0:
+            if not side(band, 0.0, ROUNDOFF * limits.band) > 0:  # 0 to round-off: no band left
                 band = 0.5 * limits.band * (1.0 - limits.margin)  # noise above the band: aim at half the band
             for name, (_, v0, _) in run.outputs.items():
                 q = qf[name][first : m_ed + 1]
@@ -456,8 +467,17 @@ def design_constrained_runs(
         fails = False
         if limits.band is not None:  # the run made with rho0 left the band: the spec, not the RMS, decides
             first = m_st if limits.settle_from is None else int(limits.settle_from)
-            fails = any(
-                float(np.max(np.abs(run.r - v0)[first : m_ed + 1])) > limits.band for _, v0, _ in run.outputs.values()
+            fails = any(  # outside beyond round-off: on the band's edge is inside, as in the metrics
+                bool(
+                    np.any(
+                        outside_band(
+                            (run.r - v0)[first : m_ed + 1],
+                            limits.band,
+                            np.maximum(np.abs(run.r), np.abs(v0))[first : m_ed + 1],
+                        )
+                    )
+                )
+                for _, v0, _ in run.outputs.values()
             )
         if np.any(run.rho0) and not (fails and feasible):
             miss = finite_float("rho0_miss_rms", rho0_miss_rms)
@@ -629,7 +649,19 @@ def _guarded_step(
     n_rows = a_out.shape[0] / max(len(outputs), 1)
     norm = n_rows * w_sum  # J / norm is a weight-averaged mean square over the window
     gain_rms = math.sqrt(j0 / norm) - math.sqrt(max(j1, 0.0) / norm)
-    if not gain_rms > miss_rms:
+    # a gain within its round-off of the miss is no gain over it (the boundary: no step). Each
+    # residual element b - A theta is a dot product of n + 1 terms, good to (n + 1) eps (|b| +
+    # |A| |theta|) (Higham, Accuracy and Stability of Numerical Algorithms, eq. (3.5)); an RMS
+    # to that vector's norm over sqrt(norm), plus m eps / 2 of itself for its sum of squares;
+    # the miss (a computed figure from the file) to ROUNDOFF of itself
+    m = a_out.shape[0]
+
+    def rms_roundoff(theta: np.ndarray, j: float) -> float:
+        elems = (theta.size + 1) * EPS * (np.abs(b_out) + np.abs(a_out) @ np.abs(theta))
+        return float(np.linalg.norm(elems)) / math.sqrt(norm) + 0.5 * m * EPS * math.sqrt(max(j, 0.0) / norm)
+
+    tol = rms_roundoff(theta0, j0) + rms_roundoff(theta1, j1) + ROUNDOFF * abs(miss_rms)
+    if not side(gain_rms, miss_rms, tol) > 0:
         return 0.0
     gain, e_miss = j0 - j1, norm * miss_rms**2
     return gain / (gain + e_miss)

@@ -8,7 +8,8 @@ Conventions, shared with :mod:`ddff.scenarios`:
   cost ``sum_{t = M_st}^{M_ed}`` (Sect. III, Table III): it holds ``M_ed - M_st + 1``
   samples.
 * A sample is *outside* the settling band when ``|e| > band_rad`` (strictly); a sample
-  exactly on the band edge is inside.
+  exactly on the band edge is inside, and so is one on it to round-off
+  (:func:`outside_band`: ``e`` is a difference of positions, good to their rounding).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, check_window, checked_api, finite_float, integer, positive_float
+from ._checks import ROUNDOFF, as_signal, check_window, checked_api, finite_float, integer, positive_float, side
 from .errors import DDFFInputError
 from .paper import SETTLING_BAND_RAD as PAPER_SETTLING_BAND_RAD
 from .units import format_si
@@ -68,9 +69,21 @@ def window_rms(error: object, window: tuple[int, int]) -> float:
     return peak * float(math.sqrt(float(np.mean((seg / peak) ** 2))))
 
 
-def _settling_index(e: np.ndarray, band_rad: float) -> float:
-    """First sample from which ``|e| <= band_rad`` holds to the end; ``inf`` if never."""
-    outside = np.flatnonzero(np.abs(e) > band_rad)
+def outside_band(e: np.ndarray, band_rad: float, scale: np.ndarray | float = 0.0) -> np.ndarray:
+    """Which samples of the error ``e`` lie outside ``+-band_rad`` beyond round-off.
+
+    ``e`` is a difference of positions of magnitude ``scale`` (``Y_r - y``: ``max(|Y_r|,
+    |y|)`` per sample; 0 when only the error is known), so it is good to
+    :data:`ddff._checks.ROUNDOFF` of ``max(scale, band_rad)``: a sample within that of the
+    band's edge is on the edge, inside, whichever side its rounding put it.
+    """
+    tol = ROUNDOFF * np.maximum(scale, band_rad)
+    return side(np.abs(e), band_rad, tol) > 0
+
+
+def _settling_index(e: np.ndarray, band_rad: float, scale: np.ndarray | float = 0.0) -> float:
+    """First sample from which ``e`` stays inside the band (:func:`outside_band`) to the end; ``inf`` if never."""
+    outside = np.flatnonzero(outside_band(e, band_rad, scale))
     if outside.size == 0:
         return 0.0
     k = int(outside[-1])
@@ -80,10 +93,12 @@ def _settling_index(e: np.ndarray, band_rad: float) -> float:
 def settling_time(error: object, *, dt: float, band_rad: float = SETTLING_BAND_RAD) -> float:
     """Settling time of ``error`` into ``+-band_rad``, counted from ``t = 0`` (Table IV).
 
-    If the last sample with ``|e| > band_rad`` is ``k``, the settling time is
-    ``(k + 1) dt``: the first instant from which the error stays inside the band. If the
-    error is never outside, it is 0. If the last sample of the record is outside, the
-    error has not settled within the record and the result is ``inf``.
+    If the last sample with ``|e| > band_rad`` is ``k``, the settling time is ``(k + 1)
+    dt``: the first instant from which the error stays inside the band. If the error is
+    never outside, it is 0. If the last sample of the record is outside, the error has
+    not settled within the record and the result is ``inf``. A sample on the band's edge
+    to round-off (:data:`ddff._checks.ROUNDOFF` of the band) is inside
+    (:func:`outside_band`).
 
     The paper's wording, "the last time ``|Y_r - y|`` leaves the band", would read as
     ``k dt``; the two differ by one sample (0.02 ms at 50 kHz), below the precision of
@@ -248,7 +263,7 @@ def evaluate(
     dt = positive_float("dt", dt)
     band = positive_float("band_rad", band_rad)
     e = y_r - y_arr[: end + 1]
-    settle = _settling_index(e, band)
+    settle = _settling_index(e, band, np.maximum(abs(y_r), np.abs(y_arr[: end + 1])))
     return PositioningMetrics(
         rms_rad=window_rms(e, (start, end)),
         settling_s=settle * dt,

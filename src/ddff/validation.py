@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, checked_api, positive_float
+from ._checks import EPS, ROUNDOFF, as_signal, checked_api, positive_float, side
 from .errors import DDFFInputError
 from .fafile import FAFile
-from .metrics import SETTLING_BAND_RAD, settling_time, window_rms
+from .metrics import SETTLING_BAND_RAD, outside_band, settling_time, window_rms
 from .units import format_si
 
 __all__ = ["Validation", "validate_run", "AGREEMENT_RTOL"]
@@ -144,7 +144,14 @@ def validate_run(fa: FAFile, y_mot: object, *, band_rad: float = SETTLING_BAND_R
     meas = float(stroke) - y[: m_ed + 1]
     p_rms, m_rms = window_rms(pred, (m_st, m_ed)), window_rms(meas, (m_st, m_ed))
     gap = float(np.max(np.abs(meas - pred)))
-    holds = abs(m_rms - p_rms) <= AGREEMENT_RTOL * max(p_rms, 1e-300) and gap <= band
+    # both verdicts on computed numbers, each within its round-off of the limit the boundary's
+    # (holds): the errors are differences of positions of magnitude `scale`, good to ROUNDOFF
+    # of it, and an RMS of n of them adds its sum's n eps / 2
+    scale = max(abs(float(stroke)), float(np.max(np.abs(y[: m_ed + 1]))), float(np.max(np.abs(pred))))
+    n = m_ed - m_st + 1
+    rms_tol = ROUNDOFF * scale + 0.5 * n * EPS * (m_rms + p_rms)
+    agrees = side(abs(m_rms - p_rms), AGREEMENT_RTOL * max(p_rms, 1e-300), rms_tol) <= 0
+    holds = bool(agrees and not outside_band(np.array([gap]), band, scale)[0])
     pred.flags.writeable = False
     meas.flags.writeable = False
     return Validation(
