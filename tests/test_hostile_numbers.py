@@ -161,3 +161,81 @@ def test_mirror_with_the_wrong_sign_or_unit_is_refused(factor, hint):
     with pytest.raises(RunDataError, match=rf"^y_mir does not follow r: .*{hint}"):
         _design(outputs={"y_mir": factor * R})
     _design(outputs={"y_mir": 0.99 * R})  # a mirror that follows: designed
+
+
+# ------------------------------------------------------------------ decisions at their thresholds
+def _smooth(n=300, stroke=1e-3):
+    """A raised-cosine move of ``stroke`` over 100 samples, then at rest."""
+    k = np.arange(n)
+    return stroke * 0.5 * (1.0 - np.cos(np.pi * np.minimum(k / 100.0, 1.0)))
+
+
+def _check(r, y, window=(24, 250)):
+    from ddff.errors import DataWarning
+    from ddff.sanity import check_learning_runs
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        check_learning_runs(np.atleast_2d(r), np.atleast_2d(y), window)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_learning_run_checks_at_their_thresholds(rel):
+    """Each check of ddff.sanity judges a figure within round-off of its threshold as the
+    threshold's case, on both sides (the data perturbed by 1e-15 relative): an r whose
+    samples differ by a few ulps does not move; r(0) of exactly REST_TOL of the stroke is at
+    rest; a level of exactly 0.5 or 2 times r follows it; r moving by exactly END_MOTION_TOL
+    of the stroke over its last samples is not still moving. 1e-9 beyond, each turns."""
+    from ddff.errors import DataWarning, RunDataError
+    from ddff.sanity import END_MOTION_TOL, FOLLOW_RANGE, REST_TOL
+
+    flat = np.full(300, 1e-3)
+    flat[7] *= 1.0 + rel
+    with pytest.raises(RunDataError, match=r"^r does not move \(every sample is 0\.001 to round-off"):
+        _check(flat, flat)
+    r = _smooth()
+    for size, ok in ((1.0 + rel, True), (1.0 + 1e-9, False)):
+        r0 = r.copy()
+        r0[0] = REST_TOL * 1e-3 * size
+        if ok:
+            _check(r0, r0)
+        else:
+            with pytest.raises(RunDataError, match="does not start at rest"):
+                _check(r0, r0)
+    for level in FOLLOW_RANGE:
+        _check(r, level * (1.0 + rel) * r)
+        with pytest.raises(RunDataError, match="does not follow r"):
+            _check(r, level * (1.0 + (1e-9 if level > 1 else -1e-9)) * r)
+    for size, ok in ((1.0 + rel, True), (1.0 + 1e-9, False)):
+        end = r.copy()
+        end[-1] = 1e-3 * (1.0 - END_MOTION_TOL * size)
+        if ok:
+            _check(end, end)
+        else:
+            with pytest.raises(DataWarning, match="r still moves at the end"):
+                _check(end, end)
+
+
+def test_round_off_roughness_is_no_roughness():
+    """An r exactly settled but for one-ulp steps (a computed reference) against an exactly
+    smooth y_mot: both roughnesses are round-off, no "r rougher than y_mot" warning."""
+    r = _smooth()
+    y = r.copy()
+    r[150::2] = np.nextafter(r[150::2], 1.0)  # one ulp up on every other sample
+    _check(r, y)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_stroke_check_at_its_limits(rel):
+    """``r(M_ed)`` of exactly 0.5 or 2 times the stroke is within the factor 2 (perturbed by
+    1e-15 either way); 1e-9 beyond it is refused."""
+    from ddff.data import MeasuredRun
+    from ddff.errors import RunDataError
+    from ddff.runs import check_stroke
+
+    r = _smooth()
+    run = MeasuredRun({"r": r, "y_mot": r}, 20e-6)
+    for k in (0.5, 2.0):
+        check_stroke(run, 1e-3 / (k * (1.0 + rel)), 250)
+        with pytest.raises(RunDataError, match="times the condition's stroke"):
+            check_stroke(run, 1e-3 / (k * (1.0 + (1e-9 if k > 1 else -1e-9))), 250)

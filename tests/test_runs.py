@@ -242,3 +242,30 @@ def test_design_provenance_hashes_the_files(tmp_path):
     assert now.endswith("Z") and len(now) == len("2024-05-06T07:08:09Z")
     with pytest.raises(DataFileError, match="missing.csv: not found"):
         design_provenance("d", [tmp_path / "missing.csv"], config="c", command="x")
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_same_move_at_its_tolerance_to_round_off(rel):
+    """A reference differing by exactly SAME_MOVE_RTOL of its peak is the same move on both
+    sides of it to round-off (the difference of 1 mrad positions is good to their last
+    bits, 1e-18 rad); 1e-15 rad beyond it is another. The same for condition_of's limit."""
+    r = _move(1e-3)
+    a = _run(r)
+    step = SAME_MOVE_RTOL * 1e-3
+    assert same_move(a, _run(r + step * (1.0 + rel) * (np.arange(N) == 200)))
+    assert not same_move(a, _run(r + step * (1.0 + 1e-3) * (np.arange(N) == 200)))
+    assert group_moves([a, _run(r + step * (1.0 + rel) * (np.arange(N) == 200))]) == [[0, 1]]
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_mean_run_at_the_noise_limit_to_round_off(rel):
+    """Runs whose y_mot differ by exactly the accepted limit (NOISE_FACTOR sqrt(2) times the
+    noise estimate, here the move's own second differences, plus SAME_MOVE_RTOL of the
+    stroke) are averaged, on both sides of it to round-off; 1e-3 of it beyond, refused."""
+    from ddff.constrained import estimate_noise_rms
+
+    r = _move(1e-3)
+    limit = NOISE_FACTOR * math.sqrt(2.0) * estimate_noise_rms(r, 0) + SAME_MOVE_RTOL * 1e-3
+    mean_run([_run(r), _run(r, offset=limit * (1.0 + rel))])
+    with pytest.raises(DDFFInputError, match="far more than their noise"):
+        mean_run([_run(r), _run(r, offset=limit * (1.0 + 1e-3))])

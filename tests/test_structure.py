@@ -134,3 +134,20 @@ def test_structure_check_catches_the_two_industrial_mistakes():
     sig = profile.signals(x)
     with pytest.raises(DDFFInputError, match="u_ff does not follow the declared structure"):
         check_structure(profile, sig["r"], u_ff=1.05 * sig["u_ff"])  # another gain K than declared
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_structure_residual_at_rtol_to_round_off_is_accepted(rel):
+    """A relative residual of exactly rtol is accepted (the limit is inclusive), on both
+    sides of it to round-off: rtol set to the measured residual of a float32 log times
+    1 +- 1e-15 (measured 3.7e-10, good to ROUNDOFF: 1.8e-15); 1e-3 of it below, refused."""
+    ts = 20e-6
+    model, _, _ = _bench(ts)
+    x = _profile(24, 200)
+    u_mff = np.diff(np.r_[0.0, np.diff(np.r_[0.0, x])]) / ts**2 / ModalPlant().gain
+    paper = FeedforwardStructure.paper(model)
+    r, u32 = model.full.filter(u_mff), u_mff.astype(np.float32)
+    res = check_structure(paper, r, u_ff=u32)["u_ff"]
+    check_structure(paper, r, u_ff=u32, rtol=res * (1.0 + rel))
+    with pytest.raises(DDFFInputError, match="u_ff does not follow the declared structure"):
+        check_structure(paper, r, u_ff=u32, rtol=res * (1.0 - 1e-3))

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ._checks import as_path, checked_api, positive_float
+from ._checks import ROUNDOFF, as_path, checked_api, positive_float, side
 from .data import MeasuredRun, read_input_file
 from .errors import DataFileError, DDFFInputError, RunDataError
 
@@ -132,7 +132,19 @@ def same_move(a: MeasuredRun, b: MeasuredRun, *, rtol: float = SAME_MOVE_RTOL) -
     """
     a, b = _check_run(a, "a"), _check_run(b, "b")
     rtol = positive_float("rtol", rtol)
-    return a.n_samples == b.n_samples and float(np.max(np.abs(a["r"] - b["r"]))) <= rtol * _scale(a["r"])
+    return a.n_samples == b.n_samples and _within(a["r"], b["r"], rtol)
+
+
+def _within(r: np.ndarray, other: np.ndarray, rtol: float) -> bool:
+    """``max |r - other| <= rtol max |r|``, a difference at the limit to round-off included.
+
+    The samples are positions of magnitude up to ``max(|r|, |other|)``, each good to
+    :data:`ddff._checks.ROUNDOFF` of it (a reference computed by a design, written and read
+    back), so their difference is too: one within that of the limit is at the limit.
+    """
+    scale = _scale(r)
+    magnitude = max(float(np.max(np.abs(r))), float(np.max(np.abs(other))))
+    return bool(side(float(np.max(np.abs(r - other))), rtol * scale, ROUNDOFF * magnitude) <= 0)
 
 
 def group_moves(runs: Sequence[MeasuredRun], *, rtol: float = SAME_MOVE_RTOL) -> list[list[int]]:
@@ -255,7 +267,9 @@ def mean_run(runs: Sequence[MeasuredRun], *, labels: Sequence[str] | None = None
     noise = max(estimate_noise_rms(r["y_mot"], 0) for r in runs)
     for label, other in zip(names[1:], runs[1:], strict=True):
         diff = float(np.sqrt(np.mean((other["y_mot"] - first["y_mot"]) ** 2)))
-        if diff > NOISE_FACTOR * math.sqrt(2.0) * noise + SAME_MOVE_RTOL * scale:
+        limit = NOISE_FACTOR * math.sqrt(2.0) * noise + SAME_MOVE_RTOL * scale
+        magnitude = max(float(np.max(np.abs(other["y_mot"]))), float(np.max(np.abs(first["y_mot"]))))
+        if side(diff, limit, ROUNDOFF * magnitude) > 0:  # differences of positions: good to ROUNDOFF of them
             raise DDFFInputError(
                 f"{label}: its y_mot differs from {names[0]}'s by {diff:.3g} RMS, far more than their "
                 f"noise ({noise:.3g} RMS): runs averaged must be made with the same F_a (and the same machine state)"
@@ -309,10 +323,9 @@ def condition_of(
     label = run.source if label is None else str(label)
     if model is None:
         model = cfg.model()
-    scale = _scale(run["r"])
     for cond in cfg.conditions.values():
         r = cond.design_ff(model, horizon=run.n_samples).r
-        if r.size == run.n_samples and float(np.max(np.abs(r - run["r"]))) <= rtol * scale:
+        if r.size == run.n_samples and _within(run["r"], r, rtol):
             return cond
     raise DDFFInputError(
         f"{label}: its r is the move of none of the config's conditions ({', '.join(cfg.conditions)}); "
@@ -541,7 +554,8 @@ def check_stroke(run: MeasuredRun, stroke: float, m_ed: int, *, unit: str = "rad
             "move to its end"
         )
     ratio = float(r[m_ed]) / float(stroke)
-    if not 0.5 <= ratio <= 2.0:
+    tol = ROUNDOFF * abs(ratio)  # r's last bits: at either end to round-off, the range (inclusive) holds
+    if not (side(ratio, 0.5, tol) >= 0 and side(ratio, 2.0, tol) <= 0):
         raise RunDataError(
             f"{name}: r settles at {float(r[m_ed]):.4g} {unit}, {ratio:.3g} times the condition's stroke "
             f"{stroke:g} {unit}: a different unit (the files are in {unit}), or another move?"

@@ -30,14 +30,19 @@ and its noise)                                    follows is not in the data; bu
                                                   may record a short tail on purpose
 ========================================  ======  ==========================================
 
-The thresholds are module constants, documented below.
+The thresholds are module constants, documented below. Each check compares a computed
+figure (a span, a ratio, a mean, a median of differences) with :func:`ddff._checks.side`
+and its round-off: values of magnitude ``max |r|`` are good to
+:data:`ddff._checks.ROUNDOFF` of it, so a figure within that of its threshold gets the
+threshold's own verdict (a span of a few ulps is no move, a level of exactly 0.5 times
+``r`` follows it).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_signal, checked_api, warn
+from ._checks import EPS, ROUNDOFF, as_signal, checked_api, side, warn
 from .errors import DataWarning, RunDataError
 
 __all__ = [
@@ -128,15 +133,16 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
         as_signal("r" if n_runs == 1 else f"r[{i}]", r[i])  # raises, naming the sample
     peak = np.maximum(r_max, -r_min)
     span = r_max - r_min
-    still = np.flatnonzero(~(span > 0.0))
+    still = np.flatnonzero(~(side(span, 0.0, ROUNDOFF * peak) > 0))  # a span of a few ulps is no move
     if still.size:
         i = int(still[0])
+        every = f"{float(r[i, 0])!r}" + ("" if span[i] == 0.0 else f" to round-off (they span {span[i]:.3g})")
         raise RunDataError(
-            f"{_runs_word(still, n_runs)}r does not move (every sample is {float(r[i, 0])!r}): there is nothing "
+            f"{_runs_word(still, n_runs)}r does not move (every sample is {every}): there is nothing "
             "to design; is the column r the position reference of the move?"
         )
     start = np.maximum(np.abs(r[:, 0]), np.abs(y_mot[:, 0]))
-    moving = np.flatnonzero(start > REST_TOL * peak)
+    moving = np.flatnonzero(side(start, REST_TOL * peak, ROUNDOFF * peak) > 0)
     if moving.size:
         i = int(moving[0])
         raise RunDataError(
@@ -150,12 +156,15 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
         # median |second difference|: zero for a reference that is exactly settled most of
         # the time, the noise level for a measurement
         rough_r, rough_y = _roughness(r), _roughness(y_mot)
-        swapped = np.flatnonzero(rough_r > ROUGHNESS_RATIO * rough_y)
+        # a second difference of values of magnitude `peak` is good to 4 ROUNDOFF of it: a
+        # roughness below that is round-off, not roughness
+        tol_rough = 4.0 * ROUNDOFF * peak
+        swapped = np.flatnonzero(side(rough_r, ROUGHNESS_RATIO * rough_y, tol_rough * (1.0 + ROUGHNESS_RATIO)) > 0)
         if swapped.size:
             i = int(swapped[0])
             how = (
                 f"{rough_r[i] / rough_y[i]:.3g} times rougher than y_mot"
-                if rough_y[i] > 0
+                if side(rough_y[i], 0.0, tol_rough[i]) > 0
                 else "rough while y_mot is exactly smooth"
             )
             warn(
@@ -166,7 +175,7 @@ def check_learning_runs(r: np.ndarray, y_mot: np.ndarray, window: tuple[int, int
             )
     k = max(2, min(20, (m - 1 - m_ed) // 2)) if m - 1 > m_ed else 2
     drift = np.abs(r[:, -1] - r[:, -k])
-    moving_end = np.flatnonzero(drift > END_MOTION_TOL * peak)
+    moving_end = np.flatnonzero(side(drift, END_MOTION_TOL * peak, ROUNDOFF * peak) > 0)
     if moving_end.size:
         i = int(moving_end[0])
         warn(
@@ -209,7 +218,9 @@ def _check_settled(r: np.ndarray, y: np.ndarray, peak: np.ndarray, m_ed: int, *,
     floor = END_SETTLE_TOL * peak
     tol_spread = np.maximum(floor, 2.0 * (_NOISE_SIGMAS * noise + quantum))
     tol_drift = np.maximum(floor, _NOISE_SIGMAS * noise + quantum)
-    ringing, drifting = spread > tol_spread, drift > tol_drift
+    scale = np.maximum(peak, np.max(np.abs(tail), axis=1))  # the magnitude the spread and drift are differences of
+    ringing = side(spread, tol_spread, ROUNDOFF * scale) > 0
+    drifting = side(drift, tol_drift, ROUNDOFF * scale) > 0
     bad = np.flatnonzero((ringing | drifting) & ~np.isin(np.arange(n_runs), skip))
     if bad.size:
         i = int(bad[0])
@@ -269,12 +280,16 @@ def check_follows(
                 rb, yb = r[back, : m_ed + 1], y[back, : m_ed + 1]
             ratio[back] = np.einsum("ij,ij->i", rb, yb) / np.einsum("ij,ij->i", rb, rb)
     lo, hi = FOLLOW_RANGE
-    bad = np.flatnonzero(~((ratio >= lo) & (ratio <= hi)))
+    # the ratio of a mean (or a dot product) of n values to r: good to ROUNDOFF and n eps / 2
+    # of itself; at either end of the range to round-off it follows (the range is inclusive)
+    n = max(tail.stop - tail.start, m_ed + 1)
+    tol = (ROUNDOFF + 0.5 * n * EPS) * np.abs(ratio)
+    bad = np.flatnonzero(~((side(ratio, lo, tol) >= 0) & (side(ratio, hi, tol) <= 0)))
     if bad.size:
         i = int(bad[0])
         hint = (
             "the wrong sign"
-            if ratio[i] < 0
+            if side(ratio[i], 0.0, tol[i]) < 0
             else "a different unit (the design wants rad)"
             if abs(ratio[i]) > 10 or abs(ratio[i]) < 0.1
             else "the wrong column, or a loop that does not track"

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_signal, checked_api, finite_float, integer, positive_float
+from ._checks import ROUNDOFF, as_signal, checked_api, finite_float, integer, positive_float, side
 from .errors import DDFFInputError
 from .systems import DelayedSystem, DiscreteTF, as_discrete_tf, check_same_dt
 
@@ -228,11 +228,16 @@ def check_structure(
         scale = float(np.max(np.abs(rhs))) or 1.0
         res = float(np.max(np.abs(lhs - rhs))) / scale
         out[name] = res
-        if not res <= rtol:
+        # lhs - rhs is a difference of signals of magnitude max(|lhs|, |rhs|), good to ROUNDOFF
+        # of it: a residual within that of rtol is at rtol (accepted, the limit is inclusive)
+        tol = ROUNDOFF * max(float(np.max(np.abs(lhs))), scale) / scale
+        if not side(res, rtol, tol) <= 0:
             hint = ""
             if name == "fa_input":
-                alt = float(np.max(np.abs(s - r_arr))) / (float(np.max(np.abs(s))) or 1.0)
-                if alt < 10 * rtol:
+                s_peak = float(np.max(np.abs(s))) or 1.0
+                alt = float(np.max(np.abs(s - r_arr))) / s_peak
+                alt_tol = ROUNDOFF * max(s_peak, float(np.max(np.abs(r_arr)))) / s_peak
+                if side(alt, 10 * rtol, alt_tol) < 0:
                     hint = "; F_a's input looks like r itself, not the declared signal (r' in the paper's structure?)"
             raise DDFFInputError(
                 f"{name} does not follow the declared structure: relative residual {res:.3g} of "
