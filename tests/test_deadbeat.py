@@ -247,3 +247,17 @@ def test_model_must_be_a_delayed_system_with_a_rigid_body(model):
 def test_notch_depth_checks_its_flanks(designs):
     with pytest.raises(DDFFInputError, match="flanks"):
         designs["C1"].notch_depth_db(20000.0, 3000.0)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 0.0, 1e-15])
+def test_a_numerator_zero_at_one_to_round_off_is_refused(rel):
+    """B(1) = 0.3 - 0.1 - 0.2 is 0 to round-off (5.6e-17 or, a coefficient perturbed by
+    1e-15, -3e-16): the design divides by it. With one rounding it gave u_mff peaks of
+    4e11 V, with another 'lost to rounding'; now it is refused as the zero it is, every time."""
+    from ddff.errors import RankDeficientError
+
+    dt = 20e-6
+    free = DiscreteTF([0.0, 0.3 * (1.0 + rel), -0.1, -0.2], [1.0, -2.0, 1.0], dt)
+    model = DelayedSystem(free, DiscreteTF([0.0, 1.0], [1.0], dt))
+    with pytest.raises(RankDeficientError, match=r"^the model's numerator B cancels at z = 1 to round-off"):
+        deadbeat_ff(model, 1e-3, 10)

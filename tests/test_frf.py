@@ -155,3 +155,23 @@ def test_frfdata_validation_and_select():
         FRFData(f, np.ones(2))
     with pytest.raises(DDFFInputError, match="finite"):
         FRFData(f, [1, np.nan, 1])
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_an_excited_line_without_content_to_round_off_is_refused(rel):
+    """A u with no content on one excited line has a spectrum of round-off there (1e-13 of
+    its lines), not 0: it was divided by, giving |H| 1e13 times too large. It is refused as
+    having no content, the signal perturbed by 1e-15 either way; a line 1e-6 of the others
+    is content."""
+    ms = multisine(20e-6, resolution_hz=100.0, f_min_hz=100.0, f_max_hz=2000.0)
+    n = ms.n_period
+    spec = np.fft.rfft(ms.period)
+    for weak, ok in ((0.0, False), (1e-6, True)):
+        cut = spec.copy()
+        cut[ms.bins[3]] *= weak
+        u = np.tile(np.fft.irfft(cut, n), 4) * (1.0 + rel)
+        if ok:
+            estimate_frf(ms, u, 2.0 * u)
+        else:
+            with pytest.raises(DDFFInputError, match="u has no content on some excited line"):
+                estimate_frf(ms, u, 2.0 * u)

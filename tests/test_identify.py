@@ -258,3 +258,16 @@ def test_item5_experiment_with_the_identified_model(tmp_path):
             assert w.settling_s <= target + 1e-12, c.condition.name
             assert w.rms_rad <= 0.5 * wo.rms_rad, c.condition.name
             assert wo.settling_s is None or wo.settling_s > target  # the model-based FF alone misses
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_known_factor_at_its_limit_to_round_off_is_accepted(rel):
+    """A known lag attenuating the highest line by exactly 1e-6 (-120 dB, the limit,
+    inclusive) is accepted on both sides of it to round-off; 1e-9 weaker, refused."""
+    from ddff.identify import known_factors
+
+    f = np.array([100.0, 1e4])
+    fa = 1e4 / math.sqrt(1e12 - 1.0)  # |1 / (1 + j f / fa)| = 1e-6 at 10 kHz
+    assert abs(known_factors(f, zoh_dt_s=None, known_lag_hz=fa * (1.0 + rel))[1]) == pytest.approx(1e-6, rel=1e-12)
+    with pytest.raises(DDFFInputError, match=r"^known_lag_hz = .* below 1e-06 \(-120 dB\)"):
+        known_factors(f, zoh_dt_s=None, known_lag_hz=fa * (1.0 - 1e-9))

@@ -182,3 +182,16 @@ def test_discretization_is_memoized_per_argument():
         a.delay_free.num[0] = 1.0  # shared, so read-only
     with pytest.raises(DDFFInputError, match="thiran_order"):
         ModalPlant().discretize(DT, thiran_order=[1])  # unhashable: the uncached path names it
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 0.0, 1e-15])
+def test_whole_samples_of_dead_time_to_round_off_are_a_pure_delay(rel):
+    """"integer+thiran" takes a dead time of whole samples as a pure delay; L / dt is that
+    to round-off from either side (0.3e-3 / 20e-6 is 14.999999999999998), which gave a
+    Thiran section with a 9e-16 pole instead of z^-15."""
+    for samples in (3, 15, 1000):
+        g = dead_time_tf(samples * 20e-6 * (1.0 + rel), 20e-6, method="integer+thiran")
+        assert g.is_fir and g.num.tolist() == [0.0] * samples + [1.0]
+    g = dead_time_tf(0.3e-3, 20e-6, method="integer+thiran")
+    assert g.is_fir and g.delay_samples == 15
+    assert not dead_time_tf(15.5 * 20e-6, 20e-6, method="integer+thiran").is_fir  # a real fraction stays

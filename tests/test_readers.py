@@ -506,6 +506,22 @@ def test_fa_taps_must_match_rho(tmp_path, fa_doc):
     _one_line(info, "field 'fir_taps[3]'", "does not match 'rho'")
 
 
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_fa_taps_at_the_match_tolerance_to_round_off(tmp_path, fa_doc, rel):
+    """fir_taps must be rho's FIR form to 1e-9 of it: a tap exactly 1e-9 off matches, on
+    both sides of it to round-off; 1e-12 beyond, it does not."""
+    assert fa_doc["basis"] == "fir"
+    for size, ok in ((1.0 + rel, True), (1.0 + 1e-3, False)):
+        taps = list(fa_doc["fir_taps"])
+        taps[3] = fa_doc["rho"][3] * (1.0 + 1e-9 * size)
+        path = _write(tmp_path, _edit(fa_doc, "fir_taps", taps))
+        if ok:
+            load_fa(path)
+        else:
+            with pytest.raises(FAFileError, match=r"field 'fir_taps\[3\]'"):
+                load_fa(path)
+
+
 @pytest.mark.parametrize(
     "key",
     [

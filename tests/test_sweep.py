@@ -243,3 +243,14 @@ def test_damaged_draws_file_lines_are_dropped_not_fatal(tmp_path):
     path.write_bytes(b"\n".join(lines) + b"\n")
     keep, dropped = _read_done(path, ("C1",), {"f1_hz"})
     assert keep == [json.loads(good)] and dropped == 9
+
+
+def test_a_command_at_the_limit_to_round_off_is_clipped():
+    """n_clipped counts |u| >= u_limit: a command at the limit to round-off (1e-15 either
+    side: the twin's clip gives the limit itself, a computed command its last bits) counts."""
+    import numpy as np
+
+    from ddff.sweep import _n_clipped
+
+    u = np.array([0.0, 10.0 * (1 - 1e-15), -10.0 * (1 + 1e-15), 10.0, 9.9999])
+    assert _n_clipped(u, 10.0) == 3 and _n_clipped(u, None) == 0

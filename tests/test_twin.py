@@ -567,3 +567,14 @@ def test_deprecated_names_warn_and_agree():
         new = twin.tf(output)
         np.testing.assert_array_equal(got.num, new.num)
         np.testing.assert_array_equal(got.den, new.den)
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_a_dead_time_of_half_a_sample_to_round_off_is_the_holds_alone(rel):
+    """from_model needs plant.dead_time_s >= dt / 2 (the ZOH's delay): exactly dt / 2 to
+    round-off, from either side, is the hold alone (transport delay 0), not an error."""
+    dt = 20e-6
+    params = TwinParams.from_model(ModalPlant(dead_time_s=dt / 2 * (1.0 + rel)), dt)
+    assert 0.0 <= params.dead_time_s < 1e-19  # 0, or the 1e-20 s above dt / 2 given
+    with pytest.raises(DDFFInputError, match="must be >= dt/2"):
+        TwinParams.from_model(ModalPlant(dead_time_s=dt / 2 * (1.0 - 1e-9)), dt)

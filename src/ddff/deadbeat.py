@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ._checks import checked_api, integer, nonnegative_float, positive_float, sequence_of
+from ._checks import ROUNDOFF, checked_api, integer, nonnegative_float, positive_float, sequence_of, side, sum_roundoff
 from ._compat import warn_renamed
 from ._lazy import signal
 from .errors import DDFFInputError, RankDeficientError
@@ -456,6 +456,13 @@ def deadbeat_ff(
             f"settling_samples={n_s} is shorter than the model allows: r = B X / (1 - z^-1) "
             f"cannot settle before deg B = {deg_b} samples; use settling_samples >= {deg_b}"
         )
+    b1 = float(np.sum(b_num))
+    if side(b1, 0.0, sum_roundoff(b_num)) == 0:  # x divides by B(1): 0 to round-off is 0
+        raise RankDeficientError(
+            f"the model's numerator B cancels at z = 1 to round-off (B(1) = {b1:.3g}, within "
+            f"{float(sum_roundoff(b_num)):.2g} of 0): no finite u_mff moves it to a stroke (the deadbeat "
+            "design divides by B(1)); a zero at z = 1 cancels the rigid body"
+        )
     a_exact, a_1 = _deflate_unit_roots(full.den)  # a_exact = A with exact roots at z = 1
     b_prime = np.convolve(model.delay_free.num, model.dead_time.den)
     u_len = a_1.size + n  # support of conv(a_1, x)
@@ -476,10 +483,11 @@ def deadbeat_ff(
         x = x / _step_response(b_num, x, horizon)[-1]
         r = y_r * _step_response(b_num, x, horizon)
         miss = float(np.max(np.abs(r[n_s:] / y_r - 1.0)))
-    if not miss <= _MAX_SETTLED_MISS:
+    # miss is relative (r / Y_r - 1): good to ROUNDOFF; at the limit to round-off, settled
+    if not side(miss, _MAX_SETTLED_MISS, ROUNDOFF) <= 0:
         b1 = float(np.sum(b_num))
         how = f"misses the stroke by {miss:.3g} (relative)" if math.isfinite(miss) else "is not finite"
-        cancel = f"to 1 part in {float(np.sum(np.abs(b_num))) / abs(b1):.3g}" if b1 != 0.0 else "to 0"
+        cancel = f"to 1 part in {float(np.sum(np.abs(b_num))) / abs(b1):.3g}"  # B(1) is not 0: checked above
         raise RankDeficientError(
             f"the deadbeat design is lost to rounding on this model: r {how} after settling_samples; the "
             f"model's numerator B cancels at z = 1 {cancel} (a mode coefficient k_i far above the rigid body's 1?)"
@@ -547,7 +555,7 @@ def _deflate_unit_roots(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     tol = _UNIT_ROOT_RTOL * float(np.sum(np.abs(a)))
     q, m = np.asarray(a, dtype=float), 0
-    while q.size > 1 and abs(float(np.sum(q))) <= tol:
+    while q.size > 1 and side(float(np.sum(q)), 0.0, tol + sum_roundoff(q)) == 0:
         q = np.cumsum(q)[:-1]  # synthetic division by (1 - z^-1); remainder sum(q) dropped
         m += 1
     if m == 0:

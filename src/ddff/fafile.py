@@ -69,7 +69,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import as_array, as_path, checked_api, checked_call, finite_float, integer, positive_float
+from ._checks import (
+    EPS,
+    ROUNDOFF,
+    as_array,
+    as_path,
+    checked_api,
+    checked_call,
+    finite_float,
+    integer,
+    positive_float,
+    side,
+)
 from ._compat import renamed_keyword
 from ._io import write_atomic
 from ._textparse import json_position, parse_document
@@ -649,6 +660,14 @@ def _numbers(v: Any, where: str, n: int | None, label: str, error: type[DDFFInpu
     return [_number(x, f"{where}[{i}]", label, error) for i, x in enumerate(v)]  # type: ignore[misc]
 
 
+def _beyond(diff: np.ndarray, scale: np.ndarray, n: int) -> np.ndarray:
+    """``diff > 1e-9 scale`` beyond round-off: ``scale`` is the sum of ``|terms|`` of a sum of
+    ``n`` terms that the value compared was computed as, so that value is good to its sum's
+    round-off (:func:`ddff._checks.sum_roundoff`: ``(ROUNDOFF + (n - 1) eps / 2) scale``); a
+    difference within that of the 1e-9 limit is at it, and matches."""
+    return side(diff, 1e-9 * scale + 1e-300, (ROUNDOFF + 0.5 * max(n - 1, 0) * EPS) * scale) > 0
+
+
 def _check_taps(d: dict[str, Any], label: str, error: type[DDFFInputError]) -> None:
     """``fir_taps`` must be the FIR taps of ``rho`` (the C header exports one, F_a(z) uses the other)."""
     rho, taps = np.asarray(d["rho"]), np.asarray(d["fir_taps"])
@@ -661,7 +680,7 @@ def _check_taps(d: dict[str, Any], label: str, error: type[DDFFInputError]) -> N
     else:
         return
     with np.errstate(all="ignore"):
-        miss = np.abs(taps - expect) > 1e-9 * scale + 1e-300
+        miss = _beyond(np.abs(taps - expect), scale, rho.size)
     if miss.any():
         k = int(np.flatnonzero(miss)[0])
         raise error(
@@ -713,7 +732,7 @@ def _check_schedule(d: dict[str, Any], n: int, label: str, error: type[DDFFInput
         expect = phi @ sched.coefficients
         scale = np.abs(phi) @ np.abs(sched.coefficients)
         rho = np.asarray(d["rho"])
-        miss = ~np.isfinite(expect) | (np.abs(rho - expect) > 1e-9 * scale + 1e-300)
+        miss = ~np.isfinite(expect) | _beyond(np.abs(rho - expect), scale, len(sched.functions))
     if miss.any():
         k = int(np.flatnonzero(miss)[0])
         raise error(

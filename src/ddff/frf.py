@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_array, as_path, as_signal, checked_api, integer, positive_float
+from ._checks import EPS, as_array, as_path, as_signal, checked_api, integer, positive_float, side
 from ._textparse import FRF_CELL, number_cell
 from .data import read_input_file
 from .errors import DDFFInputError, FRFFileError
@@ -354,7 +354,11 @@ def estimate_frf(
             f"u and y are too large for an FRF estimate (|u| up to {np.max(np.abs(uu)):.3g}, |y| up to "
             f"{np.max(np.abs(yy)):.3g}: their spectra overflow)"
         )
-    if np.any(u_mean == 0):
+    # a line without content comes out of the FFT as round-off, not 0: each period's FFT errs by
+    # at most 5 log2(n) eps |FFT x|_2 = 5 log2(n) eps sqrt(n) |x|_2 (Higham, Accuracy and Stability
+    # of Numerical Algorithms, Thm. 24.2, its constant rounded up), and so does their mean
+    fft_tol = 5.0 * max(math.log2(n), 1.0) * EPS * math.sqrt(n) * float(np.max(np.linalg.norm(uu, axis=1)))
+    if np.any(side(np.abs(u_mean), 0.0, fft_tol) == 0):
         raise DDFFInputError("u has no content on some excited line; was the excitation added to u?")
     with np.errstate(over="ignore"):
         h = y_mean / u_mean

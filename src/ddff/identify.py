@@ -167,7 +167,9 @@ def _check_factor(g: np.ndarray, f: np.ndarray, name: str, value: float, unit: s
     """Refuse a known factor that is not finite or below :data:`_MIN_KNOWN_FACTOR` at some line."""
     mag = np.where(np.isfinite(g), np.abs(g), 0.0).ravel()
     i = int(np.argmin(mag)) if mag.size else 0
-    if mag.size and not mag[i] >= _MIN_KNOWN_FACTOR:
+    # the factor is computed in a few operations (sinc, a complex ratio): good to ROUNDOFF of
+    # itself; at the limit to round-off it passes (the limit is inclusive)
+    if mag.size and not side(mag[i], _MIN_KNOWN_FACTOR, ROUNDOFF * _MIN_KNOWN_FACTOR) >= 0:
         raise DDFFInputError(
             f"{name} = {value!r} {unit} makes the known factor {mag[i]:.3g} at {float(f.ravel()[i]):.6g} Hz, below "
             f"{_MIN_KNOWN_FACTOR:g} (-120 dB): dividing the response by it would amplify the data a million times "

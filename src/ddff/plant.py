@@ -20,6 +20,7 @@ from scipy import linalg
 
 from . import paper
 from ._checks import (
+    ROUNDOFF,
     as_coefficients,
     as_frequencies,
     at_most,
@@ -819,10 +820,13 @@ def dead_time_tf(
         return thiran(d, thiran_order, dt)
     if method == "integer+thiran":
         n = integer("thiran_order", thiran_order, minimum=1)
+        # a whole number of samples, to 1e-12 of one or to the round-off of L / dt (ROUNDOFF of
+        # d: 0.3e-3 / 20e-6 is 14.999999999999998), from either side: a pure delay
+        whole = round(d)
+        if abs(d - whole) < max(1e-12, ROUNDOFF * d):
+            return DiscreteTF(np.r_[np.zeros(whole), 1.0], [1.0], dt)
         k = int(math.floor(d))
         frac = d - k
-        if frac < 1e-12:
-            return DiscreteTF(np.r_[np.zeros(k), 1.0], [1.0], dt)
         if k < n - 1:
             raise DDFFInputError(
                 f"thiran_order={n} needs a dead time above {n - 1} samples for a stable Thiran filter, "

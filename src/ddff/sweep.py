@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import checked_api
+from ._checks import ROUNDOFF, checked_api, side
 from ._io import write_atomic
 from .errors import DataWarning, DDFFInputError, DDFFWarning, PredictionAccuracyWarning, UnstableLoopError
 
@@ -138,6 +138,11 @@ def simulator(s: dict[str, Any], ff: Any, seed: int, i: int, c_idx: int) -> Call
     return sim
 
 
+def _n_clipped(u: np.ndarray, u_limit: float | None) -> int:
+    """Samples of ``u`` at the limit (to round-off: the twin's clip gives the limit itself) or beyond."""
+    return 0 if u_limit is None else int(np.count_nonzero(side(np.abs(u), u_limit, ROUNDOFF * u_limit) >= 0))
+
+
 def _metrics(cond: Any, run: Any, band: float, u_limit: float | None) -> dict[str, Any]:
     mot = cond.evaluate(run.y_mot, band_rad=band)
     mir = cond.evaluate(run.y_mir, band_rad=band)
@@ -153,7 +158,7 @@ def _metrics(cond: Any, run: Any, band: float, u_limit: float | None) -> dict[st
         "peak_after_mirror_rad": mir.peak_after_target_rad,
         "peak_u_v": float(np.max(np.abs(run.u))),
         "peak_u_aff_v": float(np.max(np.abs(run.u_aff))) if run.u_aff is not None else 0.0,
-        "n_clipped": 0 if u_limit is None else int(np.count_nonzero(np.abs(run.u) >= u_limit)),
+        "n_clipped": _n_clipped(run.u, u_limit),
     }
 
 

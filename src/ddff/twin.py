@@ -37,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._checks import (
+    ROUNDOFF,
     as_frequencies,
     at_most,
     checked_api,
@@ -45,6 +46,7 @@ from ._checks import (
     nonnegative_float,
     optional_positive,
     positive_float,
+    side,
 )
 from ._compat import warn_renamed
 from ._lazy import signal
@@ -334,10 +336,13 @@ class TwinParams:
             raise DDFFInputError(f"plant must be a ddff.ModalPlant, got {type(plant).__name__}")
         dt = positive_float("dt", dt)
         dead = plant.dead_time_s - dt / 2.0
-        if dead < 0.0:
+        # a difference of two times: good to ROUNDOFF of them; a dead time of dt/2 to round-off
+        # (an identified or computed one) is the ZOH's delay alone, the transport delay 0
+        if side(dead, 0.0, ROUNDOFF * max(plant.dead_time_s, dt / 2.0)) < 0:
             raise DDFFInputError(
                 f"plant.dead_time_s must be >= dt/2 = {dt / 2!r} s (the ZOH's own delay), got {plant.dead_time_s!r}"
             )
+        dead = max(dead, 0.0)
         mir = mirror_coefficients
         if mir is None:
             mir = TWIN_MIRROR_COEFFICIENTS if len(plant.modes) == 2 else tuple(-1.0 for _ in plant.modes)
