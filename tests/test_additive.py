@@ -400,3 +400,22 @@ def test_a_pole_on_the_unit_circle_to_round_off_is_causal_and_unstable(rel):
             _check_stable(DiscreteTF([1.0], [1.0, -(1.0 + r)], DT), "the loop")
     np.testing.assert_allclose(out[rel], out[0.0], rtol=1e-9, atol=0)
     _check_stable(DiscreteTF([1.0], [1.0, -(1.0 - 1e-12)], DT), "the loop")  # 1e-12 inside: stable
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_rank_and_unit_circle_limits_to_round_off(rel):
+    """A condition number at RANK_TOL to its round-off (n eps RANK_TOL of it relative:
+    the SVD's smallest singular value is good to n eps of the largest) is at it, rank
+    deficient; 5 % below is not. A prediction pole exactly 1e-6 from the unit circle (the
+    gap) is invertible, on both sides of it to round-off; 1e-12 closer, refused."""
+    from ddff._lstsq import RANK_TOL, rank_deficient
+    from ddff.additive import _check_invertible, _check_rank
+
+    assert rank_deficient(RANK_TOL * (1.0 + rel), 8) and rank_deficient(RANK_TOL * (1.0 - 1e-3), 8)
+    assert not rank_deficient(RANK_TOL * 0.95, 8) and rank_deficient(np.nan, 8)
+    assert rank_deficient(np.array([RANK_TOL * (1.0 + rel), 1e3]), 8).tolist() == [True, False]
+    with pytest.raises(RankDeficientError, match=r"condition number 1e\+13 >= 1e\+13( to its round-off)?\)"):
+        _check_rank(False, RANK_TOL * (1.0 + rel), n=8)
+    _check_invertible(DiscreteTF([1.0], [1.0, -(1.0 + 1e-6 * (1.0 + rel))], DT), "filt", "this case")
+    with pytest.raises(UnstableLoopError, match="has a zero on the unit circle"):
+        _check_invertible(DiscreteTF([1.0], [1.0, -(1.0 + 1e-6 * (1.0 - 1e-6))], DT), "filt", "this case")

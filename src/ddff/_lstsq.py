@@ -31,9 +31,28 @@ import math
 
 import numpy as np
 
+from ._checks import EPS, side
+
 #: Problems whose equilibrated least-squares matrix has a condition number above this
 #: are rejected as rank deficient (double precision leaves < 3 significant digits).
 RANK_TOL = 1e13
+
+
+def rank_deficient(cond: object, n: int) -> object:
+    """``cond >= RANK_TOL`` to the round-off of a computed condition number (elementwise).
+
+    ``cond`` is ``s_max / s_min`` of an ``n``-column matrix from a backward stable SVD:
+    each singular value is off by at most ``c n eps s_max`` (Weyl's inequality), so
+    ``s_min``, and with it ``cond``, by ``n eps cond`` of itself relative: at
+    :data:`RANK_TOL`, ``n eps RANK_TOL`` (2.2e-3 per column). A condition number within
+    that of the limit is at it (the boundary: rank deficient), whichever side the SVD's
+    rounding put it; NaN is rank deficient.
+    """
+    tol = n * EPS * RANK_TOL * RANK_TOL
+    out = np.logical_not(np.asarray(side(cond, RANK_TOL, tol)) < 0)
+    return bool(out) if out.ndim == 0 else out
+
+
 #: Rows per block in which the augmented matrix of a tall problem is built.
 BLOCK_ROWS = 16384
 #: Rows per QR of the blocked (TSQR) factorisation.

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import (
+    ROUNDOFF,
     all_finite,
     as_signal,
     as_signals,
@@ -51,6 +52,7 @@ from ._checks import (
     finite_float,
     integer,
     positive_float,
+    side,
     warn,
 )
 from ._compat import warn_renamed
@@ -62,6 +64,7 @@ from ._lstsq import (
     augmented_matrix,
     condition_number_normal,
     r_factor,
+    rank_deficient,
     reflector,
     residual_norm2,
     solve_from_r,
@@ -765,7 +768,8 @@ def _prediction_filter_cached(key: tuple) -> DiscreteTF:
 def _check_invertible(filt: DiscreteTF, what: str, case: str) -> None:
     """A pole of the prediction filter on the unit circle: the operator is not invertible."""
     p = filt.poles()
-    if p.size and np.min(np.abs(np.abs(p) - 1.0)) < _UNIT_CIRCLE_GAP:
+    # |p| - 1 of polished poles is good to ROUNDOFF: a gap of 1e-6 to round-off is the gap (invertible)
+    if p.size and side(float(np.min(np.abs(np.abs(p) - 1.0))), _UNIT_CIRCLE_GAP, ROUNDOFF) < 0:
         raise UnstableLoopError(
             f"{what} has a zero on the unit circle (|z| = {np.abs(p)[np.argmin(np.abs(np.abs(p) - 1.0))]:.9f}): "
             f"the prediction is not defined for {case}"
@@ -963,7 +967,8 @@ def warn_end_effect(
     rows = psi.apply_rows(np.atleast_2d(delta), m_st)
     effect = np.max(np.abs(rows @ np.atleast_2d(step)[:, :, None])[..., 0], axis=-1) * factor
     rel = float(np.max(effect / np.maximum(np.abs(np.atleast_1d(stroke)), 1e-300)))
-    if not rel > _TAIL_TOL:
+    # effect is a difference of two predictions of the stroke's size: good to ROUNDOFF of it
+    if not side(rel, _TAIL_TOL, ROUNDOFF) > 0:
         return
     radius = float(np.min(np.abs(_split_poles(filt)[0])))
     tail = y0.shape[-1] - 1 - m_ed
@@ -1013,16 +1018,17 @@ def _check_stable(sys: DiscreteTF, what: str) -> None:
         )
 
 
-def _check_rank(zero_column: bool, cond: float, where: str = "") -> None:
+def _check_rank(zero_column: bool, cond: float, where: str = "", *, n: int) -> None:
     """Raise :class:`RankDeficientError` (``where`` prefixes the message, e.g. a run)."""
     if zero_column:
         raise RankDeficientError(
             f"{where}the least-squares problem is rank deficient: a basis function has zero response "
             "to y_S over the window (y_mot identically zero, or a basis filter with no output)"
         )
-    if not cond < RANK_TOL:
+    if rank_deficient(cond, n):  # at RANK_TOL to the condition number's round-off: at it
         raise RankDeficientError(
-            f"{where}the least-squares problem is rank deficient (condition number {cond:.3g} >= {RANK_TOL:g}): "
+            f"{where}the least-squares problem is rank deficient (condition number {cond:.3g} >= {RANK_TOL:g}"
+            f"{'' if cond >= RANK_TOL else ' to its round-off'}): "
             "the data do not determine rho; use basis='difference', a lower order or a longer window"
         )
 
@@ -1541,10 +1547,11 @@ def _design(
             as_signal("y_mot", y[0])  # raises, naming the sample
         check_learning_runs(r_arr, y, window)
     rho, cond, zero_column, r_w = solve_from_r(r_a, g)
-    bad = np.flatnonzero(zero_column | ~(cond < RANK_TOL))
+    bad = np.flatnonzero(zero_column | rank_deficient(cond, psi.size))
     if bad.size:
         i = int(bad[0])
-        _check_rank(bool(zero_column[i]), float(cond[i]), where=f"run {i} (of {n_runs}): " if n_runs > 1 else "")
+        where = f"run {i} (of {n_runs}): " if n_runs > 1 else ""
+        _check_rank(bool(zero_column[i]), float(cond[i]), where=where, n=psi.size)
     for filt, sub, label in nmp:
         warn_end_effect(filt, y[sub], psi, rho[sub] - p0[sub], window, r_arr[sub, m_ed], label=label)
     return BatchDesign(

@@ -44,7 +44,7 @@ from ._checks import (
     side,
     warn,
 )
-from ._lstsq import RANK_TOL, reflector
+from ._lstsq import rank_deficient, reflector
 from .basis import Basis
 from .errors import DDFFInputError, DDFFWarning, RankDeficientError
 from .metrics import outside_band
@@ -362,7 +362,7 @@ def design_constrained_runs(
         qa, ra = np.linalg.qr(a / scale)
         sv = np.linalg.svd(ra, compute_uv=False)
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-        if not cond < RANK_TOL:
+        if rank_deficient(cond, ra.shape[1]):
             raise RankDeficientError(f"the design is rank deficient (condition number {cond:.3g})")
         theta = np.linalg.solve(ra, qa.T @ b) / scale
         return theta, cond
@@ -519,7 +519,7 @@ def _effort_solutions(a_out: np.ndarray, b_out: np.ndarray, s_rows: np.ndarray, 
     sv = np.linalg.svd(r, compute_uv=False)
     with np.errstate(divide="ignore"):
         cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
-    bad = np.flatnonzero(~(cond < RANK_TOL))
+    bad = np.flatnonzero(rank_deficient(cond, n))
     if bad.size:
         raise RankDeficientError(f"the design is rank deficient (condition number {float(cond[bad[0]]):.3g})")
     rhs = np.einsum("wkn,k->wn", q[:, :n, :], c)  # Q^T [c; 0]
