@@ -217,3 +217,18 @@ def test_a_sample_on_the_band_edge_to_round_off_is_inside(rel):
     assert m.meets_spec and m.settling_s == pytest.approx(5 * DT)
     y[20] = stroke - band * (1 + 1e-9)
     assert not evaluate(y, stroke, (10, 39), 20, DT).meets_spec
+
+
+@pytest.mark.parametrize("rel", [-1e-15, 1e-15])
+def test_error_spectrum_of_an_error_constant_to_round_off_is_nan(rel):
+    """An error settled at 5 urad but for one sample 1e-15 off (either side) has no
+    transient: no peak frequency, no band share (nan), as for an exactly constant error;
+    a transient of 1e-9 of it is one."""
+    from ddff.metrics import error_spectrum
+
+    e = np.full(1000, 5e-6)
+    e[100] *= 1.0 + rel
+    assert all(math.isnan(x) for x in error_spectrum(e, dt=DT))
+    assert all(math.isnan(x) for x in error_spectrum(np.full(1000, 5e-6), dt=DT))
+    e[100] = 5e-6 * (1.0 + 1e-9)
+    assert not math.isnan(error_spectrum(e, dt=DT)[0])

@@ -283,9 +283,9 @@ _MAX_FFT = 2**24
 def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: float = 100.0) -> tuple[float, float]:
     """Peak frequency of ``|E(f)|^2`` above ``fmin_hz`` and the share of energy in 0.5-1.2 kHz.
 
-    The error's final value is removed first (the spectrum of the transient). Used to
-    compare with Sect. IV-C, where the paper finds the error "mainly between 500 Hz
-    and 1.2 kHz".
+    The error's final value is removed first (the spectrum of the transient; an error
+    constant to round-off has none: nan). Used to compare with Sect. IV-C, where the
+    paper finds the error "mainly between 500 Hz and 1.2 kHz".
 
     Returns
     -------
@@ -299,10 +299,15 @@ def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: floa
         raise DDFFInputError(f"n_fft must be at most {_MAX_FFT:,} points (128 MB of spectrum), got {n_fft:,}")
     fmin_hz = finite_float("fmin_hz", fmin_hz)
     n = max(n_fft, e.size)
+    dt = positive_float("dt", dt)
     peak = float(np.max(np.abs(e)))
+    # an error constant to round-off (every sample within ROUNDOFF of the peak of its final
+    # value) has no transient: its spectrum would be that of the rounding
+    if not side(float(np.max(np.abs(e - e[-1]))), 0.0, ROUNDOFF * peak) > 0:
+        return math.nan, math.nan
     scale = peak if peak > 1e150 else 1.0  # |E|^2 of a huge error would overflow: shares do not change
     spec = np.abs(np.fft.rfft((e - e[-1]) / scale, n)) ** 2
-    f = np.fft.rfftfreq(n, positive_float("dt", dt))
+    f = np.fft.rfftfreq(n, dt)
     keep = f >= fmin_hz
     total = float(spec[keep].sum())
     if total == 0.0:
