@@ -8,7 +8,8 @@ Conventions, shared with :mod:`ddff.scenarios`:
   cost ``sum_{t = M_st}^{M_ed}`` (Sect. III, Table III): it holds ``M_ed - M_st + 1``
   samples.
 * A sample is *outside* the settling band when ``|e| > band_rad`` (strictly); a sample
-  exactly on the band edge is inside.
+  exactly on the band edge is inside, and so is one on it to round-off
+  (:func:`outside_band`: ``e`` is a difference of positions, good to their rounding).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import as_signal, check_window, checked_api, finite_float, integer, positive_float
+from ._checks import ROUNDOFF, as_signal, check_window, checked_api, finite_float, integer, positive_float, side
 from .errors import DDFFInputError
 from .paper import SETTLING_BAND_RAD as PAPER_SETTLING_BAND_RAD
 from .units import format_si
@@ -68,9 +69,21 @@ def window_rms(error: object, window: tuple[int, int]) -> float:
     return peak * float(math.sqrt(float(np.mean((seg / peak) ** 2))))
 
 
-def _settling_index(e: np.ndarray, band_rad: float) -> float:
-    """First sample from which ``|e| <= band_rad`` holds to the end; ``inf`` if never."""
-    outside = np.flatnonzero(np.abs(e) > band_rad)
+def outside_band(e: np.ndarray, band_rad: float, scale: np.ndarray | float = 0.0) -> np.ndarray:
+    """Which samples of the error ``e`` lie outside ``+-band_rad`` beyond round-off.
+
+    ``e`` is a difference of positions of magnitude ``scale`` (``Y_r - y``: ``max(|Y_r|,
+    |y|)`` per sample; 0 when only the error is known), so it is good to
+    :data:`ddff._checks.ROUNDOFF` of ``max(scale, band_rad)``: a sample within that of the
+    band's edge is on the edge, inside, whichever side its rounding put it.
+    """
+    tol = ROUNDOFF * np.maximum(scale, band_rad)
+    return side(np.abs(e), band_rad, tol) > 0
+
+
+def _settling_index(e: np.ndarray, band_rad: float, scale: np.ndarray | float = 0.0) -> float:
+    """First sample from which ``e`` stays inside the band (:func:`outside_band`) to the end; ``inf`` if never."""
+    outside = np.flatnonzero(outside_band(e, band_rad, scale))
     if outside.size == 0:
         return 0.0
     k = int(outside[-1])
@@ -80,10 +93,12 @@ def _settling_index(e: np.ndarray, band_rad: float) -> float:
 def settling_time(error: object, *, dt: float, band_rad: float = SETTLING_BAND_RAD) -> float:
     """Settling time of ``error`` into ``+-band_rad``, counted from ``t = 0`` (Table IV).
 
-    If the last sample with ``|e| > band_rad`` is ``k``, the settling time is
-    ``(k + 1) dt``: the first instant from which the error stays inside the band. If the
-    error is never outside, it is 0. If the last sample of the record is outside, the
-    error has not settled within the record and the result is ``inf``.
+    If the last sample with ``|e| > band_rad`` is ``k``, the settling time is ``(k + 1)
+    dt``: the first instant from which the error stays inside the band. If the error is
+    never outside, it is 0. If the last sample of the record is outside, the error has
+    not settled within the record and the result is ``inf``. A sample on the band's edge
+    to round-off (:data:`ddff._checks.ROUNDOFF` of the band) is inside
+    (:func:`outside_band`).
 
     The paper's wording, "the last time ``|Y_r - y|`` leaves the band", would read as
     ``k dt``; the two differ by one sample (0.02 ms at 50 kHz), below the precision of
@@ -248,7 +263,7 @@ def evaluate(
     dt = positive_float("dt", dt)
     band = positive_float("band_rad", band_rad)
     e = y_r - y_arr[: end + 1]
-    settle = _settling_index(e, band)
+    settle = _settling_index(e, band, np.maximum(abs(y_r), np.abs(y_arr[: end + 1])))
     return PositioningMetrics(
         rms_rad=window_rms(e, (start, end)),
         settling_s=settle * dt,
@@ -268,9 +283,9 @@ _MAX_FFT = 2**24
 def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: float = 100.0) -> tuple[float, float]:
     """Peak frequency of ``|E(f)|^2`` above ``fmin_hz`` and the share of energy in 0.5-1.2 kHz.
 
-    The error's final value is removed first (the spectrum of the transient). Used to
-    compare with Sect. IV-C, where the paper finds the error "mainly between 500 Hz
-    and 1.2 kHz".
+    The error's final value is removed first (the spectrum of the transient; an error
+    constant to round-off has none: nan). Used to compare with Sect. IV-C, where the
+    paper finds the error "mainly between 500 Hz and 1.2 kHz".
 
     Returns
     -------
@@ -284,10 +299,15 @@ def error_spectrum(error: object, *, dt: float, n_fft: int = 8192, fmin_hz: floa
         raise DDFFInputError(f"n_fft must be at most {_MAX_FFT:,} points (128 MB of spectrum), got {n_fft:,}")
     fmin_hz = finite_float("fmin_hz", fmin_hz)
     n = max(n_fft, e.size)
+    dt = positive_float("dt", dt)
     peak = float(np.max(np.abs(e)))
+    # an error constant to round-off (every sample within ROUNDOFF of the peak of its final
+    # value) has no transient: its spectrum would be that of the rounding
+    if not side(float(np.max(np.abs(e - e[-1]))), 0.0, ROUNDOFF * peak) > 0:
+        return math.nan, math.nan
     scale = peak if peak > 1e150 else 1.0  # |E|^2 of a huge error would overflow: shares do not change
     spec = np.abs(np.fft.rfft((e - e[-1]) / scale, n)) ** 2
-    f = np.fft.rfftfreq(n, positive_float("dt", dt))
+    f = np.fft.rfftfreq(n, dt)
     keep = f >= fmin_hz
     total = float(spec[keep].sum())
     if total == 0.0:
