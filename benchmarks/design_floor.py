@@ -17,7 +17,7 @@ here and run in the same process:
 
 ddff's design (``ddff.design_additive_ff``, the prediction filter cached: built once) is
 timed on the same data; both are the median of 9 interleaved runs. "Before" (ddff's
-general row-block path, which long FIR windows took until issue 17) is timed apart,
+general row-block path, which long FIR windows took before the one-pass path) is timed apart,
 median of 3. Peak memory is
 measured with ``tracemalloc`` over one call (the inputs are allocated before), in bytes
 per sample. The two ``rho`` are compared. Not a test: it prints.
@@ -140,7 +140,7 @@ def main() -> None:
             return floor(r, y0, sos, delay, g)
 
         def run_before(r: np.ndarray = r, y0: np.ndarray = y0, m: int = m) -> object:
-            additive._LONG_FIR_FAST = False  # the general row-block path (ddff before issue 17)
+            additive._LONG_FIR_FAST = False  # the general row-block path (ddff before the one-pass path)
             try:
                 return run_ddff(r, y0, m)
             finally:

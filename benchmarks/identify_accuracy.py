@@ -6,7 +6,7 @@ Run from the repository root::
 
 For ``residues="complex"`` (the default) and ``residues="real"`` (eq. (1) itself) it prints:
 
-1. The table of ``docs/identify.md``, *Accuracy on the twin (issue item 4)*: max |relative
+1. The table of ``docs/identify.md``, *Accuracy on the twin*: max |relative
    error| in % of the gain ``K_sa / J``, ``f_i``, ``zeta_i`` and ``k_i`` against the twin's
    ``TwinParams`` (the helper ``relative_errors`` of ``tests/test_identify.py``: K_sa and J
    apart are not identifiable), fit band 300 Hz - 10 kHz, default measurement, and the fitted

@@ -127,7 +127,7 @@ def row(name: str, value: str, note: str = "") -> None:
     print(f"  {name:<58s} {value}  {note}")
 
 
-# --------------------------------------------------------------------------- item 2
+# --------------------------------------------------------------------------- [2] scaling
 def bench_scaling(model, controller, twin, sizes: list[int]) -> None:
     print(f"\n[2] Scaling of the single-run design, N = {N_ORDER} (prediction filter built once, cached)")
     print(machine())
@@ -159,7 +159,7 @@ def bench_scaling(model, controller, twin, sizes: list[int]) -> None:
         prev = t_d
 
 
-# --------------------------------------------------------------------------- item 3
+# --------------------------------------------------------------------------- [3] against the dense oracle
 def lifted(sys: DiscreteTF, n: int) -> np.ndarray:
     """Dense lower-triangular Toeplitz matrix of eq. (5) from the impulse response."""
     h = sys.impulse(n)
@@ -270,7 +270,7 @@ def bench_dense(model, controller, twin, sizes: list[int]) -> None:
         )
 
 
-# --------------------------------------------------------------------------- item 4
+# --------------------------------------------------------------------------- [4] batch
 def bench_batch(model, controller, twin, n_runs: int) -> None:
     m_st, m_ed = 36, 136  # condition C3: target settling 36 samples, window 36..136
     print(f"\n[4] Batch: {n_runs:,d} designs, M_ed = {m_ed}, N = {N_ORDER}")
@@ -314,7 +314,7 @@ def bench_batch(model, controller, twin, n_runs: int) -> None:
     )
 
 
-# --------------------------------------------------------------------------- item 5
+# --------------------------------------------------------------------------- [5] loop simulation
 def _tf_pos(tf: DiscreteTF):
     c = tf.to_control()
     return c.num[0][0], c.den[0][0]

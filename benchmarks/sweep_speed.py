@@ -12,7 +12,7 @@ conditions the learning run (model FF alone), the safe and the paper's design fr
 it, their validation runs, the second (guarded) designs and their runs: 15 runs of the
 nonlinear twin and 12 designs, 6 of them with a new ``rho0``.
 
-Baseline: the code of commit ``BASELINE`` (the tree when issue 15's speed work began:
+Baseline: the code of commit ``BASELINE`` (the tree before the sweep's speed work:
 ``ddff.sweep.run_draw`` one draw at a time, each run on the per-sample engine, the
 prediction filter of every new ``rho0`` polished in 40-digit mpmath, ``scipy``'s
 ``zpk2sos``, one QR per effort weight), exported with ``git archive`` to a temporary
@@ -41,7 +41,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The tree before the sweep's speed work (session start of issue 15's last part).
+#: The tree before the sweep's speed work.
 BASELINE = "2bf42c0"
 FIRST_DRAW = 100  # draws FIRST_DRAW .. FIRST_DRAW + n - 1 (draw 0 warms up)
 
