@@ -135,9 +135,14 @@ def test_memory_is_bounded_at_the_largest_grid_accepted(warm):
     out, peak = _traced(lambda: estimate_dead_time(f, h, max_dead_time_s=lmax))
     assert peak <= 100 * MB, f"{peak / MB:.1f} MB"  # 100 MB: the bound
     assert 0.0 <= out <= lmax
-    # 1e-2 rad: 2 pi f_max times the search's 1e-12 s; a pure delay has a zero cost at every
-    # lag its 3 lines cannot tell apart (123.456 us modulo 10 ns), any of them will do
-    assert np.abs(np.sin(np.angle(h) + 2 * np.pi * f * out)).max() < 1e-2
+    # What the search guarantees: the cost's global minimum (0, the true lag) lies within
+    # half a grid step of a grid point, whose cost is at most sum (w_k step / 2)^2; the best
+    # grid point is no worse and the bounded search only descends. With a million wraps and
+    # 3 lines, lags that are near-ties of the true one (cost 2e-3 against that 8.8e-3 bound)
+    # can win the grid, whichever the BLAS kernel's rounding favours.
+    w = 2 * np.pi * f
+    cost = float(np.sum(np.sin(np.angle(h) + w * out) ** 2))
+    assert cost <= float(np.sum((w * step / 2) ** 2)), cost
 
 
 def test_work_is_bounded_by_construction():
