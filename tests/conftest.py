@@ -1,7 +1,17 @@
+import os
 import sys
 from pathlib import Path
 
 import pytest
+
+# One BLAS/OpenMP thread, unless the environment asks for more. The suite's arrays are
+# small: a second thread only spins, and on the shared 2-core machine, with another job
+# running, OpenBLAS's waiting threads made some tests ten times slower (test_batch_loop.py
+# 11 s against 0.2 s). numpy reads this when it loads, which is after this file (pytest
+# imports no numpy first); subprocesses of the tests (ddff commands, pool and Dask
+# workers) inherit it. benchmarks/run.py pins the same three for the same reason.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 sys.path.insert(0, str(Path(__file__).parent))
 
