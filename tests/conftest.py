@@ -29,3 +29,18 @@ def reproduced(tmp_path_factory):
     d = tmp_path_factory.mktemp("repro")
     assert main(["reproduce", "--joint", "--out", str(d), "--seed", "0"]) == 0
     return d
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """A Dask ``LocalCluster`` of 2 single-threaded worker processes on 127.0.0.1 only,
+    started once for the session (a start, its workers' first imports and its close are
+    ~2.5 s). Skipped without ``distributed``.
+
+    A test that kills one of its workers waits for the nanny's replacement before it
+    returns, so that the next test finds two workers again."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        yield cluster

@@ -112,15 +112,11 @@ def test_sweep_spread_is_the_configs(cfg_path):
     assert cfg.spread().dead_time_s == pytest.approx((17e-6, 21e-6), rel=1e-12)  # the twin's 19 us +- 2 us
 
 
-def test_a_dask_cluster_gives_the_local_result(cfg_path, reference, tmp_path):
+def test_a_dask_cluster_gives_the_local_result(cfg_path, reference, tmp_path, dask_cluster):
     """--scheduler: the same draws on a real local Dask cluster (two worker processes bound
     to 127.0.0.1) give the summary of the local run, number for number."""
-    distributed = pytest.importorskip("distributed")
     res, _ = reference
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-    ) as cluster:
-        on = sweep(str(cfg_path), draws=3, seed=7, out=tmp_path / "dask", scheduler=cluster.scheduler_address)
+    on = sweep(str(cfg_path), draws=3, seed=7, out=tmp_path / "dask", scheduler=dask_cluster.scheduler_address)
     assert on.summary == res.summary
 
 
@@ -131,7 +127,7 @@ def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
     pytest.importorskip("distributed")
     import ddff._executors as ex
 
-    old, ex.CONNECT_TIMEOUT_S = ex.CONNECT_TIMEOUT_S, 1.0
+    old, ex.CONNECT_TIMEOUT_S = ex.CONNECT_TIMEOUT_S, 0.25  # nobody listens on port 1: the whole wait is this
     try:
         assert main(argv) == 2
     finally:
@@ -142,7 +138,7 @@ def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
-def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path):
+def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path, dask_cluster):
     """A Dask worker SIGKILLed after the first draw: the sweep completes, every draw in
     draws.jsonl exactly once, and the summary is the local run's."""
     import os
@@ -150,13 +146,10 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
     local = sweep(str(cfg_path), draws=6, seed=7, workers=1)
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster, set_as_default=False) as client,
-    ):
+    with distributed.Client(dask_cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=30)
         pids = list(client.run(os.getpid).values())
+        assert len(pids) == 2 and os.getpid() not in pids
         killed = []
 
         def progress(done, total):
@@ -165,11 +158,27 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
                 killed.append(done)
 
         out = tmp_path / "killed"
-        res = sweep(str(cfg_path), draws=6, seed=7, out=out, scheduler=cluster.scheduler_address, progress=progress)
+        try:
+            res = sweep(
+                str(cfg_path), draws=6, seed=7, out=out, scheduler=dask_cluster.scheduler_address, progress=progress
+            )
+        finally:  # the session's cluster: its nanny replaces the killed worker for the next test
+            assert _wait_for(lambda: pids[0] not in client.run(os.getpid).values() and len(client.run(os.getpid)) == 2)
     assert killed == [1]
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
     assert sorted(keys) == [(i, "C1") for i in range(6)]
     assert res.summary == local.summary
+
+
+def _wait_for(cond, timeout: float = 30.0) -> bool:
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return cond()
 
 
 @pytest.mark.skipif(chromium() is None, reason="headless Chromium not installed")
