@@ -7,6 +7,7 @@ to check the contracts. The success figures themselves are measured in
 
 import json
 import re
+import shutil
 
 import pytest
 import tomllib
@@ -68,9 +69,9 @@ def test_same_seed_same_summary_whatever_the_workers(cfg_path, reference, tmp_pa
 
 
 def test_interrupted_sweep_resumes_without_loss_or_duplicates(cfg_path, reference, tmp_path):
-    res, _ = reference
+    res, done = reference
     out = tmp_path / "resume"
-    sweep(str(cfg_path), draws=3, seed=7, out=out, workers=1)
+    shutil.copytree(done, out)  # the finished study, as the same sweep into `out` would have left it
     draws = out / "draws.jsonl"
     lines = draws.read_text().splitlines()
     # a kill mid-write: the last record half written, and one draw missing
