@@ -164,8 +164,14 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
                 str(cfg_path), draws=6, seed=7, out=out, scheduler=dask_cluster.scheduler_address, progress=progress
             )
         finally:  # the session's cluster: its nanny replaces the killed worker for the next test
-            assert _wait_for(lambda: pids[0] not in client.run(os.getpid).values() and len(client.run(os.getpid)) == 2)
+
+            def replaced() -> bool:
+                now = list(client.run(os.getpid).values())
+                return len(now) == 2 and pids[0] not in now
+
+            back = not killed or _wait_for(replaced)
     assert killed == [1]
+    assert back, "the nanny did not replace the killed worker within 30 s"
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
     assert sorted(keys) == [(i, "C1") for i in range(6)]
     assert res.summary == local.summary
