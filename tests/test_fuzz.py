@@ -13,16 +13,21 @@ formats (NPZ, MAT) rebuilt from hostile arrays (empty, complex, 2-D, object, hug
 their bytes damaged; random flags with random values, including paths of the inputs
 themselves as outputs.
 
-The number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 400, a tenth of it for
-identify and for the hostile-number runs of simulate and design: 2,480 cases in all);
-``DDFF_FUZZ_EXAMPLES=5000 pytest tests/test_fuzz.py`` is the long profile (``DDFF_FUZZ_RANDOM=1`` draws new cases
-instead of the derandomized, reproducible ones).
+The campaign is the long profile: its tests are marked ``long``, which the plain
+``pytest`` deselects (pyproject.toml); ``pytest -m long`` runs them, as CI does once. The
+number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 400, a tenth of it for
+identify and for the hostile-number runs of simulate and design: 2,480 cases in all, ~20
+s). The plain run has :func:`test_a_share_of_the_campaign`: every property on a twentieth
+of its cases, at least one (124 cases, about a second). ``DDFF_FUZZ_EXAMPLES=5000
+DDFF_FUZZ_RANDOM=1 pytest -m long tests/test_fuzz.py`` explores further
+(``DDFF_FUZZ_RANDOM=1`` draws new cases instead of the derandomized, reproducible ones).
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import inspect
 import io
 import json
 import os
@@ -42,9 +47,35 @@ _COMMON = dict(
     derandomize=os.environ.get("DDFF_FUZZ_RANDOM") is None,  # reproducible in CI unless asked
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
 )
-FUZZ = settings(max_examples=N_EXAMPLES, **_COMMON)
-#: identify fits and plots (~0.1 s a case): a tenth of the cases
-FUZZ_SLOW = settings(max_examples=max(1, N_EXAMPLES // 10), **_COMMON)
+#: Cases of a property in the plain run for 400 of the campaign (:func:`test_a_share_of_the_campaign`).
+SHARE = 20
+
+
+def campaign(divisor: int = 1):
+    """A property of the campaign: ``max(1, N_EXAMPLES // divisor)`` cases, marked ``long``
+    (the long profile), and ``max(1, SHARE // divisor)`` of them in the plain run."""
+
+    def mark(test):
+        test = settings(max_examples=max(1, N_EXAMPLES // divisor), **_COMMON)(test)
+        test.share = max(1, SHARE // divisor)
+        return pytest.mark.long(test)
+
+    return mark
+
+
+def properties(namespace: dict) -> list:
+    """The properties of the campaign that a module defines (``campaign`` tests in its globals)."""
+    return [f for name, f in namespace.items() if name.startswith("test_") and hasattr(f, "share")]
+
+
+def run_share(prop, request) -> None:  # noqa: ANN001
+    """The property ``prop`` on its share of cases, with the fixtures it asks for: its own
+    function, under :func:`hypothesis.given` again with fewer cases."""
+    inner = prop.hypothesis.inner_test
+    kwargs = {name: request.getfixturevalue(name) for name in inspect.signature(inner).parameters if name != "data"}
+    settings(max_examples=prop.share, **_COMMON)(given(data=st.data())(inner))(**kwargs)
+
+
 ONE_ERROR_LINE = re.compile(r"^ddff( [a-z-]+)?: error: .+$")
 
 
@@ -194,7 +225,7 @@ def _design_argv(cfg: Path, run: Path, out: Path) -> list[str]:
     return ["design", "--config", str(cfg), "--data", str(run), "--condition", "C1", "--out", str(out)]
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_design_from_damaged_run_csv(valid, tmp_path, data):
     run = tmp_path / "run.csv"
@@ -207,7 +238,7 @@ def test_design_from_damaged_run_csv(valid, tmp_path, data):
         json.loads(out.read_text())
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_design_from_hostile_npz_and_mat(valid, tmp_path, data):
     cols = data.draw(hostile_arrays(valid["signals"]))
@@ -232,7 +263,7 @@ def test_design_from_hostile_npz_and_mat(valid, tmp_path, data):
     _run(_design_argv(cfg, run, out), [run, cfg], [out])
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_design_with_damaged_config(valid, tmp_path, data):
     cfg = tmp_path / "axis.toml"
@@ -243,7 +274,7 @@ def test_design_with_damaged_config(valid, tmp_path, data):
     _run(_design_argv(cfg, run, out), [run, cfg], [out])
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_export_damaged_fa_json(valid, tmp_path, data):
     fa = tmp_path / "fa.json"
@@ -256,7 +287,7 @@ def test_export_damaged_fa_json(valid, tmp_path, data):
         assert all(np.isfinite(float(x)) for row in rows for x in row[1:])
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_export_fa_json_with_hostile_fields(valid, tmp_path, data):
     doc = json.loads(valid["json"])
@@ -282,7 +313,7 @@ HOSTILE_NUMBERS = st.one_of(
 )
 
 
-@FUZZ_SLOW
+@campaign(10)  # identify fits and plots (~0.1 s a case): a tenth of the cases
 @given(data=st.data())
 def test_fa_json_with_hostile_numbers_through_simulate_and_rho0(valid, tmp_path, data):
     """The audit's crashes sat here (not reached through export): taps or rho of any finite
@@ -312,7 +343,7 @@ def test_fa_json_with_hostile_numbers_through_simulate_and_rho0(valid, tmp_path,
         _run([*argv, "--out", str(out)], [fa, cfg, run], [out])
 
 
-@FUZZ_SLOW
+@campaign(10)
 @given(data=st.data())
 def test_identify_from_damaged_frf(valid, tmp_path, data):
     frf = tmp_path / "frf.csv"
@@ -337,7 +368,7 @@ FLAGS = {
 }
 
 
-@FUZZ
+@campaign()
 @given(data=st.data())
 def test_random_flags_and_values(valid, tmp_path, data):
     d = tmp_path
@@ -365,3 +396,9 @@ def test_random_flags_and_values(valid, tmp_path, data):
         _run(argv, inputs, outs)
     finally:
         os.chdir(cwd)
+
+
+@pytest.mark.parametrize("prop", properties(globals()), ids=lambda prop: prop.__name__)
+def test_a_share_of_the_campaign(prop, request):
+    """Each property above on a twentieth of its cases (the plain run; the campaign: ``-m long``)."""
+    run_share(prop, request)

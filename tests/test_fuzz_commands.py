@@ -32,11 +32,14 @@ pools and Dask, tested in tests/test_sweep.py), and accepted values that only as
 a long computation (``--draws`` in the thousands, ``--resolution-hz`` below ~0.05 Hz,
 thousands of ``--periods``).
 
-Cases at the default ``DDFF_FUZZ_EXAMPLES`` (400), per test: sweep damaged config 25,
-spread and values 80, resumed damaged directory 25, resumed hostile records 20, real
-figures 2, ``--out`` 80, random flags 50; measure-frf values 100, config 100, ``--out``
-53 (every case there is); reproduce refusals 400, valid flags 40: 975 cases in all,
-about 15 s. ``DDFF_FUZZ_EXAMPLES=2000 DDFF_FUZZ_RANDOM=1`` is the long random profile
+As in tests/test_fuzz.py, the campaign is the long profile (its tests marked ``long``:
+``pytest -m long``) and the plain run has :func:`test_a_share_of_the_campaign` (every
+property on a twentieth of its cases, at least one: 51 cases, about 2 s). Cases at the
+default ``DDFF_FUZZ_EXAMPLES`` (400), per test: sweep damaged config 25, spread and values
+80, resumed damaged directory 25, resumed hostile records 20, real figures 2, ``--out``
+80, random flags 50; measure-frf values 100, config 100, ``--out`` 53 (every case there
+is); reproduce refusals 400, valid flags 40: 975 cases in all, about 15 s.
+``DDFF_FUZZ_EXAMPLES=2000 DDFF_FUZZ_RANDOM=1 pytest -m long`` is the long random profile
 (4,587 cases: the two ``--out`` tests run out of distinct cases at 324 and 53; ~2.5 min).
 """
 
@@ -57,17 +60,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from ddff.cli import main
 from ddff.config import TEMPLATE
-from test_fuzz import _COMMON, N_EXAMPLES, ONE_ERROR_LINE, _digest, damaged_text
-
-
-def _fuzz(divisor: int) -> settings:
-    return settings(max_examples=max(1, N_EXAMPLES // divisor), **_COMMON)
-
+from test_fuzz import ONE_ERROR_LINE, _digest, campaign, damaged_text, properties, run_share
 
 #: A case that takes longer than this hangs (a FIFO read, an unbounded request).
 WATCHDOG_S = int(os.environ.get("DDFF_FUZZ_WATCHDOG_S", "60"))
@@ -325,7 +323,7 @@ def _sweep_argv(cfg: Path, out: Path | str, draws: str = "1", seed: str = "0") -
 
 
 # --------------------------------------------------------------------------- sweep
-@_fuzz(16)
+@campaign(16)
 @given(data=st.data())
 def test_sweep_damaged_config(valid, cheap_png, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -338,7 +336,7 @@ def test_sweep_damaged_config(valid, cheap_png, tmp_path, data):
         _sweep_ok(out, 1)
 
 
-@_fuzz(5)
+@campaign(5)
 @given(data=st.data())
 def test_sweep_hostile_spread_and_values(valid, cheap_png, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -445,7 +443,7 @@ def _previous_run(valid, tmp_path: Path) -> tuple[Path, Path]:  # noqa: ANN001
     return cfg, out
 
 
-@_fuzz(16)
+@campaign(16)
 @given(data=st.data())
 def test_sweep_resumes_a_damaged_directory(valid, cheap_png, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -476,7 +474,7 @@ def test_sweep_resumes_a_damaged_directory(valid, cheap_png, tmp_path, data):
         _sweep_ok(out, int(draws))
 
 
-@_fuzz(20)
+@campaign(20)
 @given(data=st.data())
 def test_sweep_resumes_hostile_records(valid, cheap_png, tmp_path, data):
     """draws.jsonl and sweep.json of a previous run, valid JSON with hostile fields."""
@@ -493,7 +491,7 @@ def test_sweep_resumes_hostile_records(valid, cheap_png, tmp_path, data):
         _sweep_ok(out, int(draws))
 
 
-@_fuzz(200)
+@campaign(200)
 @given(data=st.data())
 def test_sweep_resumed_report_with_real_figures(valid, tmp_path, data):
     """The report's PNGs really rendered from damaged resumed records (a handful: ~1 s a case)."""
@@ -504,7 +502,7 @@ def test_sweep_resumed_report_with_real_figures(valid, tmp_path, data):
         _sweep_ok(out, 2)
 
 
-@_fuzz(5)
+@campaign(5)
 @given(data=st.data())
 def test_sweep_hostile_out(valid, cheap_png, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -543,7 +541,7 @@ def test_sweep_hostile_out(valid, cheap_png, tmp_path, data):
 SWEEP_FLAGS = ["--config", "--draws", "--seed", "--out", "--noise-rad", "--workers", "--scheduler", "--help-me", "-x"]
 
 
-@_fuzz(8)
+@campaign(8)
 @given(data=st.data())
 def test_sweep_random_flags(valid, cheap_png, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -594,7 +592,7 @@ def _frf_ok(out: Path) -> None:
         assert np.all(np.isfinite(frf.response)) and frf.freq_hz.size >= 1
 
 
-@_fuzz(4)
+@campaign(4)
 @given(data=st.data())
 def test_measure_frf_hostile_values(tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -620,7 +618,7 @@ FEEDBACK_HOSTILE = [*TOML_HOSTILE, "1e200", "1e305", "1e308",
                     '"axis"', '"galvo"', "0.03", "-0.99", "-1.5", "1e-12", "12.0"]
 
 
-@_fuzz(4)
+@campaign(4)
 @given(data=st.data())
 def test_measure_frf_damaged_config(valid, tmp_path, data):
     """Damaged bytes, or feedback / twin values that break the loop: unstable, overflowing, unsampled."""
@@ -647,7 +645,7 @@ def test_measure_frf_damaged_config(valid, tmp_path, data):
         _frf_ok(tmp_path / "frf")
 
 
-@_fuzz(4)
+@campaign(4)
 @given(data=st.data())
 def test_measure_frf_output_collisions(valid, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -706,7 +704,7 @@ REPRODUCE_BAD = {
 }
 
 
-@_fuzz(1)
+@campaign(1)
 @given(data=st.data())
 def test_reproduce_refusals_before_any_work(no_work, tmp_path, data):
     tmp_path = _fresh(tmp_path)
@@ -761,7 +759,7 @@ def test_reproduce_refusals_before_any_work(no_work, tmp_path, data):
     assert time.perf_counter() - t0 < QUICK_S, f"a refusal took {time.perf_counter() - t0:.2f} s: {argv}"
 
 
-@_fuzz(10)
+@campaign(10)
 @given(data=st.data())
 def test_reproduce_valid_flags_reach_the_work(no_work, tmp_path, data):
     """The other side of the refusals: valid flags are accepted (the sentinel stops the work)."""
@@ -779,3 +777,9 @@ def test_reproduce_valid_flags_reach_the_work(no_work, tmp_path, data):
             main(argv)
     finally:
         os.chdir(cwd)
+
+
+@pytest.mark.parametrize("prop", properties(globals()), ids=lambda prop: prop.__name__)
+def test_a_share_of_the_campaign(prop, request):
+    """Each property above on a twentieth of its cases (the plain run; the campaign: ``-m long``)."""
+    run_share(prop, request)
