@@ -2,8 +2,9 @@
 
 Run from the repository root::
 
-    .venv/bin/python benchmarks/limits.py            # ~3 min
-    .venv/bin/python benchmarks/limits.py --no-suite # ~1 min, without the test suite
+    .venv/bin/python benchmarks/limits.py              # ~3 min
+    .venv/bin/python benchmarks/limits.py --no-suite   # ~1 min, without the test suite
+    .venv/bin/python benchmarks/limits.py --suite-only # ~2 min, block [3] alone
 
 Each block prints what a constant or a limit in ``src/ddff`` was chosen from, so that its
 comment can point here instead of holding a figure that drifts:
@@ -14,8 +15,9 @@ comment can point here instead of holding a figure that drifts:
 * ``[2]`` the thread pools of the sweep's worker processes (``ddff._executors._ONE_THREAD``):
   a 30-draw ``ddff sweep`` on 2 workers with one BLAS thread per worker (ddff's default)
   against two (``OPENBLAS_NUM_THREADS=2``, which ddff keeps as the user's choice).
-* ``[3]`` the wall time of the README's test command (``python -m pytest``), and of the
-  README's main job (``ddff reproduce``), each run once here.
+* ``[3]`` the wall time of the README's test command (``python -m pytest``), of the long
+  profile (``python -m pytest -m long``: the whole fuzz campaign) and of the README's main
+  job (``ddff reproduce``), each run once here, after the machine's 1-minute load average.
 
 Not a test: it prints. The machine's load changes the figures by 20-30 %.
 """
@@ -78,11 +80,16 @@ def _sweep_threads() -> None:
 
 
 def _suite_and_main_job() -> None:
-    print("[3] the README's commands, once each (wall, s; the set-up excluded)")
+    print("[3] the README's commands and the long profile, once each (wall, s; the set-up excluded)")
+    print(f"    load average (1 min) before: {os.getloadavg()[0]:.2f}")
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:randomly"], cwd=ROOT,
                           capture_output=True, text=True)
     print(f"    python -m pytest          {time.perf_counter() - t0:6.1f} s (exit {done.returncode})")
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:randomly", "-m", "long"], cwd=ROOT,
+                          capture_output=True, text=True)
+    print(f"    python -m pytest -m long  {time.perf_counter() - t0:6.1f} s (exit {done.returncode})")
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         subprocess.run([str(Path(sys.executable).with_name("ddff")), "reproduce", "--out", d], check=True,
@@ -93,10 +100,12 @@ def _suite_and_main_job() -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--no-suite", action="store_true", help="skip block [3] (the test suite, ~2 min)")
+    p.add_argument("--suite-only", action="store_true", help="only block [3]")
     args = p.parse_args()
     print(f"{platform.python_version()} on {platform.machine()}, {os.cpu_count()} CPUs")
-    _dead_time()
-    _sweep_threads()
+    if not args.suite_only:
+        _dead_time()
+        _sweep_threads()
     if not args.no_suite:
         _suite_and_main_job()
 
