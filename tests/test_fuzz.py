@@ -14,7 +14,8 @@ their bytes damaged; random flags with random values, including paths of the inp
 themselves as outputs.
 
 The campaign is the long profile: its tests are marked ``long``, which the plain
-``pytest`` deselects (pyproject.toml); ``pytest -m long`` runs them, as CI does once. The
+``pytest`` deselects (pyproject.toml), even when named by their id; ``pytest -m long``
+runs them, as CI does once (one of them: ``pytest -m long tests/test_fuzz.py::NAME``). The
 number of cases per test is ``DDFF_FUZZ_EXAMPLES`` (default 400, a tenth of it for
 identify and for the hostile-number runs of simulate and design: 2,480 cases in all, ~20
 s). The plain run has :func:`test_a_share_of_the_campaign`: every property on a twentieth
