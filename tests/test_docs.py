@@ -15,11 +15,12 @@
 * ```text blocks and blocks without a language are not code (output samples, file
   formats, diagrams) and are not run. Any other language is an error: say what the
   block is.
-* README.md is run as a new user runs it: its blocks in order, as one script in a fresh
+* README.md is also run as a new user runs it (``test_readme_in_a_fresh_shell``, in the
+  long profile: ``-m long``, which CI runs): its blocks in order, as one script in a fresh
   ``bash`` whose environment has no venv on ``PATH``, after the part of the README's
   set-up lines that makes the shell they leave (``. .venv/bin/activate``), with ``.venv``
   the venv running these tests. Its ``ddff`` is the installed console script, started
-  once per command.
+  once per command (~14 s in all, against ~6 s in-process).
 * A block is skipped only when an explicit marker precedes it (blank lines between
   are allowed)::
 
@@ -145,8 +146,6 @@ def parse_blocks(path: Path) -> list[Block]:
 ALL_BLOCKS = [b for p in DOC_FILES for b in parse_blocks(p)]
 KNOWN = PYTHON | PYCON | SHELL | CONSOLE | NOT_CODE
 RUNNABLE = [b for b in ALL_BLOCKS if b.lang in KNOWN - NOT_CODE or b.skip is not None]
-#: The blocks run one by one (the README's run as one script: test_readme_in_a_fresh_shell).
-PER_BLOCK = [b for b in RUNNABLE if b.path != README]
 
 
 def shell_commands(block: Block) -> list[str]:
@@ -328,10 +327,11 @@ class FileRun:
 
 
 def _plain_ddff_command(cmd: str) -> list[str] | None:
-    """``argv`` of a line that is just ``ddff ARGS...`` (no pipes, redirections, chains)."""
-    if any(ch in cmd for ch in "|&;<>$`()"):
-        return None
+    """``argv`` of a line that is just ``ddff ARGS...`` (no pipes, redirections, chains;
+    a trailing ``# comment`` may say anything)."""
     words = shlex.split(cmd, comments=True)
+    if any(ch in " ".join(words) for ch in "|&;<>$`()"):
+        return None
     return words[1:] if words and words[0] == "ddff" else None
 
 
@@ -354,7 +354,7 @@ def file_run(tmp_path_factory: pytest.TempPathFactory):
     return get
 
 
-@pytest.mark.parametrize("block", PER_BLOCK, ids=[b.id for b in PER_BLOCK])
+@pytest.mark.parametrize("block", RUNNABLE, ids=[b.id for b in RUNNABLE])
 def test_block_runs(block: Block, file_run) -> None:
     """The block runs as written (earlier blocks of its file run first, once)."""
     if block.skip is not None:
@@ -413,6 +413,7 @@ def _readme_script() -> str:
     return "\n".join(parts) + "\n"
 
 
+@pytest.mark.long
 def test_readme_in_a_fresh_shell(tmp_path: Path) -> None:
     """The README as a new user runs it: after the set-up lines (their venv is the one
     running these tests), every later block in order, in one fresh bash, as written."""

@@ -46,12 +46,12 @@ HELPERS_SOURCE = textwrap.dedent(
 
 
     def square_slowly(x):
-        time.sleep(0.01)
+        time.sleep(0.001)
         return x * x
 
 
-    def square_100ms(x):
-        time.sleep(0.1)
+    def square_50ms(x):
+        time.sleep(0.05)
         return x * x
 
 
@@ -109,14 +109,17 @@ def helpers(tmp_path_factory):
         sys.modules.pop(HELPERS, None)
 
 
-@pytest.fixture(scope="module")
-def cluster(helpers):
-    """A LocalCluster of 2 single-threaded worker processes, on 127.0.0.1 only."""
+@pytest.fixture
+def cluster(helpers, dask_cluster):
+    """The session's LocalCluster (tests/conftest.py), its workers able to import the helper
+    module: the directory is put on their ``sys.path`` (they may have started before it was
+    on this process's; a worker the nanny starts later inherits this process's path)."""
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-    ) as c:
-        yield c
+    with distributed.Client(dask_cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=DEADLINE_S)
+        d = str(helpers.directory)
+        client.run(lambda: sys.path.insert(0, d) if d not in sys.path else None)  # a lambda: pickled by value
+    return dask_cluster
 
 
 def _wait_until(cond, timeout: float = DEADLINE_S) -> bool:
@@ -213,25 +216,30 @@ def test_dask_cli_cluster_gives_the_same_results(helpers, tmp_path):
 # (2) a worker killed mid-run: every item still comes back exactly once ---------------------
 
 
-@pytest.mark.filterwarnings("ignore:Port .* is already in use:UserWarning")  # the module's cluster has it
-def test_killed_worker_loses_no_item_and_repeats_none(helpers):
+@pytest.mark.filterwarnings("ignore::UserWarning")  # the scheduler's note on the lost worker
+def test_killed_worker_loses_no_item_and_repeats_none(helpers, cluster):
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster, set_as_default=False) as client,
-    ):
+    with distributed.Client(cluster, set_as_default=False) as client:
+        client.wait_for_workers(2, timeout=DEADLINE_S)
         pids = list(client.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
         got = []
-        for pair in ex.map_unordered(helpers.square_100ms, range(40), scheduler=cluster.scheduler_address):
-            got.append(pair)
-            if len(got) == 10:
-                psutil.Process(pids[0]).kill()  # SIGKILL: no goodbye to the scheduler
-        assert not psutil.pid_exists(pids[0]) or psutil.Process(pids[0]).status() == psutil.STATUS_ZOMBIE
-    assert sorted(got) == [(i, i * i) for i in range(40)]
+        try:
+            for pair in ex.map_unordered(helpers.square_50ms, range(20), scheduler=cluster.scheduler_address):
+                got.append(pair)
+                if len(got) == 5:
+                    psutil.Process(pids[0]).kill()  # SIGKILL: no goodbye to the scheduler
+            assert not psutil.pid_exists(pids[0]) or psutil.Process(pids[0]).status() == psutil.STATUS_ZOMBIE
+        finally:  # the session's cluster: its nanny replaces the killed worker for the next test
+
+            def replaced() -> bool:
+                now = list(client.run(os.getpid).values())
+                return len(now) == 2 and pids[0] not in now
+
+            back = len(got) < 5 or _wait_until(replaced)
+    assert sorted(got) == [(i, i * i) for i in range(20)]
+    assert back, "the nanny did not replace the killed worker"
 
 
 # (3) an exception of fn propagates ---------------------------------------------------------
@@ -327,34 +335,41 @@ def test_missing_dask_is_one_line_naming_the_extra(monkeypatch):
 
 def test_unreachable_scheduler_names_the_address(monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr(ex, "CONNECT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(ex, "CONNECT_TIMEOUT_S", 0.25)  # nobody listens: the whole wait is this
     with contextlib.closing(__import__("socket").socket()) as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
     t0 = time.monotonic()
     with pytest.raises(DDFFInputError, match=r"scheduler: cannot connect .*" + address.replace(".", r"\.")) as info:
         list(ex.map_unordered(abs, [1], scheduler=address))
-    assert "\n" not in str(info.value) and "within 1 s" in str(info.value)
+    assert "\n" not in str(info.value) and "within 0.25 s" in str(info.value)
     assert time.monotonic() - t0 < DEADLINE_S
 
 
 @pytest.mark.parametrize("address", ["bogus", "tcp://host-without-port"])
-def test_a_malformed_address_is_one_line_and_nothing_after_it(tmp_path, address):
+def test_a_malformed_address_is_one_line_and_no_client(tmp_path, address, monkeypatch, capsys):
     """`ddff sweep --scheduler bogus` once printed its error, then (20 s later, when the
     half-made Client was collected) an "Exception ignored ... TimeoutError" traceback.
-    The address is parsed before any Client exists."""
-    pytest.importorskip("distributed")
+    The address is parsed before any Client exists: with no Client made, nothing is left
+    to be collected (checked in this process, where the Client is replaced by a trap)."""
+    distributed = pytest.importorskip("distributed")
     from ddff.cli import main
 
+    made = []
+
+    def trap(*args, **kwargs):
+        made.append(args)
+        raise AssertionError(f"a Client was made for {address!r}")
+
+    monkeypatch.setattr(distributed, "Client", trap)
     cfg = tmp_path / "axis.toml"
-    assert main(["init", str(cfg)]) == 0  # in this process: only the sweep's own process is the point
-    ddff_script = str(Path(sys.executable).with_name("ddff"))
-    argv = [ddff_script, "sweep", "--config", str(cfg), "--draws", "2", "--out", str(tmp_path / "s"),
-            "--scheduler", address]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and "--scheduler" in done.stderr and "tcp://host:8786" in done.stderr
-    assert not (tmp_path / "s").exists()
+    assert main(["init", str(cfg)]) == 0
+    capsys.readouterr()
+    argv = ["sweep", "--config", str(cfg), "--draws", "2", "--out", str(tmp_path / "s"), "--scheduler", address]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--scheduler" in err and "tcp://host:8786" in err
+    assert not made and not (tmp_path / "s").exists()
 
 
 @pytest.mark.parametrize(
