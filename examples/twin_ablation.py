@@ -1,4 +1,4 @@
-"""Which twin effects make the model-based FF miss the spec (issue: the paper's failure).
+"""Which twin effects make the model-based FF miss the spec (the paper's failure).
 
 Runs C1-C3 with the model-based FF alone on the default twin, then with one effect at a
 time removed (set to the design model's value or switched off), and prints the window

@@ -232,7 +232,7 @@ class TestBadInput:
         ],
     )
     def test_data_that_cannot_be_a_learning_run_is_refused(self, mutate, match):
-        """Issue 12, item 3: all-zero r, y_mot not following r, a record cut mid-move."""
+        """Runs no design can come from: all-zero r, y_mot not following r, a record cut mid-move."""
         r, y = mutate(*self._ok())
         with pytest.raises(DDFFInputError, match=match):
             self._call(r, y, window=(24, min(124, r.size - 1)))
@@ -315,7 +315,7 @@ def test_deprecated_filter_property_warns_and_equals_tf(run0):
 
 
 def test_state_space_models_are_accepted(run0):
-    """Issue 13, item 6: python-control StateSpace models. Their conversion to a transfer
+    """python-control StateSpace models. Their conversion to a transfer
     function moves the numerator by ~1.5e-7, so the dead-time factor is split off to that
     accuracy: measured rho within 3e-7 and the prediction within 3e-8 of the stroke of the
     transfer-function design (bounds 1e-5 and 1e-6)."""

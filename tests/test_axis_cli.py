@@ -282,7 +282,7 @@ def test_bad_input_one_line_no_output(work, capsys, args, match):
 
 @pytest.mark.parametrize("cond", ["C1", "C2", "C3"])
 def test_iteration_with_rho0_lowers_or_keeps_rms(work, capsys, cond):
-    """Issue 14 acceptance: on the default nonlinear twin, a second (guarded) design from the
+    """On the default nonlinear twin, a second (guarded) design from the
     run made with F_a(rho0) lowers or keeps the window RMS in each of C1-C3: it steps only as
     far as the last prediction's miss allows (here: not at all, friction and noise dominate),
     and the next run differs from the last by its noise only (2 % of the RMS)."""
@@ -355,7 +355,7 @@ DESIGN = ["design", "--config", "{w}/axis.toml", "--data", "{w}/run0.csv"]
     ],
 )
 def test_cli_errors_name_the_flag_typed(work, tmp_path, capsys, argv, flag):
-    """Issue 11: every error a user causes from the CLI is one line naming the flag."""
+    """Every error a user causes from the CLI is one line naming the flag."""
     args = [a.format(d=tmp_path, w=work) for a in argv]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -398,7 +398,7 @@ def test_a_mode_at_a_denormal_frequency_does_not_divide_by_zero():
     ],
 )
 def test_design_verifies_the_logged_commands_against_the_structure(work, tmp_path, capsys, change, match):
-    """Issue 13, item 2: F_a fed by r instead of r', or a u_mff that r was not made from."""
+    """F_a fed by r instead of r', or a u_mff that r was not made from."""
     from ddff.data import save_run
 
     run = load_run(work / "run0.csv", dt=20e-6)
@@ -429,7 +429,7 @@ def test_design_verifies_the_logged_commands_against_the_structure(work, tmp_pat
 
 
 def test_validate_compares_prediction_and_measurement(work, tmp_path, capsys):
-    """Issue 13, item 5: ddff validate on the twin: a run with F_a confirms the prediction
+    """ddff validate on the twin: a run with F_a confirms the prediction
     (measured within 11 % of the predicted window RMS, gap ~1 urad against a 13.2 urad
     band); the learning run itself (no F_a) does not."""
     cfg, fa = str(work / "axis.toml"), str(work / "fa.json")
@@ -502,7 +502,7 @@ def test_validate_run_verdict_at_its_limits(rel):
 
 
 def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):
-    """Issue 13, item 3 (part): [axis] unit and band: a stage in metres prints nm/µm, the
+    """[axis] unit and band: a stage in metres prints nm/µm, the
     band drives the settling verdict; both round-trip through config_to_toml."""
     from ddff.config import config_to_toml
 
@@ -521,7 +521,7 @@ def test_axis_unit_and_band_are_read_and_shown(tmp_path, capsys):
 
 
 def test_feedback_as_sos_or_tf_coefficients(tmp_path):
-    """Issue 13, item 3 (part): any controller as SOS or z^-1 coefficients in the config."""
+    """Any controller as SOS or z^-1 coefficients in the config."""
     from ddff.config import config_to_toml
 
     base = parse_config(tomllib.loads(TEMPLATE))
@@ -550,7 +550,7 @@ def test_feedback_as_sos_or_tf_coefficients(tmp_path):
 
 
 def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
-    """Issue 13, item 3 (part): [feedforward] structure = "filters": a motion profile with an
+    """[feedforward] structure = "filters": a motion profile with an
     acceleration feedforward, F_a fed by the profile; the run is simulated on an LTI plant
     (ddff.simulate_loop with the model as plant), designed by the CLI, and the FA.json's
     prediction is checked against a run with F_a applied to the profile."""
@@ -607,7 +607,7 @@ def test_filters_structure_from_the_config_designs_exactly(tmp_path, capsys):
 
 
 def test_several_runs_of_one_move_are_averaged(work, capsys):
-    """Issue 14: --data repeated averages runs made with the same F_a (here: two noise seeds);
+    """--data repeated averages runs made with the same F_a (here: two noise seeds);
     a run made with another F_a is refused with the difference against the noise."""
     cfg = str(work / "axis.toml")
     w = lambda name: str(work / name)  # noqa: E731

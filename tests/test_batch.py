@@ -274,7 +274,7 @@ class TestBadInput:
 def test_long_fir_one_pass_path_equals_the_row_block_path(monkeypatch, with_rho0):
     """The long-window FIR path (Delta y_S columns, Fortran dgeqrf blocks, the small factor
     rotated to [W H_p, b]) against the general row-block path (W H_p formed from the data):
-    rho to 1e-10 relative (issue 17), the costs and condition numbers to 1e-9."""
+    rho to 1e-10 relative, the costs and condition numbers to 1e-9."""
     import ddff.additive as add
 
     rng = np.random.default_rng(4)
@@ -322,7 +322,7 @@ def test_long_fir_path_with_a_short_last_block(monkeypatch, extra):
 
 def test_long_record_design_keeps_views_and_refuses_changed_inputs():
     """A long record's design holds read-only views of the caller's r and y_mot (no
-    copies: issue 17's floor); a later change to either array makes every prediction a
+    copies: the design's floor); a later change to either array makes every prediction a
     DDFFInputError instead of a silently wrong answer; unchanged, predictions work. The
     batch design and its single designs are guarded the same way; a short record keeps
     copies (no guard)."""

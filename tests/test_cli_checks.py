@@ -1,4 +1,4 @@
-"""What is wrong with a run or a config is what the one error line says (issue 12 audit).
+"""What is wrong with a run or a config is what the one error line says.
 
 * ``ddff design`` checks the run itself (moves, at rest, y_mot follows r) before what
   follows from it (its logged commands against the structure), and says "swapped" when

@@ -1,4 +1,4 @@
-"""Issue 13, items 3 and 4: the config describes any axis, and `ddff simulate` runs that axis.
+"""The config describes any axis, and `ddff simulate` runs that axis.
 
 Plants as eq. (1) modes or a TF in s or z, Tustin or ZOH; PID + notch + low-pass; the
 ``[twin]`` of the axis itself (linear by default, deviations opt-in) next to the galvano
@@ -171,8 +171,8 @@ def test_galvo_twin_refuses_axis_keys():
 
 
 def test_simulate_design_validate_on_the_axis_twin_is_exact(tmp_path, capsys):
-    """Item 4 end to end through the CLI: the stage's own twin (3 % gain error, an unmodelled
-    2 kHz lag), learning run -> design -> validation run: the prediction equals the
+    """`ddff simulate` runs the config's own axis, end to end through the CLI: the stage's own
+    twin (3 % gain error, an unmodelled 2 kHz lag), learning run -> design -> validation run: the prediction equals the
     validation run to 1e-9 of the stroke (the twin is linear: exactness is the claim)."""
     from ddff.data import load_run
     from ddff.fafile import load_fa

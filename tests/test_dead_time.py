@@ -114,7 +114,7 @@ def test_memory_is_bounded_whatever_the_band(warm, fmax):
     lag = 37.3e-6
     h = _plant_frf(f, lag, ModalPlant().modes)
     out, peak = _traced(lambda: estimate_dead_time(f, h))
-    # 100 MB: the bound; the old dense matrix asked 3.2 GB at 1 MHz and 16 GiB at 100 GHz
+    # 100 MB: the bound the search keeps to; the old dense matrix asked 3.2 GB at 1 MHz and 16 GiB at 100 GHz
     assert peak <= 100 * MB, f"{peak / MB:.1f} MB"
     if fmax <= 1e6:
         assert 0.0 <= out <= 500e-6
@@ -133,7 +133,7 @@ def test_memory_is_bounded_at_the_largest_grid_accepted(warm):
     assert n_grid == pytest.approx(40 * identify._MAX_PHASE_WRAPS, abs=2)
     h = np.exp(-2j * np.pi * f * 123.456e-6)
     out, peak = _traced(lambda: estimate_dead_time(f, h, max_dead_time_s=lmax))
-    assert peak <= 100 * MB, f"{peak / MB:.1f} MB"  # 100 MB: the bound
+    assert peak <= 100 * MB, f"{peak / MB:.1f} MB"  # 100 MB: the bound the search keeps to
     assert 0.0 <= out <= lmax
     # What the search guarantees: the cost's global minimum (0, the true lag) lies within
     # half a grid step of a grid point, whose cost is at most sum (w_k step / 2)^2; the best

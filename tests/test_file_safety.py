@@ -641,7 +641,7 @@ def test_all_or_none_renames_every_file_or_none(tmp_path, monkeypatch):
 
 
 def test_identify_and_measure_frf_write_all_their_files_or_none(w, tmp_path, monkeypatch, capsys):
-    """Audit of issue 12: with the second file's write failing, measure-frf had replaced
+    """With the second file's write failing, measure-frf had replaced
     frf_mot.csv (a new motor FRF beside the old mirror one) and identify its --out config."""
     frf = tmp_path / "frf"
     argv = ["measure-frf", "--config", str(w / "axis.toml"), "--out", str(frf), "--periods", "2",

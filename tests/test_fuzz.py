@@ -1,4 +1,4 @@
-"""Fuzz campaign (issue 12, item 6): damaged and hostile inputs to the CLI, in-process.
+"""Fuzz campaign: damaged and hostile inputs to the CLI, in-process.
 
 Property, for every generated case: ``ddff.cli.main(argv)`` returns 0 with a valid
 output, or 2 with exactly one line on stderr (``ddff CMD: error: ...``) and no output

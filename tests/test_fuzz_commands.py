@@ -1,4 +1,4 @@
-"""Fuzz campaign (issue 12, item 6), part 2: ``sweep``, ``measure-frf`` and ``reproduce``.
+"""Fuzz campaign, part 2: ``sweep``, ``measure-frf`` and ``reproduce``.
 
 ``tests/test_fuzz.py`` drives design, export, simulate, identify and random flags; this
 module extends it to the three commands that write a directory. Property, for every

@@ -1,4 +1,4 @@
-"""Numbers no measurement has, found by the issue-12 audit: each one clear error naming the
+"""Numbers no measurement has, found by an audit: each one clear error naming the
 argument or flag (they were a ZeroDivisionError, an SVD that did not converge, numpy
 overflow warnings, a MemoryError, a ComplexWarning)."""
 

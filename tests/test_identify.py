@@ -1,4 +1,4 @@
-"""Identification of eq. (1) from an FRF: accuracy on the twin, dead time, CLI, item 5."""
+"""Identification of eq. (1) from an FRF: accuracy on the twin, dead time, CLI, the identified model."""
 
 import argparse
 import math
@@ -52,8 +52,8 @@ def test_exact_eq1_data_is_recovered_exactly():
     assert res.dead_time_phase_slope_s == pytest.approx(true.dead_time_s, rel=0.05)
 
 
-def test_noise_free_twin_with_its_lag_known_meets_item_4():
-    """Issue item 4, noise-free: f 0.1 %, zeta 5 %, k 2 % of the twin's (measured: < 3e-4 %)."""
+def test_noise_free_twin_with_its_lag_known_meets_the_accuracy_bounds():
+    """Noise-free: f 0.1 %, zeta 5 %, k 2 % of the twin's (measured: < 3e-4 %)."""
     params = TwinParams().linear()
     twin = GalvoTwin(params)
     frf = FRFData(LINES, twin.freqresp(LINES), dt_s=DT)  # the exact sampled FRF
@@ -91,8 +91,8 @@ def test_noise_free_twin_without_the_lag_absorbs_it():
     assert 0.7 * lag < extra < 1.05 * lag
 
 
-def test_default_noise_meets_item_4(tmp_path):
-    """Issue item 4 with the twin's default measurement noise (0.1 urad encoder and PSD):
+def test_default_noise_meets_the_accuracy_bounds(tmp_path):
+    """The same bounds with the twin's default measurement noise (0.1 urad encoder and PSD):
     f 1 %, zeta 20 %, k 10 %. Measured over seeds 0-4: f 1e-5, zeta 5e-4, k 2e-4."""
     params = TwinParams().linear(noise=True)
     twin = GalvoTwin(params)
@@ -123,7 +123,7 @@ def test_full_twin_accuracy_with_the_lag_known(full_twin_id):
     params = twin.params
     again = fit_modal(res.measurement.motor, band_hz=TWIN_FIT_BAND_HZ, known_lag_hz=params.amp_bandwidth_hz)
     errs = relative_errors(again.plant, params)
-    assert not _within(errs, 0.01, 0.20, 0.10), errs  # issue item 4 (measured <= 3.1e-3, zeta)
+    assert not _within(errs, 0.01, 0.20, 0.10), errs  # the bounds above (measured <= 3.1e-3, zeta)
     # measured -5.6e-4 (seed 5), a bias of friction and quantization more than noise (the
     # 2-period CLI measurement below: -7.4e-4 .. -1.1e-3 over seeds 0, 1, 3)
     assert abs(errs["gain"]) < 3e-3
@@ -237,8 +237,8 @@ def test_reproduce_declares_the_identified_flag():
     assert _parser().parse_args(["reproduce"]).identified is None
 
 
-def test_item5_experiment_with_the_identified_model(tmp_path):
-    """Issue item 5: the paper's experiment with the model identified from the twin's FRF
+def test_experiment_with_the_identified_model(tmp_path):
+    """The paper's experiment with the model identified from the twin's FRF
     (dead time = DSP latency, as Table II's L): every condition settles by its target with
     F_a and the window RMS drops by >= 50 % (measured: 76-88 %). This is what
     ``ddff reproduce --identified`` runs (the README's block runs that command itself)."""

@@ -1,5 +1,5 @@
 """Identification beyond the paper's galvo: shared poles (motor + mirror), complex residues
-(non-proportional damping), model-structure verdicts (issue 18).
+(non-proportional damping), model-structure verdicts.
 
 The non-proportional structure is ``tests/_chain.py``'s lumped-mass chain (rotor, shaft,
 mirror; dampers not proportional to the springs), an independent reference: its FRF is a

@@ -45,7 +45,7 @@ def test_results_schema(out):
 
 
 def test_the_result_settles_by_target_and_halves_rms(out):
-    """Issue acceptance: with F_a both outputs settle by the target in every condition
+    """With F_a both outputs settle by the target in every condition
     and the window RMS drops by >= 50 %; without F_a every condition misses it."""
     _check_result(out)
 
@@ -113,7 +113,7 @@ def test_report_renders_in_headless_chromium(out, tmp_path):
 
 
 def test_safe_design_beside_the_paper(out):
-    """Issue 14: results.json per condition has "safe" beside "with"; on the default twin the
+    """results.json per condition has "safe" beside "with"; on the default twin the
     safe design meets spec (motor and mirror) with peak |u| <= 12 V and |u_aff| <= 3 V, cuts
     the window RMS >= 50 % against the model FF alone, and the run on the twin saturating at
     12 V gives the same metrics (the limit is never reached)."""
@@ -145,7 +145,7 @@ JOINT_KEYS = {
 
 
 def test_reproduce_joint_one_scheduled_fa_serves_every_move(out):
-    """Issue 16 acceptance on the twin (seed 0): the F_a scheduled on the stroke, learned from
+    """On the twin (seed 0): the F_a scheduled on the stroke, learned from
     C1-C3, settles every move -- learned and not (0.75, 1.5, 3 mrad) -- by its target,
     motor and mirror, with the window RMS at most half of the model FF alone's."""
     doc = json.loads((out / "results.json").read_text())["joint"]

@@ -116,7 +116,7 @@ def test_the_paper_structure_is_the_model_argument():
 
 
 def test_structure_check_catches_the_two_industrial_mistakes():
-    """Issue 13's failures: F_a fed by r instead of r' (paper), and an acceleration
+    """Structures the paper's design gets wrong: F_a fed by r instead of r' (paper), and an acceleration
     feedforward whose logged u_ff is not K Delta^2 r / Ts^2 of the declared structure."""
     ts = 20e-6
     model, c, _ = _bench(ts)

@@ -197,7 +197,7 @@ def test_the_report_renders_in_headless_chromium(reference, tmp_path):
 
 
 def test_sweep_never_replaces_its_config_nor_hangs_on_a_fifo(tmp_path, capsys):
-    """Audit findings of issue 12: an output of the sweep that is the config (a draws.jsonl
+    """An output of the sweep that is the config (a draws.jsonl
     linked to it, or the config given as DIR/summary.json) was overwritten with exit 0; a
     FIFO draws.jsonl hung; a garbled sweep.json was an internal error. Each is now one
     line, exit 2, before any draw, the config unchanged."""
