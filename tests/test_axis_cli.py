@@ -448,19 +448,26 @@ def test_validate_compares_prediction_and_measurement(work, tmp_path, capsys):
     assert "--png" in capsys.readouterr().err  # never over an input
 
 
-def test_validate_run_is_exact_on_a_linear_plant():
-    """The library: on a linear, noise-free twin the validation run is what was predicted."""
+def _linear_c1_design():
+    """C1 designed from a run of the linear, noise-free twin: controller, twin, the model FF,
+    the design and its FA file."""
     import ddff
-    from ddff.validation import validate_run
+    from ddff.fafile import FAFile, fa_document
 
     model, c = ddff.ModalPlant().discretize(20e-6), ddff.default_feedback()
     twin = ddff.GalvoTwin(ddff.TwinParams().linear())
     ff = ddff.CONDITIONS["C1"].design_ff(model, horizon=200)
     run0 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r)
     d = ddff.design_additive_ff(ff.r, run0.y_mot, model=model, controller=c, window=(24, 124))
-    from ddff.fafile import FAFile, fa_document
+    return c, twin, ff, d, FAFile(fa_document(d, stroke_rad=0.5e-3, r_prime=ff.r_prime))
 
-    fa = FAFile(fa_document(d, stroke_rad=0.5e-3, r_prime=ff.r_prime))
+
+def test_validate_run_is_exact_on_a_linear_plant():
+    """The library: on a linear, noise-free twin the validation run is what was predicted."""
+    import ddff
+    from ddff.validation import validate_run
+
+    c, twin, ff, d, fa = _linear_c1_design()
     run1 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r, r_prime=ff.r_prime, fa=d.tf())
     v = validate_run(fa, run1.y_mot)
     assert v.holds and v.max_gap_rad < 1e-9 * 0.5e-3  # measured ~1e-14 of the stroke: rounding
@@ -478,16 +485,9 @@ def test_validate_run_verdict_at_its_limits(rel):
     """"The prediction holds" at its limits, on both sides to round-off (the run perturbed
     by 1e-15): a measured RMS exactly 1.25 times the predicted one agrees, a gap exactly
     the band is inside it; 1e-9 beyond, each fails."""
-    import ddff
-    from ddff.fafile import FAFile, fa_document
     from ddff.validation import AGREEMENT_RTOL, validate_run
 
-    model, c = ddff.ModalPlant().discretize(20e-6), ddff.default_feedback()
-    twin = ddff.GalvoTwin(ddff.TwinParams().linear())
-    ff = ddff.CONDITIONS["C1"].design_ff(model, horizon=200)
-    run0 = ddff.simulate_loop(twin, c, u_mff=ff.u_mff, r=ff.r)
-    d = ddff.design_additive_ff(ff.r, run0.y_mot, model=model, controller=c, window=(24, 124))
-    fa = FAFile(fa_document(d, stroke_rad=0.5e-3, r_prime=ff.r_prime))
+    fa = _linear_c1_design()[-1]
     pred = np.asarray(fa.doc["predicted_error_rad"])
     stroke = fa.doc["stroke_rad"]
     for k, ok in ((1.0 + AGREEMENT_RTOL, True), ((1.0 + AGREEMENT_RTOL) * (1 + 1e-9), False)):

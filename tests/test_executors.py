@@ -29,10 +29,9 @@ from pathlib import Path
 import pytest
 
 import ddff._executors as ex
+from _events import DEADLINE_S, wait_until
 from ddff.errors import DDFFInputError
 
-#: Seconds a test waits for the event it checks before it fails (a hang, not a slow machine).
-DEADLINE_S = 60.0
 #: Seconds the calls sleep that a test must see terminated, not waited for.
 SLOW_CALL_S = 2 * DEADLINE_S
 
@@ -122,15 +121,6 @@ def cluster(helpers, dask_cluster):
     return dask_cluster
 
 
-def _wait_until(cond, timeout: float = DEADLINE_S) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return cond()
-
-
 def _scheduler_address(path: Path) -> str | None:
     """The address in a ``--scheduler-file``, None while it is not (completely) written."""
     try:
@@ -189,7 +179,7 @@ def test_dask_cli_cluster_gives_the_same_results(helpers, tmp_path):
     try:
         start("scheduler", ["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                             "--scheduler-file", str(sched_file)])  # fmt: skip
-        assert _wait_until(lambda: _scheduler_address(sched_file) is not None), "no scheduler file"
+        assert wait_until(lambda: _scheduler_address(sched_file) is not None), "no scheduler file"
         address = _scheduler_address(sched_file)
         for i in range(2):
             start(f"worker{i}", ["worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
@@ -237,7 +227,7 @@ def test_killed_worker_loses_no_item_and_repeats_none(helpers, cluster):
                 now = list(client.run(os.getpid).values())
                 return len(now) == 2 and pids[0] not in now
 
-            back = len(got) < 5 or _wait_until(replaced)
+            back = len(got) < 5 or wait_until(replaced)
     assert sorted(got) == [(i, i * i) for i in range(20)]
     assert back, "the nanny did not replace the killed worker"
 
@@ -251,7 +241,7 @@ def test_exception_propagates_in_process_and_pool(helpers, workers):
     with pytest.raises(ValueError, match="bad item 5"):
         for _ in ex.map_unordered(helpers.fail_on_five, range(20), workers=workers):
             pass
-    assert _wait_until(lambda: not _new_children(before)), "pool processes left running"
+    assert wait_until(lambda: not _new_children(before)), "pool processes left running"
 
 
 def test_exception_propagates_from_cluster(helpers, cluster):
@@ -278,17 +268,31 @@ def test_stopping_early_ends_the_pool_processes(helpers, how):
             assert pair == (0, 0)
             break
         del gen  # a for loop's generator is closed when collected
-    assert _wait_until(lambda: not _new_children(before)), "pool processes left running"
+    assert wait_until(lambda: not _new_children(before)), "pool processes left running"
     assert time.monotonic() - t0 < DEADLINE_S, "the pool waited for the calls instead of ending them"
 
 
+@pytest.fixture
+def ctrl_c():
+    """SIGINT raises KeyboardInterrupt in this process while the test runs, whatever it
+    inherited: a suite started in the background of a script (``... &``, as CI runners and
+    ``nohup`` do) has SIGINT ignored, and the Ctrl-C a test sends would never arrive."""
+    import signal
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to the parent process")
-def test_ctrl_c_ends_the_pool_processes(helpers):
+def test_ctrl_c_ends_the_pool_processes(helpers, ctrl_c):
     before = {p.pid for p in multiprocessing.active_children()}
     with pytest.raises(KeyboardInterrupt):
         for _ in ex.map_unordered(helpers.interrupt_parent, range(6), workers=2):
             pass
-    assert _wait_until(lambda: not _new_children(before)), "pool processes left running"
+    assert wait_until(lambda: not _new_children(before)), "pool processes left running"
 
 
 def test_ctrl_c_in_process_propagates():
@@ -307,20 +311,20 @@ def test_stopping_early_cancels_the_cluster_work(helpers, cluster):
     assert len(scheduler.tasks) > 0 and set(scheduler.clients) != clients_before
     gen.close()
     # the 19 seconds of queued work are forgotten and our client is gone
-    assert _wait_until(lambda: not scheduler.tasks), f"{len(scheduler.tasks)} tasks left on the scheduler"
-    assert _wait_until(lambda: set(scheduler.clients) == clients_before), "the client was not closed"
+    assert wait_until(lambda: not scheduler.tasks), f"{len(scheduler.tasks)} tasks left on the scheduler"
+    assert wait_until(lambda: set(scheduler.clients) == clients_before), "the client was not closed"
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to the parent process")
-def test_ctrl_c_cancels_the_cluster_work(helpers, cluster):
+def test_ctrl_c_cancels_the_cluster_work(helpers, cluster, ctrl_c):
     """A LocalCluster's worker processes are children of this one (of its nannies)."""
     scheduler = cluster.scheduler
     clients_before = set(scheduler.clients)
     with pytest.raises(KeyboardInterrupt):
         for _ in ex.map_unordered(helpers.interrupt_parent_1s, range(20), scheduler=cluster.scheduler_address):
             pass
-    assert _wait_until(lambda: not scheduler.tasks), f"{len(scheduler.tasks)} tasks left on the scheduler"
-    assert _wait_until(lambda: set(scheduler.clients) == clients_before), "the client was not closed"
+    assert wait_until(lambda: not scheduler.tasks), f"{len(scheduler.tasks)} tasks left on the scheduler"
+    assert wait_until(lambda: set(scheduler.clients) == clients_before), "the client was not closed"
 
 
 # (5) bad input: no dask, no scheduler at the address, bad arguments ------------------------

@@ -13,6 +13,7 @@ import pytest
 import tomllib
 
 from _browser import chromium, images_loaded
+from _events import wait_until
 from ddff.cli import main
 from ddff.config import TEMPLATE, parse_config
 from ddff.errors import DDFFInputError
@@ -169,23 +170,12 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
                 now = list(client.run(os.getpid).values())
                 return len(now) == 2 and pids[0] not in now
 
-            back = not killed or _wait_for(replaced)
+            back = not killed or wait_until(replaced)
     assert killed == [1]
-    assert back, "the nanny did not replace the killed worker within 30 s"
+    assert back, "the nanny did not replace the killed worker"
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
     assert sorted(keys) == [(i, "C1") for i in range(6)]
     assert res.summary == local.summary
-
-
-def _wait_for(cond, timeout: float = 30.0) -> bool:
-    import time
-
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return cond()
 
 
 @pytest.mark.skipif(chromium() is None, reason="headless Chromium not installed")
