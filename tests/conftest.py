@@ -37,8 +37,8 @@ def dask_cluster():
     started once for the session (a start, its workers' first imports and its close are
     ~2.5 s). Skipped without ``distributed``.
 
-    A test that kills one of its workers waits for the nanny's replacement before it
-    returns, so that the next test finds two workers again."""
+    A test that kills a worker starts a cluster of its own: a nanny's replacement of a
+    killed worker was not always back within a minute, and the next test needs two."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"

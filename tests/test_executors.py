@@ -112,7 +112,7 @@ def helpers(tmp_path_factory):
 def cluster(helpers, dask_cluster):
     """The session's LocalCluster (tests/conftest.py), its workers able to import the helper
     module: the directory is put on their ``sys.path`` (they may have started before it was
-    on this process's; a worker the nanny starts later inherits this process's path)."""
+    on this process's)."""
     distributed = pytest.importorskip("distributed")
     with distributed.Client(dask_cluster, set_as_default=False) as client:
         client.wait_for_workers(2, timeout=DEADLINE_S)
@@ -207,29 +207,26 @@ def test_dask_cli_cluster_gives_the_same_results(helpers, tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")  # the scheduler's note on the lost worker
-def test_killed_worker_loses_no_item_and_repeats_none(helpers, cluster):
+def test_killed_worker_loses_no_item_and_repeats_none(helpers):
+    """On a cluster of its own (started after the helper module is on sys.path): the
+    session's cluster must keep its two workers for the other tests."""
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
-    with distributed.Client(cluster, set_as_default=False) as client:
-        client.wait_for_workers(2, timeout=DEADLINE_S)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
         pids = list(client.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
         got = []
-        try:
-            for pair in ex.map_unordered(helpers.square_50ms, range(20), scheduler=cluster.scheduler_address):
-                got.append(pair)
-                if len(got) == 5:
-                    psutil.Process(pids[0]).kill()  # SIGKILL: no goodbye to the scheduler
-            assert not psutil.pid_exists(pids[0]) or psutil.Process(pids[0]).status() == psutil.STATUS_ZOMBIE
-        finally:  # the session's cluster: its nanny replaces the killed worker for the next test
-
-            def replaced() -> bool:
-                now = list(client.run(os.getpid).values())
-                return len(now) == 2 and pids[0] not in now
-
-            back = len(got) < 5 or wait_until(replaced)
+        for pair in ex.map_unordered(helpers.square_50ms, range(20), scheduler=cluster.scheduler_address):
+            got.append(pair)
+            if len(got) == 5:
+                psutil.Process(pids[0]).kill()  # SIGKILL: no goodbye to the scheduler
+        assert not psutil.pid_exists(pids[0]) or psutil.Process(pids[0]).status() == psutil.STATUS_ZOMBIE
     assert sorted(got) == [(i, i * i) for i in range(20)]
-    assert back, "the nanny did not replace the killed worker"
 
 
 # (3) an exception of fn propagates ---------------------------------------------------------

@@ -13,7 +13,6 @@ import pytest
 import tomllib
 
 from _browser import chromium, images_loaded
-from _events import wait_until
 from ddff.cli import main
 from ddff.config import TEMPLATE, parse_config
 from ddff.errors import DDFFInputError
@@ -140,16 +139,21 @@ def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
-def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path, dask_cluster):
+def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path):
     """A Dask worker SIGKILLed after the first draw: the sweep completes, every draw in
-    draws.jsonl exactly once, and the summary is the local run's."""
+    draws.jsonl exactly once, and the summary is the local run's. On a cluster of its own:
+    the session's cluster must keep its two workers for the other tests."""
     import os
 
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
     local = sweep(str(cfg_path), draws=6, seed=7, workers=1)
-    with distributed.Client(dask_cluster, set_as_default=False) as client:
-        client.wait_for_workers(2, timeout=30)
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
         pids = list(client.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
         killed = []
@@ -160,19 +164,8 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
                 killed.append(done)
 
         out = tmp_path / "killed"
-        try:
-            res = sweep(
-                str(cfg_path), draws=6, seed=7, out=out, scheduler=dask_cluster.scheduler_address, progress=progress
-            )
-        finally:  # the session's cluster: its nanny replaces the killed worker for the next test
-
-            def replaced() -> bool:
-                now = list(client.run(os.getpid).values())
-                return len(now) == 2 and pids[0] not in now
-
-            back = not killed or wait_until(replaced)
+        res = sweep(str(cfg_path), draws=6, seed=7, out=out, scheduler=cluster.scheduler_address, progress=progress)
     assert killed == [1]
-    assert back, "the nanny did not replace the killed worker"
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
     assert sorted(keys) == [(i, "C1") for i in range(6)]
     assert res.summary == local.summary
