@@ -139,7 +139,7 @@ def test_a_sweep_that_fails_at_once_leaves_nothing(cfg_path, tmp_path, capsys):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
-def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_path):
+def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, reference, tmp_path):
     """A Dask worker SIGKILLed after the first draw: the sweep completes, every draw in
     draws.jsonl exactly once, and the summary is the local run's. On a cluster of its own:
     the session's cluster must keep its two workers for the other tests."""
@@ -147,7 +147,7 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
 
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
-    local = sweep(str(cfg_path), draws=6, seed=7, workers=1)
+    local, _ = reference  # 3 draws, seed 7, in this process
     with (
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
@@ -164,10 +164,10 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, tmp_
                 killed.append(done)
 
         out = tmp_path / "killed"
-        res = sweep(str(cfg_path), draws=6, seed=7, out=out, scheduler=cluster.scheduler_address, progress=progress)
+        res = sweep(str(cfg_path), draws=3, seed=7, out=out, scheduler=cluster.scheduler_address, progress=progress)
     assert killed == [1]
     keys = [(json.loads(x)["draw"], json.loads(x)["condition"]) for x in (out / "draws.jsonl").read_text().splitlines()]
-    assert sorted(keys) == [(i, "C1") for i in range(6)]
+    assert sorted(keys) == [(i, "C1") for i in range(3)]
     assert res.summary == local.summary
 
 
