@@ -56,7 +56,7 @@ HELPERS_SOURCE = textwrap.dedent(
 
     def fail_on_five(x):
         if x == 5:
-            raise ValueError(f"bad item {x}")
+            raise ValueError(f"bad input {x}")
         time.sleep(0.01)
         return x
 
@@ -235,14 +235,14 @@ def test_killed_worker_loses_no_item_and_repeats_none(helpers):
 @pytest.mark.parametrize("workers", [1, 2])
 def test_exception_propagates_in_process_and_pool(helpers, workers):
     before = {p.pid for p in multiprocessing.active_children()}
-    with pytest.raises(ValueError, match="bad item 5"):
+    with pytest.raises(ValueError, match="bad input 5"):
         for _ in ex.map_unordered(helpers.fail_on_five, range(20), workers=workers):
             pass
     assert wait_until(lambda: not _new_children(before)), "pool processes left running"
 
 
 def test_exception_propagates_from_cluster(helpers, cluster):
-    with pytest.raises(ValueError, match="bad item 5"):
+    with pytest.raises(ValueError, match="bad input 5"):
         for _ in ex.map_unordered(helpers.fail_on_five, range(20), scheduler=cluster.scheduler_address, retries=1):
             pass
 
