@@ -39,8 +39,8 @@ def dask_cluster():
 
     A test that kills a worker starts a cluster of its own: a nanny's replacement of a
     killed worker was not always back within a minute, and the next test needs two."""
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
-    ) as cluster:
+    pytest.importorskip("distributed")
+    from _cluster import local_cluster
+
+    with local_cluster() as cluster:
         yield cluster

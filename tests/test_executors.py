@@ -29,6 +29,7 @@ from pathlib import Path
 import pytest
 
 import ddff._executors as ex
+from _cluster import local_cluster
 from _events import DEADLINE_S, wait_until
 from ddff.errors import DDFFInputError
 
@@ -213,9 +214,7 @@ def test_killed_worker_loses_no_item_and_repeats_none(helpers):
     distributed = pytest.importorskip("distributed")
     psutil = pytest.importorskip("psutil")
     with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
-        ) as cluster,
+        local_cluster() as cluster,
         distributed.Client(cluster, set_as_default=False) as client,
     ):
         pids = list(client.run(os.getpid).values())

@@ -13,6 +13,7 @@ import pytest
 import tomllib
 
 from _browser import chromium, images_loaded
+from _cluster import local_cluster
 from ddff.cli import main
 from ddff.config import TEMPLATE, parse_config
 from ddff.errors import DDFFInputError
@@ -149,9 +150,7 @@ def test_a_worker_killed_mid_sweep_loses_no_draw_and_repeats_none(cfg_path, refe
     psutil = pytest.importorskip("psutil")
     local, _ = reference  # 3 draws, seed 7, in this process
     with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=":0"
-        ) as cluster,
+        local_cluster() as cluster,
         distributed.Client(cluster, set_as_default=False) as client,
     ):
         pids = list(client.run(os.getpid).values())
